@@ -1,0 +1,31 @@
+# morti-lab: the paper's neuroplastic-matching campaign on MuJoCo (Ruppert & Badri-Spröwitz).
+# Every group below is one swappable part; `morti-lab --help` lists the choices.
+defaults:
+  - task: campaign  # what a run does: campaign, rollout, cpg, bench, plugins, ...
+  - robot: morti  # the robot model (Table S1 plus documented modelling choices)
+  - backend: mujoco  # where rollouts run: mujoco, pybullet, ...
+  - gait: trot  # phase offsets of the CPG network (Table S4)
+  - reflexes: all  # the contact reflexes that are enabled (supplement S3)
+  - control: default  # CPG network constants, smoothing rates, joint PID gains
+  - cost: paper  # weighted cost terms (Table S3) and the failure penalty
+  - optimizer: skopt_gp  # how the campaign proposes parameters
+  - executor: process  # how rollouts are run: serial, process, ray
+  - _self_
+
+seed: 0  # seeds the optimiser, the rollouts' initial conditions and everything random
+
+# CPG parameters p_m (Table S2); defaults: the paper's simulation optimum (Table S6).
+params:
+  hip_offset: 0.0  # Θ_hipOffset, deg
+  hip_amplitude: 16.0  # Θ_hipAmplitude, deg
+  knee_amplitude: 30.0  # Θ_kneeAmplitude, deg
+  knee_offset: 5.0  # Θ_kneeOffset, deg (knee flexion in stance; see docs/cpg.md)
+  frequency: 1.0  # f, Hz
+  knee_phase_shift: 0.1  # δ_φ,knee, rad
+  duty_factor_front: 0.56  # D_front
+  duty_factor_hind: 0.56  # D_hind
+  overswing: 0.13  # δ_overSwing, rad
+
+hydra:
+  job:
+    chdir: false

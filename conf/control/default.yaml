@@ -1,0 +1,1 @@
+control_hz: 500.0  # CPG and control loop rate, Hz

@@ -1,0 +1,2 @@
+# List every registered plugin by kind, with where it comes from.
+name: plugins

@@ -1,0 +1,59 @@
+"""The ``morti-lab`` command: one Hydra app whose ``task`` config group selects what a run does.
+
+Before Hydra starts (and creates a run directory), the command line is composed once and
+validated, so a bad key, value or plugin name ends the run with one line and exit status 2.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import sys
+from pathlib import Path
+from typing import Any
+
+import hydra
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import DictConfig
+
+from morti_lab.cli_checks import ConfigError, preflight
+from morti_lab.tasks.spec import validate_run
+
+CONFIG_MODULE = "morti_lab.conf"
+log = logging.getLogger("morti_lab")
+
+
+def run_task(cfg: DictConfig, run_dir: Path) -> Any:
+    """Validate ``cfg`` and run its task in ``run_dir``; the task's return value is passed on
+    (a float for sweepers). Resources are released by the task in ``finally`` blocks."""
+    spec = validate_run(cfg)
+    return spec.task.plugin.factory(spec, cfg, run_dir)
+
+
+@hydra.main(version_base="1.3", config_path=f"pkg://{CONFIG_MODULE}", config_name="config")
+def _hydra_entry(cfg: DictConfig) -> Any:
+    run_dir = Path(HydraConfig.get().runtime.output_dir)
+    try:
+        return run_task(cfg, run_dir)
+    except ConfigError as error:
+        if os.environ.get("HYDRA_FULL_ERROR") == "1":
+            raise
+        print(f"morti-lab: error: {error}", file=sys.stderr)
+        sys.exit(2)
+
+
+def main() -> None:
+    """Console-script entry point."""
+    args = sys.argv[1:]
+    try:
+        preflight(CONFIG_MODULE, args)
+    except ConfigError as error:
+        if os.environ.get("HYDRA_FULL_ERROR") == "1":
+            raise
+        print(f"morti-lab: error: {error}", file=sys.stderr)
+        sys.exit(2)
+    _hydra_entry()
+
+
+if __name__ == "__main__":
+    main()

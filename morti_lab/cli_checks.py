@@ -1,0 +1,139 @@
+"""Composition-time checks of a command line, before Hydra creates any run directory.
+
+The overrides are composed with Hydra's compose API (a sweep is checked through each of its
+listed values) and the result validated by :func:`morti_lab.tasks.spec.validate_run`. Hydra's
+own composition errors are turned into the same one-line form: key, value, what is allowed.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from hydra import compose, initialize_config_module
+from hydra.core.global_hydra import GlobalHydra
+from hydra.core.override_parser.overrides_parser import OverridesParser
+from hydra.errors import HydraException
+from omegaconf import OmegaConf
+from omegaconf.errors import OmegaConfBaseException
+
+from morti_lab.config import ConfigError
+from morti_lab.registry import did_you_mean
+
+__all__ = ["ConfigError", "preflight"]
+
+# Flags that stop Hydra before any job runs, or that take the next argument as their value.
+_INFO_FLAGS = {"--help", "-h", "--hydra-help", "--version", "--info", "-i", "--shell-completion", "-sc"}
+_FLAGS_WITH_VALUE = {"--config-path", "-cp", "--config-name", "-cn", "--config-dir", "-cd",
+                     "--experimental-rerun"}
+_MAX_SWEEP_CHECKS = 64
+
+
+def preflight(config_module: str, argv: list[str]) -> None:
+    """Compose and validate the run(s) ``argv`` asks for; raise :class:`ConfigError` if bad."""
+    overrides, skip = _overrides(argv)
+    if skip:
+        return
+    parser = OverridesParser.create()
+    try:
+        parsed = parser.parse_overrides([o for o in overrides if not _is_hydra(o)])
+    except HydraException as error:
+        raise ConfigError("command line", " ".join(overrides), _first_line(error)) from None
+    with initialize_config_module(config_module=config_module, version_base="1.3"):
+        for variant in _variants(parsed):
+            _check(variant)
+
+
+def _overrides(argv: list[str]) -> tuple[list[str], bool]:
+    overrides: list[str] = []
+    skip_value = False
+    for arg in argv:
+        if skip_value:
+            skip_value = False
+            continue
+        if arg in _INFO_FLAGS or arg.startswith("--cfg") or arg == "-c":
+            return [], True
+        if arg in _FLAGS_WITH_VALUE:
+            skip_value = True
+            continue
+        if arg.startswith("-"):
+            continue
+        overrides.append(arg)
+    return overrides, False
+
+
+def _is_hydra(override: str) -> bool:
+    key = override.lstrip("+~")
+    return key == "hydra" or key.startswith(("hydra.", "hydra/"))
+
+
+def _variants(parsed: list[Any]) -> list[list[str]]:
+    """Override lists to check: the plain ones, plus each listed value of a sweep in turn."""
+    plain: list[str] = []
+    sweeps: list[tuple[Any, list[str]]] = []
+    for override in parsed:
+        if not override.is_sweep_override():
+            plain.append(override.input_line)
+            continue
+        try:
+            values = list(override.sweep_string_iterator())
+        except Exception:  # interval()/tag() sweeps are for a sweeper: check the key only
+            values = []
+        sweeps.append((override, values))
+    variants = [plain]
+    for override, values in sweeps:
+        prefix = override.get_key_element()
+        for value in values[:_MAX_SWEEP_CHECKS]:
+            variants.append([*plain, f"{prefix}={value}"])
+    return variants
+
+
+def _check(overrides: list[str]) -> None:
+    from morti_lab.tasks.spec import validate_run
+
+    try:
+        cfg = compose(config_name="config", overrides=overrides)
+    except (HydraException, OmegaConfBaseException) as error:
+        raise _explain(overrides, error) from None
+    validate_run(cfg)
+
+
+def _explain(overrides: list[str], error: Exception) -> ConfigError:
+    """The override that broke composition, as a :class:`ConfigError` that says why."""
+    parser = OverridesParser.create()
+    loader = GlobalHydra.instance().config_loader()
+    for line in overrides:
+        override = parser.parse_override(line)
+        key = override.key_or_group
+        value = override.value()
+        if key in loader.list_groups("") or "/" in key and loader.get_group_options(key):
+            options = loader.get_group_options(key)
+            chosen = value if isinstance(value, list) else [value]
+            for choice in chosen:
+                if choice not in options:
+                    return ConfigError(
+                        key, choice,
+                        f"unknown choice{did_you_mean(str(choice), options)}; available: {', '.join(options)}",
+                    )
+            continue
+        if override.is_add() or override.is_delete():
+            continue
+        parent_key, _, leaf = key.rpartition(".")
+        try:
+            base = compose(config_name="config", overrides=[o for o in overrides if o != line])
+        except (HydraException, OmegaConfBaseException):
+            continue
+        parent = OmegaConf.select(base, parent_key) if parent_key else base
+        if parent is None:
+            top = key.split(".")[0]
+            return ConfigError(key, value, f"unknown section {top!r}{did_you_mean(top, list(base))}")
+        if OmegaConf.is_dict(parent) and leaf not in parent:
+            known = sorted(str(k) for k in parent)
+            return ConfigError(
+                key, value, f"unknown key{did_you_mean(leaf, known)}; allowed: {', '.join(known)}"
+            )
+    return ConfigError("command line", " ".join(overrides), _first_line(error))
+
+
+def _first_line(error: Exception) -> str:
+    text = str(error).strip() or type(error).__name__
+    return text.splitlines()[0]

@@ -1,0 +1,209 @@
+"""Validation of a composed Hydra config against structured configs (dataclasses).
+
+Every section is checked when the run is composed, before any work: unknown keys, wrong types,
+missing values, out-of-range values and unknown plugin names raise :class:`ConfigError`, whose
+one-line message names the key, the value and what is allowed.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import types
+import typing
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+from omegaconf import DictConfig, ListConfig, OmegaConf
+
+from morti_lab import registry
+from morti_lab.registry import UnknownPluginError, did_you_mean
+
+
+class ConfigError(ValueError):
+    """A config value a run cannot start with: ``key=value: what is allowed``."""
+
+    def __init__(self, key: str, value: Any, allowed: str) -> None:
+        self.key, self.value, self.allowed = key, value, allowed
+        super().__init__(f"{key}={_show(value)}: {allowed}")
+
+
+class RangeError(ValueError):
+    """Raised by a schema's ``__post_init__`` for one field; :func:`build` adds the key path."""
+
+    def __init__(self, field_name: str, value: Any, allowed: str) -> None:
+        self.field_name, self.value, self.allowed = field_name, value, allowed
+        super().__init__(f"{field_name}={value!r}: {allowed}")
+
+
+def check_range(obj: Any, name: str, low: float | None = None, high: float | None = None) -> None:
+    """Raise :class:`RangeError` unless ``low <= obj.name <= high`` (either bound optional)."""
+    value = getattr(obj, name)
+    if value is None:
+        return
+    if (low is not None and value < low) or (high is not None and value > high):
+        lo = "-inf" if low is None else f"{low:g}"
+        hi = "inf" if high is None else f"{high:g}"
+        raise RangeError(name, value, f"must lie in [{lo}, {hi}]")
+
+
+def check_choice(obj: Any, name: str, choices: tuple[str, ...]) -> None:
+    """Raise :class:`RangeError` unless ``obj.name`` is one of ``choices``."""
+    value = getattr(obj, name)
+    if value not in choices:
+        raise RangeError(
+            name, value, f"must be one of {', '.join(choices)}{did_you_mean(value, choices)}"
+        )
+
+
+def to_container(node: Any) -> Any:
+    """A plain Python value (dicts, lists, scalars) from an OmegaConf node, resolving ``${}``."""
+    if isinstance(node, DictConfig | ListConfig):
+        return OmegaConf.to_container(node, resolve=True)
+    return node
+
+
+def build(schema: type, node: Any, key: str) -> Any:
+    """An instance of dataclass ``schema`` from ``node`` (a mapping), checked field by field.
+
+    ``key`` is the dotted path of ``node`` in the run config, used in error messages.
+    """
+    if node is None:
+        node = {}
+    if isinstance(node, DictConfig):
+        for name in node:
+            if OmegaConf.is_missing(node, name):
+                raise ConfigError(f"{key}.{name}", "???", "missing value: set it in the config or on the command line")
+    values = to_container(node)
+    if not isinstance(values, Mapping):
+        raise ConfigError(key, values, f"must be a mapping with keys {', '.join(_field_names(schema))}")
+    hints = typing.get_type_hints(schema)
+    fields = {f.name: f for f in dataclasses.fields(schema) if f.init}
+    kwargs: dict[str, Any] = {}
+    for name, value in values.items():
+        if name not in fields:
+            allowed = sorted(fields)
+            raise ConfigError(
+                f"{key}.{name}",
+                value,
+                f"unknown key{did_you_mean(name, allowed)}; allowed: {', '.join(allowed)}",
+            )
+        kwargs[name] = coerce(hints[name], value, f"{key}.{name}")
+    for name, f in fields.items():
+        if name not in kwargs and f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
+            raise ConfigError(f"{key}.{name}", "???", "missing value: set it in the config or on the command line")
+    try:
+        return schema(**kwargs)
+    except RangeError as error:
+        raise ConfigError(f"{key}.{error.field_name}", error.value, error.allowed) from None
+
+
+def coerce(hint: Any, value: Any, key: str) -> Any:
+    """``value`` checked against type ``hint`` (int is accepted for float; bool is never a number)."""
+    origin = typing.get_origin(hint)
+    args = typing.get_args(hint)
+    if origin in (typing.Union, types.UnionType):
+        if value is None and type(None) in args:
+            return None
+        options = [a for a in args if a is not type(None)]
+        errors = []
+        for option in options:
+            try:
+                return coerce(option, value, key)
+            except ConfigError as error:
+                errors.append(error)
+        if len(errors) == 1:
+            raise errors[0]
+        raise ConfigError(key, value, f"must be {' or '.join(_type_name(a) for a in args)}")
+    if hint is Any:
+        return value
+    if dataclasses.is_dataclass(hint):
+        return build(hint, value, key)
+    if origin in (list, tuple):
+        if not isinstance(value, list | tuple):
+            raise ConfigError(key, value, f"must be a list of {_type_name(args[0]) if args else 'values'}")
+        item = args[0] if args else Any
+        items = [coerce(item, v, f"{key}[{i}]") for i, v in enumerate(value)]
+        return items if origin is list else tuple(items)
+    if origin is dict:
+        if not isinstance(value, Mapping):
+            raise ConfigError(key, value, "must be a mapping")
+        return {k: coerce(args[1] if args else Any, v, f"{key}.{k}") for k, v in value.items()}
+    if hint is bool:
+        if isinstance(value, bool):
+            return value
+        raise ConfigError(key, value, "must be true or false")
+    if hint is float:
+        if isinstance(value, int | float) and not isinstance(value, bool):
+            return float(value)
+        raise ConfigError(key, value, "must be a number")
+    if hint is int:
+        if isinstance(value, int) and not isinstance(value, bool):
+            return value
+        if isinstance(value, float) and value.is_integer():
+            return int(value)
+        raise ConfigError(key, value, "must be an integer")
+    if hint is str:
+        if isinstance(value, str):
+            return value
+        raise ConfigError(key, value, "must be a string")
+    return value
+
+
+def plugin(kind: str, name: Any, key: str) -> registry.Plugin:
+    """The registered plugin ``name`` of ``kind``, or a :class:`ConfigError` naming ``key``."""
+    if not isinstance(name, str):
+        raise ConfigError(key, name, f"must name a registered {kind}: {', '.join(registry.names(kind))}")
+    try:
+        return registry.get(kind, name)
+    except UnknownPluginError as error:
+        hint = did_you_mean(name, error.known)
+        raise ConfigError(key, name, f"unknown {kind}{hint}; available: {', '.join(error.known)}") from None
+
+
+def build_plugin_config(kind: str, node: Any, key: str) -> tuple[registry.Plugin, Any]:
+    """Validate a config section that selects a plugin with its ``name`` key.
+
+    Returns the plugin and its schema instance built from the section's other keys.
+    """
+    values = dict(to_container(node) or {})
+    if "name" not in values:
+        raise ConfigError(f"{key}.name", None, f"missing: choose one of {', '.join(registry.names(kind))}")
+    found = plugin(kind, values.pop("name"), f"{key}.name")
+    options = build(found.schema, values, key) if found.schema is not None else None
+    if found.schema is None and values:
+        first = next(iter(values))
+        raise ConfigError(f"{key}.{first}", values[first], f"{kind} {found.name!r} takes no options")
+    return found, options
+
+
+@dataclass(frozen=True)
+class Section:
+    """A plugin chosen for one config section, with its validated options."""
+
+    plugin: registry.Plugin
+    options: Any
+
+    @property
+    def name(self) -> str:
+        return self.plugin.name
+
+    def create(self, *args: Any, **kwargs: Any) -> Any:
+        """Build the component: ``factory(options, *args, **kwargs)``."""
+        return self.plugin.factory(self.options, *args, **kwargs)
+
+
+def _show(value: Any) -> str:
+    if isinstance(value, str):
+        return value
+    return repr(value)
+
+
+def _field_names(schema: type) -> list[str]:
+    return [f.name for f in dataclasses.fields(schema)]
+
+
+def _type_name(hint: Any) -> str:
+    if hint is type(None):
+        return "null"
+    return getattr(hint, "__name__", str(hint))

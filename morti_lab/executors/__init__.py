@@ -1,0 +1,4 @@
+"""PLACEHOLDER: executor registrations."""
+from morti_lab import registry
+
+registry.register("executor", "process", lambda options: options)

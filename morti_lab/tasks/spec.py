@@ -1,0 +1,112 @@
+"""The validated run: every section of a composed config checked against its schema.
+
+:func:`validate_run` is called before any work (by the command-line front end and again by each
+Hydra job). Components get their own validated options; nothing downstream reads raw YAML.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+from omegaconf import DictConfig
+
+from morti_lab import registry
+from morti_lab.config import ConfigError, Section, build, build_plugin_config, coerce, plugin, to_container
+from morti_lab.control.controller import ControlConfig
+from morti_lab.cpg.gaits import GaitConfig
+from morti_lab.cpg.params import CpgParams
+from morti_lab.registry import did_you_mean
+
+TOP_LEVEL_KEYS = (
+    "task", "params", "gait", "reflexes", "robot", "backend", "control", "cost",
+    "optimizer", "executor", "seed",
+)
+
+
+@dataclass(frozen=True)
+class CostSpec:
+    """The cost of S24: weighted terms (each a registered ``cost_term``) and the failure penalty."""
+
+    terms: dict[str, Section]
+    failure_penalty: float
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """Everything a task needs, validated."""
+
+    task: Section
+    params: CpgParams
+    gait: GaitConfig
+    reflexes: dict[str, Section]
+    """Enabled reflexes by name (registry order), each with its validated options."""
+    robot: Section
+    backend: Section
+    control: ControlConfig
+    cost: CostSpec
+    optimizer: Section
+    executor: Section
+    seed: int
+
+
+def validate_run(cfg: DictConfig | dict[str, Any]) -> RunSpec:
+    """Check a composed run config; raise :class:`ConfigError` on the first problem."""
+    values = cfg
+    for key in values:
+        if key not in TOP_LEVEL_KEYS and key != "hydra":
+            raise ConfigError(
+                key, to_container(values[key]),
+                f"unknown top-level key{did_you_mean(key, TOP_LEVEL_KEYS)}; allowed: {', '.join(TOP_LEVEL_KEYS)}",
+            )
+    for key in TOP_LEVEL_KEYS:
+        if key not in values:
+            raise ConfigError(key, None, "missing section")
+    task = Section(*build_plugin_config("task", values["task"], "task"))
+    return RunSpec(
+        task=task,
+        params=build(CpgParams, values["params"], "params"),
+        gait=build(GaitConfig, values["gait"], "gait"),
+        reflexes=_reflexes(values["reflexes"]),
+        robot=Section(*build_plugin_config("robot", values["robot"], "robot")),
+        backend=Section(*build_plugin_config("backend", values["backend"], "backend")),
+        control=build(ControlConfig, values["control"], "control"),
+        cost=_cost(values["cost"]),
+        optimizer=Section(*build_plugin_config("optimizer", values["optimizer"], "optimizer")),
+        executor=Section(*build_plugin_config("executor", values["executor"], "executor")),
+        seed=coerce(int, to_container(values["seed"]), "seed"),
+    )
+
+
+def _reflexes(node: Any) -> dict[str, Section]:
+    """``reflexes`` maps reflex names to options with an ``enabled`` flag; absent means off."""
+    values = dict(to_container(node) or {})
+    chosen: dict[str, Section] = {}
+    for name in registry.names("reflex"):
+        options = dict(values.pop(name, None) or {})
+        enabled = coerce(bool, options.pop("enabled", False), f"reflexes.{name}.enabled")
+        found = registry.get("reflex", name)
+        if enabled:
+            chosen[name] = Section(found, build(found.schema, options, f"reflexes.{name}"))
+        elif options:
+            build(found.schema, options, f"reflexes.{name}")
+    if values:
+        name = next(iter(values))
+        plugin("reflex", name, f"reflexes.{name}")
+    return chosen
+
+
+def _cost(node: Any) -> CostSpec:
+    values = dict(to_container(node) or {})
+    penalty = coerce(float, values.pop("failure_penalty", 100.0), "cost.failure_penalty")
+    terms_node = values.pop("terms", None)
+    if values:
+        key = next(iter(values))
+        raise ConfigError(f"cost.{key}", values[key], "unknown key; allowed: failure_penalty, terms")
+    if not isinstance(terms_node, dict) or not terms_node:
+        raise ConfigError("cost.terms", terms_node, "must map cost-term names to their options")
+    terms = {}
+    for name, options in terms_node.items():
+        found = plugin("cost_term", name, f"cost.terms.{name}")
+        terms[name] = Section(found, build(found.schema, options, f"cost.terms.{name}"))
+    return CostSpec(terms=terms, failure_penalty=penalty)
