@@ -1,1 +1,1 @@
-"""PLACEHOLDER."""
+"""Results: rollout traces, rollout results, the campaign journal and summaries."""

@@ -1,0 +1,65 @@
+"""A recorded rollout: one row per control tick, columns as named arrays.
+
+Column names (angles in degrees, phases in radians, torques in N m, positions in m):
+``t``, ``x``, ``z``, ``pitch`` and, for each leg in ``FL, FR, HL, HR``: ``phase_<leg>``,
+``contact_<leg>``, ``hip_des_<leg>``, ``hip_<leg>``, ``knee_des_<leg>``, ``knee_<leg>``,
+``hip_torque_<leg>``, ``knee_torque_<leg>``, ``reflex_<name>_<leg>`` (0/1 activity).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from morti_lab import LEGS
+
+PER_LEG_COLUMNS = (
+    "phase", "contact", "hip_des", "hip", "knee_des", "knee", "hip_torque", "knee_torque",
+)
+REFLEXES = ("ltd", "etd", "eto", "lto")
+
+
+def trace_columns(reflexes: tuple[str, ...] = REFLEXES) -> list[str]:
+    """All column names of a trace, in file order."""
+    names = ["t", "x", "z", "pitch"]
+    names += [f"{c}_{leg}" for c in PER_LEG_COLUMNS for leg in LEGS]
+    names += [f"reflex_{r}_{leg}" for r in reflexes for leg in LEGS]
+    return names
+
+
+@dataclass
+class Trace:
+    """Columns of equal length ``n``; ``legs(name)`` gives the (n, 4) block of a per-leg column."""
+
+    columns: dict[str, np.ndarray]
+    meta: dict[str, float] = field(default_factory=dict)
+    """Rollout facts the cost needs: ``control_dt``, ``entrainment_s``, ``frequency``, ..."""
+
+    def __len__(self) -> int:
+        return len(self.columns["t"])
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.columns[name]
+
+    def legs(self, name: str) -> np.ndarray:
+        """The (n, 4) array of per-leg column ``name`` (e.g. ``"contact"``, ``"reflex_ltd"``)."""
+        return np.stack([self.columns[f"{name}_{leg}"] for leg in LEGS], axis=1)
+
+    def window(self, start_s: float, end_s: float | None = None) -> Trace:
+        """Rows with ``start_s <= t < end_s`` (to the end when ``end_s`` is None)."""
+        t = self.columns["t"]
+        mask = t >= start_s
+        if end_s is not None:
+            mask &= t < end_s
+        return Trace({k: v[mask] for k, v in self.columns.items()}, dict(self.meta))
+
+    def to_csv(self, path: Path) -> None:
+        pd.DataFrame(self.columns).to_csv(path, index=False, float_format="%.6g")
+
+    @classmethod
+    def from_csv(cls, path: Path) -> Trace:
+        frame = pd.read_csv(path)
+        return cls({name: frame[name].to_numpy() for name in frame.columns})
