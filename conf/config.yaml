@@ -11,6 +11,8 @@ defaults:
   - optimizer: skopt_gp  # how the campaign proposes parameters
   - executor: process  # how rollouts are run: serial, process, ray
   - _self_
+  - experiment: null  # a preset of conf/experiment/ (`-m experiment=reflex_ablation`)
+  - override hydra/help: morti  # `morti-lab --help`: groups, choices and examples
 
 seed: 0  # seeds the optimiser, the rollouts' initial conditions and everything random
 
@@ -21,7 +23,7 @@ params:
   knee_amplitude: 30.0  # Θ_kneeAmplitude, deg
   knee_offset: 5.0  # Θ_kneeOffset, deg (knee flexion in stance; see docs/cpg.md)
   frequency: 1.0  # f, Hz
-  knee_phase_shift: 0.1  # δ_φ,knee, rad
+  knee_phase_shift: 0.1  # δ_φ,knee: knee flexion onset after toe-off, share of the swing (S7)
   duty_factor_front: 0.56  # D_front
   duty_factor_hind: 0.56  # D_hind
   overswing: 0.13  # δ_overSwing, rad
@@ -29,3 +31,7 @@ params:
 hydra:
   job:
     chdir: false
+  callbacks:
+    sweep_summary:  # a multirun leaves summary.csv (one row per job) at its sweep root
+      _target_: morti_lab.hydra_callbacks.SweepSummary
+      filename: summary.csv  # name of the summary file at the sweep root

@@ -16,6 +16,7 @@ import hydra
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
+from morti_lab import registry
 from morti_lab.cli_checks import ConfigError, preflight
 from morti_lab.tasks.spec import validate_run
 
@@ -45,6 +46,7 @@ def _hydra_entry(cfg: DictConfig) -> Any:
 def main() -> None:
     """Console-script entry point."""
     args = sys.argv[1:]
+    registry.load_plugins()  # third-party entry points may add config nodes (gait=<theirs>)
     try:
         preflight(CONFIG_MODULE, args)
     except ConfigError as error:

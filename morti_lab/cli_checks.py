@@ -74,10 +74,14 @@ def _variants(parsed: list[Any]) -> list[list[str]]:
         if not override.is_sweep_override():
             plain.append(override.input_line)
             continue
-        try:
-            values = list(override.sweep_string_iterator())
-        except Exception:  # interval()/tag() sweeps are for a sweeper: check the key only
-            values = []
+        if override.is_interval_sweep():  # a sweeper samples it: check both ends
+            interval = override.value()
+            values = [str(interval.start), str(interval.end)]
+        else:
+            try:
+                values = list(override.sweep_string_iterator())
+            except HydraException:  # glob() expands against the config groups: key only
+                values = []
         sweeps.append((override, values))
     variants = [plain]
     for override, values in sweeps:

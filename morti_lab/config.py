@@ -19,6 +19,9 @@ from omegaconf import DictConfig, ListConfig, OmegaConf
 from morti_lab import registry
 from morti_lab.registry import UnknownPluginError, did_you_mean
 
+MISSING = "missing value: set it in the config or on the command line"
+"""The message of a required value that is not set (``???``)."""
+
 
 class ConfigError(ValueError):
     """A config value a run cannot start with: ``key=value: what is allowed``."""
@@ -63,6 +66,11 @@ def to_container(node: Any) -> Any:
     return node
 
 
+def load_yaml(path: Any) -> dict[str, Any]:
+    """The plain mapping stored in the YAML file ``path`` (resolving ``${}``)."""
+    return to_container(OmegaConf.load(path)) or {}
+
+
 def build(schema: type, node: Any, key: str) -> Any:
     """An instance of dataclass ``schema`` from ``node`` (a mapping), checked field by field.
 
@@ -73,10 +81,11 @@ def build(schema: type, node: Any, key: str) -> Any:
     if isinstance(node, DictConfig):
         for name in node:
             if OmegaConf.is_missing(node, name):
-                raise ConfigError(f"{key}.{name}", "???", "missing value: set it in the config or on the command line")
+                raise ConfigError(f"{key}.{name}", "???", MISSING)
     values = to_container(node)
     if not isinstance(values, Mapping):
-        raise ConfigError(key, values, f"must be a mapping with keys {', '.join(_field_names(schema))}")
+        keys = ", ".join(_field_names(schema))
+        raise ConfigError(key, values, f"must be a mapping with keys {keys}")
     hints = typing.get_type_hints(schema)
     fields = {f.name: f for f in dataclasses.fields(schema) if f.init}
     kwargs: dict[str, Any] = {}
@@ -88,10 +97,13 @@ def build(schema: type, node: Any, key: str) -> Any:
                 value,
                 f"unknown key{did_you_mean(name, allowed)}; allowed: {', '.join(allowed)}",
             )
+        if isinstance(value, str) and value == "???":  # OmegaConf's missing marker, nested
+            raise ConfigError(f"{key}.{name}", "???", MISSING)
         kwargs[name] = coerce(hints[name], value, f"{key}.{name}")
     for name, f in fields.items():
-        if name not in kwargs and f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
-            raise ConfigError(f"{key}.{name}", "???", "missing value: set it in the config or on the command line")
+        required = f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING
+        if name not in kwargs and required:
+            raise ConfigError(f"{key}.{name}", "???", MISSING)
     try:
         return schema(**kwargs)
     except RangeError as error:
@@ -99,7 +111,8 @@ def build(schema: type, node: Any, key: str) -> Any:
 
 
 def coerce(hint: Any, value: Any, key: str) -> Any:
-    """``value`` checked against type ``hint`` (int is accepted for float; bool is never a number)."""
+    """``value`` checked against type ``hint`` (int is accepted for float; bool is never a
+    number)."""
     origin = typing.get_origin(hint)
     args = typing.get_args(hint)
     if origin in (typing.Union, types.UnionType):
@@ -121,7 +134,8 @@ def coerce(hint: Any, value: Any, key: str) -> Any:
         return build(hint, value, key)
     if origin in (list, tuple):
         if not isinstance(value, list | tuple):
-            raise ConfigError(key, value, f"must be a list of {_type_name(args[0]) if args else 'values'}")
+            items = _type_name(args[0]) if args else "values"
+            raise ConfigError(key, value, f"must be a list of {items}")
         item = args[0] if args else Any
         items = [coerce(item, v, f"{key}[{i}]") for i, v in enumerate(value)]
         return items if origin is list else tuple(items)
@@ -153,12 +167,14 @@ def coerce(hint: Any, value: Any, key: str) -> Any:
 def plugin(kind: str, name: Any, key: str) -> registry.Plugin:
     """The registered plugin ``name`` of ``kind``, or a :class:`ConfigError` naming ``key``."""
     if not isinstance(name, str):
-        raise ConfigError(key, name, f"must name a registered {kind}: {', '.join(registry.names(kind))}")
+        known = ", ".join(registry.names(kind))
+        raise ConfigError(key, name, f"must name a registered {kind}: {known}")
     try:
         return registry.get(kind, name)
     except UnknownPluginError as error:
         hint = did_you_mean(name, error.known)
-        raise ConfigError(key, name, f"unknown {kind}{hint}; available: {', '.join(error.known)}") from None
+        known = ", ".join(error.known)
+        raise ConfigError(key, name, f"unknown {kind}{hint}; available: {known}") from None
 
 
 def build_plugin_config(kind: str, node: Any, key: str) -> tuple[registry.Plugin, Any]:
@@ -168,12 +184,15 @@ def build_plugin_config(kind: str, node: Any, key: str) -> tuple[registry.Plugin
     """
     values = dict(to_container(node) or {})
     if "name" not in values:
-        raise ConfigError(f"{key}.name", None, f"missing: choose one of {', '.join(registry.names(kind))}")
+        known = ", ".join(registry.names(kind))
+        raise ConfigError(f"{key}.name", None, f"missing: choose one of {known}")
     found = plugin(kind, values.pop("name"), f"{key}.name")
     options = build(found.schema, values, key) if found.schema is not None else None
     if found.schema is None and values:
         first = next(iter(values))
-        raise ConfigError(f"{key}.{first}", values[first], f"{kind} {found.name!r} takes no options")
+        raise ConfigError(
+            f"{key}.{first}", values[first], f"{kind} {found.name!r} takes no options"
+        )
     return found, options
 
 

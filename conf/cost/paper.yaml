@@ -1,13 +1,22 @@
-# The paper's cost (S24) with the weights of Table S3.
-failure_penalty: 100.0  # cost of a fall before the end of entrainment, or of backward motion (S4)
+# The paper's cost (S24) with the weights of Table S3; formulas in docs/cost.md.
+failure_penalty: 100.0  # cost of a fall during entrainment, of backward motion or divergence (S4)
+failure:
+  max_pitch_deg: 60.0  # a fall: |body pitch| beyond this, deg (hardware never passed 30°)
+  min_height_m: 0.15  # a fall: body height z below this, m (~40% of Morti's 0.37 m standing height)
+  min_distance_m: 0.1  # backward motion: evaluated x at or below this, m (9/x > 100 below 0.09 m)
 terms:
   feedback:
     weight: 6.0  # w_feedback: neuroelastic activity (S18)
+    reflexes: [eto, etd, lto, ltd]  # reflexes whose activity counts (trace reflex_<name>_<leg>)
   distance:
     weight: 9.0  # w_distance: 1/x (S19)
   periodicity:
     weight: 2.0  # w_periodicity (S21-S23)
+    max_harmonic: 2  # pitch oscillating up to this many times per stride counts as periodic
+    min_correlation: 0.5  # autocorrelation maxima below this are not pitch periods
+    flat_range_deg: 0.1  # a detrended pitch range below this (deg) is a still body: J = 0
   contact:
     weight: 0.5  # w_contact (S20)
+    nominal_switches: 2.0  # contact switches per stride of a clean step: touchdown and toe-off
   pitch:
     weight: 11.459155902616464  # w_pitch = 180°/(5π): pitch range in rad weighted as degrees/5

@@ -1,1 +1,4 @@
+# Local worker processes, each running one rollout at a time.
 name: process
+workers: null  # worker processes (null: one per CPU this process may use)
+start_method: spawn  # how workers start: spawn or forkserver

@@ -1,1 +1,47 @@
+# Morti (Table S1) with the modelling choices the paper leaves open (docs/robot.md).
 name: morti
+body:
+  length: 0.35  # m, shoulder-hip distance (Table S1)
+  width: 0.12  # m, shoulder-shoulder distance (Table S1)
+  thickness: 0.03  # m, height of the body's collision box
+  mass: 2.4  # kg, body with motors, electronics and rail carriage (3.6 kg total, Table S1)
+  pitch_inertia: 0.04  # kg m^2, body inertia about the pitch axis through its COM
+  hip_height: 0.0  # m, hip axes above the body's COM
+leg:
+  femur_length: 0.13  # m, hip to knee (the three segments sum to 408 mm, Table S1)
+  shank_length: 0.15  # m, knee to ankle
+  foot_length: 0.128  # m, ankle to the FootTile dome's centre
+  femur_mass: 0.15  # kg, femur with knee pulley and cam
+  shank_mass: 0.10  # kg, shank with the parallel mechanism's rod
+  foot_mass: 0.05  # kg, foot segment with the FootTile sensor
+  femur_angle: 20.0  # deg, femur forward of vertical at zero angles (toe then below the hip)
+  knee_max: 100.0  # deg, knee flexion limit; the extension hard stop is at 0
+  ankle_max: 100.0  # deg, ankle flexion limit relative to the shank
+  ankle_stop: 0.0  # deg, hard stop: least foot flexion relative to the parallel mechanism
+springs:
+  knee_stiffness: 10.89  # N/mm, monoarticular knee spring (Table S1)
+  knee_cam_radius: 0.030  # m, knee cam radius (Table S1): k·r² = 9.8 N m/rad
+  biarticular_stiffness: 9.8  # N/mm, biarticular spring (Table S1)
+  biarticular_lever: 0.025  # m, its moment arm at knee and ankle: k·r² = 6.1 N m/rad
+  knee_preload: 0.0  # deg, knee spring rest angle below the extension stop (0: relaxed there)
+motors:
+  torque_constant: 0.083  # N m/A, MN7005 KV115 outrunner (60 / (2π·115))
+  hip_gear: 5.0  # hip planetary gearbox 1:5 (Table S1)
+  knee_gear: 12.0  # knee cable drive 1:12, flexes only (Table S1)
+  hip_max_torque: 6.2  # N m at the hip (Table S1); sets the hip current limit
+  knee_max_torque: 14.9  # N m at the knee (Table S1); sets the knee current limit
+  hip_armature: 0.001  # kg m^2, rotor inertia reflected through the hip gear
+  knee_armature: 0.002  # kg m^2, rotor and cable inertia reflected to the knee
+  joint_damping: 0.02  # N m s/rad, viscous friction of every leg joint
+foot:
+  dome_radius: 0.005  # m, FootTile dome radius (10 mm diameter, Table S1)
+  friction: 0.9  # sliding friction coefficient of the dome on the treadmill belt
+  idle_pressure: 98.7  # kPa, FootTile reading without contact (98.5-99 kPa, S1)
+  pressure_gain: 2.0  # kPa/N, FootTile pressure rise per newton of normal force
+  contact_threshold: 100.0  # kPa, contact above this pressure (S1)
+  pressure_time_constant: 0.01  # s, first-order lag of the dome pressure behind the normal force
+initial:
+  hip: 0.0  # deg, hip angle of every leg at reset
+  knee: 5.0  # deg, knee flexion of every leg at reset
+  drop: 0.002  # m, toes above the ground at reset
+  perturbation: 0.0  # deg, std of a seeded random hip-angle perturbation at reset

@@ -1,1 +1,18 @@
+# Neuroplastic matching (III-E): Bayesian optimisation of the CPG over rollouts.
+# Resume a stopped campaign in its own run directory: morti-lab task.resume=<run dir>
 name: campaign
+space:  # optimised CPG parameters (params.* names): [low, high] in config units (Table S6)
+  hip_offset: [-5.0, 5.0]  # Θ_hipOffset, deg
+  hip_amplitude: [5.0, 20.0]  # Θ_hipAmplitude, deg
+  duty_factor_front: [0.3, 0.6]  # D_front
+  duty_factor_hind: [0.3, 0.6]  # D_hind
+  knee_phase_shift: [-0.6283185307179586, 0.6283185307179586]  # δ_φ,knee, rad: ±0.2π
+  overswing: [-0.6283185307179586, 0.6283185307179586]  # δ_overSwing, rad: ±0.2π
+rollouts: 150  # budget: rollouts in all, the random ones included (paper: 150)
+initial_random: 15  # random rollouts before the optimiser's model is used (paper: 15)
+evaluator: morti_lab.tasks.rollout:evaluate  # module:function run for each rollout
+rollout_timeout_s: 300.0  # wall-clock limit of one rollout, s (null: none); over it: failed
+resume: null  # run directory of a stopped campaign to continue (its stored config is used)
+entrainment_s: 10.0  # s, each rollout's entrainment from standing still, not evaluated
+evaluation_s: 10.0  # s, each rollout's evaluated window
+stop_at_fall: true  # end a rollout's simulation at a fall (the cost evaluates up to it)

@@ -1,4 +1,5 @@
-"""PLACEHOLDER: backend registrations."""
-from morti_lab import registry
+"""Backends: where rollouts run (base.py holds the protocol). Importing this package registers
+the built-in ``mujoco`` and ``pybullet`` backends; each simulator is imported when a backend is
+built."""
 
-registry.register("backend", "mujoco", lambda options: options)
+from morti_lab.backends import mujoco, pybullet  # noqa: F401

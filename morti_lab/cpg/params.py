@@ -19,8 +19,12 @@ FRONT = np.array([True, True, False, False])
 """Which legs (FL, FR, HL, HR) are front legs."""
 
 PER_LEG_NAMES = (
-    "hip_offset", "hip_amplitude", "knee_amplitude", "knee_offset",
-    "knee_phase_shift", "overswing",
+    "hip_offset",
+    "hip_amplitude",
+    "knee_amplitude",
+    "knee_offset",
+    "knee_phase_shift",
+    "overswing",
 )
 
 
@@ -31,10 +35,10 @@ class CpgParams:
     knee_amplitude: float = 30.0  # Θ_kneeAmplitude, deg: knee flexion during swing (S6)
     knee_offset: float = 5.0  # Θ_kneeOffset, deg: knee flexion at stance, the extended leg (S6)
     frequency: float = 1.0  # f, Hz: stride frequency (S2)
-    knee_phase_shift: float = 0.1  # δ_φ,knee, rad: knee flexion onset after toe-off (S7)
+    knee_phase_shift: float = 0.1  # δ_φ,knee: flexion onset after toe-off, share of swing (S7)
     duty_factor_front: float = 0.56  # D of the front legs: stance share of the cycle (S3-S4)
     duty_factor_hind: float = 0.56  # D of the hind legs (S3-S4)
-    overswing: float = 0.13  # δ_overSwing, rad: swing-leg retraction before touchdown (S11)
+    overswing: float = 0.13  # δ_overSwing, rad of warped phase: knee extended by 2π + δ (S11)
     hip_offset_front: float | None = None  # deg: front-leg hip offset (default: hip_offset)
     hip_offset_hind: float | None = None  # deg: hind-leg hip offset (default: hip_offset)
     hip_amplitude_front: float | None = None  # deg: front-leg hip amplitude
@@ -43,8 +47,8 @@ class CpgParams:
     knee_amplitude_hind: float | None = None  # deg: hind-leg knee amplitude
     knee_offset_front: float | None = None  # deg: front-leg knee offset
     knee_offset_hind: float | None = None  # deg: hind-leg knee offset
-    knee_phase_shift_front: float | None = None  # rad: front-leg knee phase shift
-    knee_phase_shift_hind: float | None = None  # rad: hind-leg knee phase shift
+    knee_phase_shift_front: float | None = None  # front-leg knee phase shift (share of the swing)
+    knee_phase_shift_hind: float | None = None  # hind-leg knee phase shift (share of the swing)
     overswing_front: float | None = None  # rad: front-leg overswing
     overswing_hind: float | None = None  # rad: hind-leg overswing
 
@@ -54,13 +58,40 @@ class CpgParams:
             check_range(self, "hip_amplitude" + suffix, 0.0, 45.0)
             check_range(self, "knee_amplitude" + suffix, 0.0, 90.0)
             check_range(self, "knee_offset" + suffix, -10.0, 60.0)
-            check_range(self, "knee_phase_shift" + suffix, -math.pi / 2, math.pi / 2)
-            check_range(self, "overswing" + suffix, -math.pi / 2, math.pi / 2)
+            check_range(self, "knee_phase_shift" + suffix, -0.8, 0.8)
+            check_range(self, "overswing" + suffix, -math.pi / 4, math.pi / 4)
         check_range(self, "frequency", 0.05, 5.0)
         for name in ("duty_factor_front", "duty_factor_hind"):
             value = getattr(self, name)
             if not 0.05 <= value <= 0.95:
-                raise RangeError(name, value, "must lie in [0.05, 0.95] (stance share of the cycle)")
+                raise RangeError(
+                    name, value, "must lie in [0.05, 0.95] (stance share of the cycle)"
+                )
+        for suffix in ("_front", "_hind"):
+            self._check_knee_window(suffix)
+
+    def _check_knee_window(self, suffix: str) -> None:
+        """The knee must flex after the extension that ends at touchdown + δ_overSwing and have
+        at least π/4 of warped phase for flexion and extension (docs/cpg.md, S7-S11)."""
+        shift_name = "knee_phase_shift" + suffix
+        if getattr(self, shift_name) is None:
+            shift_name = "knee_phase_shift"
+        shift = getattr(self, shift_name)
+        overswing = getattr(self, "overswing" + suffix)
+        if overswing is None:
+            overswing = self.overswing
+        onset = math.pi * (1.0 + shift)
+        if (
+            onset - max(overswing, 0.0) < math.pi / 8
+            or 2 * math.pi + overswing - onset < math.pi / 4
+        ):
+            raise RangeError(
+                shift_name,
+                shift,
+                f"with overswing={overswing:g} the knee has no room to flex and extend: need "
+                f"π(1 + {shift_name}) ≥ max(overswing, 0) + π/8 and "
+                f"π(1 − {shift_name}) + overswing ≥ π/4",
+            )
 
     def per_leg(self, name: str) -> np.ndarray:
         """Values of parameter ``name`` for the four legs (FL, FR, HL, HR), in config units."""
@@ -77,4 +108,6 @@ class CpgParams:
 
     def as_dict(self) -> dict[str, float]:
         """The parameters that are set, by config name (``None`` overrides left out)."""
-        return {f.name: getattr(self, f.name) for f in fields(self) if getattr(self, f.name) is not None}
+        return {
+            f.name: getattr(self, f.name) for f in fields(self) if getattr(self, f.name) is not None
+        }

@@ -1,4 +1,9 @@
-"""PLACEHOLDER: executor registrations."""
-from morti_lab import registry
+"""Executors: how a campaign runs its rollouts (kind ``executor``): serial, process, ray.
 
-registry.register("executor", "process", lambda options: options)
+Importing this package registers them; Ray is imported only when ``executor=ray`` is built.
+"""
+
+from morti_lab.executors import process, ray_executor, serial  # noqa: F401
+from morti_lab.executors.base import Evaluation, Executor, Job, Outcome, run_job
+
+__all__ = ["Evaluation", "Executor", "Job", "Outcome", "run_job"]

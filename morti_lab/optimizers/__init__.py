@@ -1,4 +1,11 @@
-"""PLACEHOLDER: optimizer registrations."""
-from morti_lab import registry
+"""Optimisers: the ask/tell interface and its plugins (kind ``optimizer``).
 
-registry.register("optimizer", "skopt_gp", lambda options: options)
+Importing this package registers skopt_gp, tpe, cmaes, gp and random; the optimiser libraries
+themselves (scikit-optimize, Optuna) are imported only when an optimiser is built.
+"""
+
+from morti_lab.optimizers import optuna_samplers, random_search, skopt_gp  # noqa: F401
+from morti_lab.optimizers.base import Optimizer
+from morti_lab.optimizers.space import PAPER_SPACE, Dimension, SearchSpace
+
+__all__ = ["PAPER_SPACE", "Dimension", "Optimizer", "SearchSpace"]

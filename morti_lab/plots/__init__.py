@@ -1,1 +1,7 @@
-"""PLACEHOLDER."""
+"""Figures that mirror the paper's: rollout figures (Fig. 4a, 4b, S3), campaign figures (Fig. 5a,
+5b, 6, Table S6), the pendulum sweep (Fig. S2) and offscreen video of a MuJoCo rollout.
+
+Each plotting function writes PNG and PDF files and returns a
+:class:`~morti_lab.plots.figure.Plotted` holding the arrays it drew; matplotlib (Agg) and MuJoCo
+are imported inside functions only.
+"""

@@ -1,13 +1,4 @@
-"""PLACEHOLDER: reflex registrations."""
-from dataclasses import dataclass
+"""Contact reflexes of supplement S3 (late/early touchdown, late/early toe-off), each a
+registered ``reflex`` plugin behind :class:`morti_lab.reflexes.base.Reflex`."""
 
-from morti_lab import registry
-
-
-@dataclass(frozen=True)
-class _Empty:
-    pass
-
-
-for _name in ("ltd", "etd", "eto", "lto"):
-    registry.register("reflex", _name, lambda options: options, schema=_Empty)
+from morti_lab.reflexes import etd, eto, ltd, lto  # noqa: F401

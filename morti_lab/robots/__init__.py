@@ -1,4 +1,4 @@
-"""PLACEHOLDER: robot registrations."""
-from morti_lab import registry
+"""Robots: Morti's parameters and the simulator model files generated from them. Importing this
+package registers the ``morti`` robot."""
 
-registry.register("robot", "morti", lambda options: options)
+from morti_lab.robots import morti  # noqa: F401

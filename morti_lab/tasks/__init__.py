@@ -1,3 +1,13 @@
 """Tasks: what a run does (each a ``task`` config choice). Importing this package registers them."""
 
-from morti_lab.tasks import plugins  # noqa: F401
+from morti_lab.tasks import (  # noqa: F401
+    bench,
+    campaign,
+    compare,
+    cpg,
+    parity,
+    pendulum,
+    plugins,
+    report,
+    rollout,
+)

@@ -12,8 +12,17 @@ from typing import Any
 from omegaconf import DictConfig
 
 from morti_lab import registry
-from morti_lab.config import ConfigError, Section, build, build_plugin_config, coerce, plugin, to_container
+from morti_lab.config import (
+    ConfigError,
+    Section,
+    build,
+    build_plugin_config,
+    coerce,
+    plugin,
+    to_container,
+)
 from morti_lab.control.controller import ControlConfig
+from morti_lab.costs import FailureRules
 from morti_lab.cpg.gaits import GaitConfig
 from morti_lab.cpg.params import CpgParams
 from morti_lab.registry import did_you_mean
@@ -30,6 +39,8 @@ class CostSpec:
 
     terms: dict[str, Section]
     failure_penalty: float
+    failure: FailureRules = FailureRules()
+    """Thresholds of a fall and of backward motion (``cost.failure``)."""
 
 
 @dataclass(frozen=True)
@@ -57,7 +68,8 @@ def validate_run(cfg: DictConfig | dict[str, Any]) -> RunSpec:
         if key not in TOP_LEVEL_KEYS and key != "hydra":
             raise ConfigError(
                 key, to_container(values[key]),
-                f"unknown top-level key{did_you_mean(key, TOP_LEVEL_KEYS)}; allowed: {', '.join(TOP_LEVEL_KEYS)}",
+                f"unknown top-level key{did_you_mean(key, TOP_LEVEL_KEYS)}; "
+                f"allowed: {', '.join(TOP_LEVEL_KEYS)}",
             )
     for key in TOP_LEVEL_KEYS:
         if key not in values:
@@ -91,22 +103,24 @@ def _reflexes(node: Any) -> dict[str, Section]:
         elif options:
             build(found.schema, options, f"reflexes.{name}")
     if values:
-        name = next(iter(values))
-        plugin("reflex", name, f"reflexes.{name}")
+        plugin("reflex", next(iter(values)), "reflexes")
     return chosen
 
 
 def _cost(node: Any) -> CostSpec:
     values = dict(to_container(node) or {})
     penalty = coerce(float, values.pop("failure_penalty", 100.0), "cost.failure_penalty")
+    failure = build(FailureRules, values.pop("failure", None), "cost.failure")
     terms_node = values.pop("terms", None)
     if values:
         key = next(iter(values))
-        raise ConfigError(f"cost.{key}", values[key], "unknown key; allowed: failure_penalty, terms")
+        raise ConfigError(
+            f"cost.{key}", values[key], "unknown key; allowed: failure, failure_penalty, terms"
+        )
     if not isinstance(terms_node, dict) or not terms_node:
         raise ConfigError("cost.terms", terms_node, "must map cost-term names to their options")
     terms = {}
     for name, options in terms_node.items():
         found = plugin("cost_term", name, f"cost.terms.{name}")
         terms[name] = Section(found, build(found.schema, options, f"cost.terms.{name}"))
-    return CostSpec(terms=terms, failure_penalty=penalty)
+    return CostSpec(terms=terms, failure_penalty=penalty, failure=failure)

@@ -1,0 +1,2 @@
+# Uniform random search over the search-space box (the baseline).
+name: random

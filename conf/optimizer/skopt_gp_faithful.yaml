@@ -1,0 +1,12 @@
+# scikit-optimize's GP exactly with gp_minimize's defaults (the paper's optimiser, III-E).
+name: skopt_gp
+acq_func: gp_hedge  # probabilistic choice of LCB, EI and PI
+acq_optimizer: auto  # lbfgs from the best sampled candidates
+n_points: 10000  # random candidates the acquisition is evaluated at
+n_restarts_optimizer: 5  # lbfgs runs per acquisition
+xi: 0.01  # EI/PI improvement margin
+kappa: 1.96  # LCB exploration weight
+noise: gaussian  # GP noise level learnt with the kernel
+gp_restarts: 2  # extra random starts of the GP hyperparameter fit
+hyperparameter_refit_every: 1  # refit the kernel hyperparameters at every model update
+warm_start: false  # start each hyperparameter fit from the initial kernel, not the last fit

@@ -1,0 +1,5 @@
+# Optuna's tree-structured Parzen estimator.
+name: tpe
+n_ei_candidates: 24  # candidates scored by expected improvement per proposal
+multivariate: true  # model the parameters jointly instead of one by one
+constant_liar: true  # treat running trials as bad so parallel workers spread out

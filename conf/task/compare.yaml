@@ -1,0 +1,6 @@
+# Compare the jobs of a finished multirun: its table, and best cost against rollouts for campaigns.
+name: compare
+sweep: ???  # the multirun's sweep directory (the folder with summary.csv and the job folders)
+tolerance: 0.05  # a campaign has converged once its best is within this share of its final best
+band: minmax  # seeds' spread around the median line: minmax or quartiles (25-75 %)
+repeat_keys: [seed]  # overrides that repeat a choice rather than define it (drawn as its band)

@@ -1,0 +1,244 @@
+"""The MuJoCo backend: Morti on its sagittal rail at 1 kHz physics, 500 Hz control and 250 Hz
+FootTile contact sampling. Motor currents become joint torques through k_t·gear inside MuJoCo
+(actuator gear and control range); the knee springs are MuJoCo joint and tendon springs.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from morti_lab import registry
+from morti_lab.backends.base import Command, Observation
+from morti_lab.config import RangeError, check_choice, check_range
+from morti_lab.robots.mjcf import PhysicsSettings, morti_mjcf
+from morti_lab.robots.morti import RobotModel
+
+
+@dataclass(frozen=True)
+class MujocoOptions:
+    timestep: float = 0.001  # s, physics step (1 kHz)
+    control_substeps: int = 2  # physics steps per control step (500 Hz control)
+    contact_substeps: int = 4  # physics steps per FootTile sample (250 Hz), held in between
+    integrator: str = "implicitfast"  # MuJoCo integrator: Euler, implicitfast, implicit, RK4
+    solver: str = "Newton"  # constraint solver: Newton, CG, PGS
+    iterations: int = 20  # constraint solver iterations per step
+    ls_iterations: int = 10  # line-search iterations per solver iteration
+    cone: str = "pyramidal"  # friction cone: pyramidal or elliptic
+    contact_timeconst: float = 0.01  # s, contact solref time constant (softness of the domes)
+    contact_dampratio: float = 1.0  # contact solref damping ratio
+    max_speed: float = 100.0  # m/s or rad/s: a faster generalised velocity counts as diverged
+
+    def __post_init__(self) -> None:
+        check_range(self, "timestep", 1e-5, 0.01)
+        check_range(self, "control_substeps", 1, 100)
+        check_range(self, "contact_substeps", 1, 1000)
+        check_choice(self, "integrator", ("Euler", "implicitfast", "implicit", "RK4"))
+        check_choice(self, "solver", ("Newton", "CG", "PGS"))
+        check_range(self, "iterations", 1, 1000)
+        check_range(self, "ls_iterations", 1, 1000)
+        check_choice(self, "cone", ("pyramidal", "elliptic"))
+        check_range(self, "contact_timeconst", 2 * self.timestep, 1.0)
+        check_range(self, "contact_dampratio", 0.0, 10.0)
+        check_range(self, "max_speed", 1.0, None)
+        if self.contact_substeps % self.control_substeps:
+            raise RangeError("contact_substeps", self.contact_substeps,
+                             f"must be a multiple of control_substeps ({self.control_substeps})")
+
+    def physics(self) -> PhysicsSettings:
+        return PhysicsSettings(
+            timestep=self.timestep, integrator=self.integrator, solver=self.solver,
+            iterations=self.iterations, ls_iterations=self.ls_iterations, cone=self.cone,
+            contact_solref=(self.contact_timeconst, self.contact_dampratio),
+        )
+
+
+WARNINGS: list[str] = []
+"""The latest MuJoCo warnings of this process (a diverging rollout is reported through
+Observation.diverged; its warning is kept here instead of in a MUJOCO_LOG.TXT file)."""
+_MAX_WARNINGS = 100
+
+
+def _keep_warning(message: str) -> None:
+    WARNINGS.append(message)
+    del WARNINGS[:-_MAX_WARNINGS]
+
+
+class MujocoBackend:
+    """A :class:`~morti_lab.backends.base.Backend` over one ``MjModel``/``MjData`` pair."""
+
+    def __init__(self, options: MujocoOptions, robot: RobotModel, seed: int = 0) -> None:
+        import mujoco
+
+        mujoco.set_mju_user_warning(_keep_warning)
+        self._mujoco = mujoco
+        self.options = options
+        self.robot = robot
+        self.xml = morti_mjcf(robot, options.physics())
+        self.model = mujoco.MjModel.from_xml_string(self.xml)
+        self.data = mujoco.MjData(self.model)
+        self.control_dt = options.timestep * options.control_substeps
+        self._substeps = options.control_substeps
+        self._contact_every = options.contact_substeps // options.control_substeps
+        self._max_speed_sq = options.max_speed**2
+        self._index_model()
+        self._make_buffers()
+        self.reset(seed)
+
+    def _index_model(self) -> None:
+        m, mj = self.model, self._mujoco
+        joint = mj.mjtObj.mjOBJ_JOINT
+
+        def qpos(name: str) -> int:
+            return int(m.jnt_qposadr[mj.mj_name2id(m, joint, name)])
+
+        def dof(name: str) -> int:
+            return int(m.jnt_dofadr[mj.mj_name2id(m, joint, name)])
+
+        names = [f"{leg}_{j}" for j in ("hip", "knee", "ankle") for leg in self.robot.legs]
+        self._joint_qpos = np.array([qpos(n) for n in names])
+        # The observation's joint arrays are strided views into qpos/qvel (no copies per step):
+        # the generated MJCF puts each leg's hip, knee and ankle after the three rail joints.
+        layout = np.array([3 + 3 * leg + j for j in range(3) for leg in range(4)])
+        if not (np.array_equal(self._joint_qpos, layout)
+                and np.array_equal([dof(n) for n in names], layout)):
+            raise RuntimeError("unexpected joint order in the generated MJCF")
+        self._rail = (qpos("rail_x"), qpos("rail_z"), qpos("pitch"), dof("pitch"))
+        act = mj.mjtObj.mjOBJ_ACTUATOR
+        hip_ids = [mj.mj_name2id(m, act, f"{leg}_hip_motor") for leg in self.robot.legs]
+        knee_ids = [mj.mj_name2id(m, act, f"{leg}_knee_motor") for leg in self.robot.legs]
+        if hip_ids != [0, 1, 2, 3] or knee_ids != [4, 5, 6, 7]:
+            raise RuntimeError("unexpected actuator order in the generated MJCF")
+        touch = [int(m.sensor_adr[mj.mj_name2id(m, mj.mjtObj.mjOBJ_SENSOR, f"{leg}_foot_touch")])
+                 for leg in self.robot.legs]
+        if touch != list(range(touch[0], touch[0] + 4)):
+            raise RuntimeError("unexpected sensor order in the generated MJCF")
+        self._touch_start = touch[0]
+
+    def _make_buffers(self) -> None:
+        d = self.data
+        self._torques = np.zeros(8)
+        a = d.qpos[3:15].reshape(4, 3).T
+        v = d.qvel[3:15].reshape(4, 3).T
+        tau = self._torques
+        self.observation = Observation(
+            hip_angle=a[0], knee_angle=a[1], ankle_angle=a[2],
+            hip_velocity=v[0], knee_velocity=v[1], ankle_velocity=v[2],
+            hip_torque=tau[0:4], knee_torque=tau[4:8],
+        )
+        self._ctrl_hip = d.ctrl[0:4]
+        self._ctrl_knee = d.ctrl[4:8]
+        self._touch = d.sensordata[self._touch_start:self._touch_start + 4]
+        self._torque_gains = np.array([self.robot.hip_torque_gain] * 4
+                                      + [self.robot.knee_torque_gain] * 4)
+        foot = self.robot.options.foot
+        self._idle_pressure = foot.idle_pressure
+        self._pressure_gain = foot.pressure_gain
+        self._threshold = foot.contact_threshold
+        self._force = np.zeros(4)
+        self._force_change = np.zeros(4)
+        self._force_step = self.control_dt / (foot.pressure_time_constant + self.control_dt)
+
+    def reset(self, seed: int = 0) -> Observation:
+        """Standing still: the initial pose of the robot config, toes just above the ground.
+        ``seed`` draws the hip-angle perturbation (``robot.initial.perturbation``, std in deg)."""
+        mj, m, d = self._mujoco, self.model, self.data
+        mj.mj_resetData(m, d)
+        initial = self.robot.options.initial
+        hips = np.full(4, math.radians(initial.hip))
+        if initial.perturbation > 0:
+            rng = np.random.default_rng(seed)
+            hips += rng.normal(0.0, math.radians(initial.perturbation), 4)
+        knee = math.radians(initial.knee)
+        d.qpos[self._joint_qpos[0:4]] = hips
+        d.qpos[self._joint_qpos[4:8]] = knee
+        d.qpos[self._joint_qpos[8:12]] = knee
+        lowest = min(self.robot.toe_position(h, knee, knee)[1] for h in hips)
+        radius = self.robot.options.foot.dome_radius
+        hip_height = self.robot.options.body.hip_height
+        d.qpos[self._rail[1]] = -lowest + radius + initial.drop - hip_height
+        mj.mj_forward(m, d)
+        self._tick = 0
+        self._force[:] = self._touch
+        obs = self.observation
+        obs.diverged = False
+        self._torques[:] = 0.0
+        self._read_state()
+        self._sample_contact()
+        return obs
+
+    def step(self, command: Command) -> Observation:
+        """One control period: apply the currents, ``control_substeps`` physics steps.
+
+        MuJoCo clamps the currents to the actuators' control ranges: ±the hip limit, and
+        [0, knee limit] for the knee cable, which cannot push. A disabled hip gets 0 A.
+        """
+        obs = self.observation
+        if obs.diverged:
+            return obs
+        np.multiply(command.hip_current, command.hip_enabled, out=self._ctrl_hip)
+        np.copyto(self._ctrl_knee, command.knee_current)
+        self._mujoco.mj_step(self.model, self.data, nstep=self._substeps)
+        self._tick += 1
+        self._read_state()
+        np.multiply(self.data.actuator_force, self._torque_gains, out=self._torques)
+        force, change = self._force, self._force_change
+        np.subtract(self._touch, force, out=change)
+        change *= self._force_step
+        force += change
+        if self._tick % self._contact_every == 0:
+            self._sample_contact()
+        return obs
+
+    def _read_state(self) -> None:
+        d, obs = self.data, self.observation
+        qvel = d.qvel
+        speed_sq = float(np.dot(qvel, qvel))
+        expected = self._tick * self.control_dt
+        # MuJoCo resets the data (time back to 0) when the accelerations become unusable.
+        if not speed_sq < self._max_speed_sq or abs(d.time - expected) > 1e-6:
+            obs.diverged = True
+            return
+        x, z, pitch, pitch_dof = self._rail
+        qpos = d.qpos
+        obs.time = d.time
+        obs.body_x = qpos[x]
+        obs.body_z = qpos[z]
+        obs.body_pitch = qpos[pitch]
+        obs.body_pitch_rate = qvel[pitch_dof]
+
+    def _sample_contact(self) -> None:
+        """FootTile: p = p_idle + gain·F_normal, F_normal through the dome's first-order lag
+        (updated every control step); contact while p is above the threshold."""
+        obs = self.observation
+        np.multiply(self._force, self._pressure_gain, out=obs.foot_pressure)
+        obs.foot_pressure += self._idle_pressure
+        np.greater(obs.foot_pressure, self._threshold, out=obs.contact)
+
+    def applied_controls(self) -> np.ndarray:
+        """A copy of the simulator's control vector (motor currents) of the last step."""
+        return self.data.ctrl.copy()
+
+    def replay_physics(self, controls: np.ndarray) -> None:
+        """Bare physics: one control period per row of ``controls`` (as from
+        :meth:`applied_controls`), no observation, no checks (benchmarking)."""
+        mj, m, d, n = self._mujoco, self.model, self.data, self._substeps
+        ctrl = d.ctrl
+        for row in controls:
+            ctrl[:] = row
+            mj.mj_step(m, d, nstep=n)
+
+    def close(self) -> None:
+        self.model = None  # type: ignore[assignment]
+        self.data = None  # type: ignore[assignment]
+
+
+def make_mujoco(options: MujocoOptions, robot: RobotModel, seed: int = 0) -> Any:
+    """Backend factory: ``factory(options, robot_model, seed) -> Backend``."""
+    return MujocoBackend(options, robot, seed)
+
+
+registry.register("backend", "mujoco", make_mujoco, schema=MujocoOptions)

@@ -1,0 +1,188 @@
+"""The cost terms J_j of S18–S23, each a registered ``cost_term`` plugin with its weight w_j.
+
+A term is ``fn(options, window, *, frequency) -> float``: the unweighted J_j of the evaluated
+window of a trace (a :class:`~morti_lab.results.trace.Trace`) at CPG frequency ``frequency`` (Hz).
+Every option schema carries ``weight`` (default: Table S3) and the term's own options.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from morti_lab import LEGS, registry
+from morti_lab.config import RangeError, check_range
+from morti_lab.costs.signals import (
+    autocorrelation,
+    correlation_peaks,
+    event_rate,
+    row_durations,
+    stride_slices,
+    time_average,
+)
+
+if TYPE_CHECKING:
+    from morti_lab.results.trace import Trace
+
+REFLEX_NAMES = ("eto", "etd", "lto", "ltd")
+
+
+@dataclass(frozen=True)
+class FeedbackOptions:
+    weight: float = 6.0  # w_feedback (Table S3)
+    reflexes: tuple[str, ...] = REFLEX_NAMES  # reflexes whose activity counts (trace reflex_<name>)
+
+    def __post_init__(self) -> None:
+        check_range(self, "weight", 0.0)
+        if not self.reflexes:
+            raise RangeError("reflexes", list(self.reflexes), "must name at least one reflex")
+
+
+@registry.register("cost_term", "feedback", schema=FeedbackOptions)
+def feedback(options: FeedbackOptions, window: Trace, *, frequency: float) -> float:
+    """S18: mean fraction of time a leg has feedback active, summed over the counted reflexes.
+
+    J = (1/(n·T)) · Σ_legs Σ_t (r_ETO + r_ETD + r_LTO + r_LTD)·Δt, dimensionless: the "average
+    percentage of active feedback per step and leg" as a fraction (Table S3's range 0–1; the
+    reflexes act in different parts of the step cycle). S18 as printed also divides by f, which
+    makes it seconds per step; at the paper's f = 1 Hz both agree.
+    """
+    durations = row_durations(window["t"])
+    active = sum(_reflex_block(window, name) for name in options.reflexes)
+    return float(np.mean(time_average(active, durations)))
+
+
+@dataclass(frozen=True)
+class DistanceOptions:
+    weight: float = 9.0  # w_distance (Table S3)
+
+    def __post_init__(self) -> None:
+        check_range(self, "weight", 0.0)
+
+
+@registry.register("cost_term", "distance", schema=DistanceOptions)
+def distance(options: DistanceOptions, window: Trace, *, frequency: float) -> float:
+    """S19: J = 1/x_body, x_body the body x travelled over the window (m); inf when x ≤ 0."""
+    travelled = distance_travelled(window)
+    return 1.0 / travelled if travelled > 0.0 else math.inf
+
+
+@dataclass(frozen=True)
+class PeriodicityOptions:
+    weight: float = 2.0  # w_periodicity (Table S3)
+    max_harmonic: int = 2  # pitch oscillating k ≤ this many times per stride counts as periodic
+    min_correlation: float = 0.5  # autocorrelation maxima below this are not periods
+    flat_range_deg: float = 0.1  # a detrended pitch range below this (deg) is a still body: J = 0
+
+    def __post_init__(self) -> None:
+        check_range(self, "weight", 0.0)
+        check_range(self, "max_harmonic", 1)
+        check_range(self, "min_correlation", 0.0, 1.0)
+        check_range(self, "flat_range_deg", 0.0)
+
+
+@registry.register("cost_term", "periodicity", schema=PeriodicityOptions)
+def periodicity(options: PeriodicityOptions, window: Trace, *, frequency: float) -> float:
+    """S21–S23: RMS mismatch (Hz) between the stride frequency implied by pitch and f_cpg.
+
+    The maxima of the pitch autocorrelation (S21) above ``min_correlation`` give pitch periods
+    (their spacings, from lag 0); each f_i = 1/spacing (S22). A body pitching k times per stride
+    implies the stride frequency f_i/k, so e_i = min_{k ≤ max_harmonic} |f_i/k − f_cpg| and
+    J = sqrt(mean e_i²) (S23). No maximum (aperiodic pitch) gives J = f_cpg, as f_pitch = 0.
+    """
+    pitch = np.asarray(window["pitch"], dtype=float)
+    if len(pitch) < 4:
+        return frequency
+    trend = np.polyval(np.polyfit(window["t"], pitch, 1), window["t"])
+    if np.ptp(pitch - trend) < options.flat_range_deg:
+        return 0.0
+    peaks = correlation_peaks(autocorrelation(pitch), options.min_correlation)
+    if len(peaks) == 0:
+        return frequency
+    step = float(np.median(np.diff(window["t"])))
+    pitch_frequencies = 1.0 / (np.diff(np.concatenate(([0], peaks))) * step)
+    harmonics = np.arange(1, options.max_harmonic + 1)
+    errors = np.min(np.abs(pitch_frequencies[:, None] / harmonics[None, :] - frequency), axis=1)
+    return float(np.sqrt(np.mean(errors**2)))
+
+
+@dataclass(frozen=True)
+class ContactOptions:
+    weight: float = 0.5  # w_contact (Table S3)
+    nominal_switches: float = 2.0  # contact switches per stride of a clean step: touchdown, toe-off
+
+    def __post_init__(self) -> None:
+        check_range(self, "weight", 0.0)
+        check_range(self, "nominal_switches", 0.0)
+
+
+@registry.register("cost_term", "contact", schema=ContactOptions)
+def contact(options: ContactOptions, window: Trace, *, frequency: float) -> float:
+    """S20: mean over legs of |contact switches per stride − nominal_switches|.
+
+    Switches per stride = touchdowns per stride + toe-offs per stride, each counted between its
+    first and last occurrence in the window (:func:`event_rate`). A clean step gives 0; an extra
+    touchdown-and-lift (skipping) per stride gives 2; a dragging foot (never lifts) gives 2.
+    """
+    t = np.asarray(window["t"], dtype=float)
+    duration = float(np.sum(row_durations(t)))
+    in_contact = window.legs("contact") > 0.5
+    changes = np.diff(in_contact.astype(int), axis=0)
+    deviations = []
+    for leg in range(in_contact.shape[1]):
+        touchdowns = t[1:][changes[:, leg] > 0]
+        toe_offs = t[1:][changes[:, leg] < 0]
+        switches = event_rate(touchdowns, duration, frequency) + event_rate(
+            toe_offs, duration, frequency
+        )
+        deviations.append(abs(switches - options.nominal_switches))
+    return float(np.mean(deviations))
+
+
+@dataclass(frozen=True)
+class PitchOptions:
+    weight: float = 180.0 / (5.0 * math.pi)  # w_pitch = 180°/(5π): rad weighted as degrees/5
+
+    def __post_init__(self) -> None:
+        check_range(self, "weight", 0.0)
+
+
+@registry.register("cost_term", "pitch", schema=PitchOptions)
+def pitch(options: PitchOptions, window: Trace, *, frequency: float) -> float:
+    """S23 (second): mean over complete strides of (max − min) body pitch, in radians.
+
+    Strides are consecutive 1/f_cpg slices from the window start; a window shorter than one
+    stride uses its whole range.
+    """
+    angle = np.deg2rad(np.asarray(window["pitch"], dtype=float))
+    strides = stride_slices(window["t"], frequency) or [slice(0, len(angle))]
+    return float(np.mean([np.ptp(angle[rows]) for rows in strides]))
+
+
+def distance_travelled(window: Trace) -> float:
+    """Body x at the last row minus body x at the first row of ``window`` (m)."""
+    x = np.asarray(window["x"], dtype=float)
+    return float(x[-1] - x[0]) if len(x) else 0.0
+
+
+def _reflex_block(window: Trace, name: str) -> np.ndarray:
+    column = f"reflex_{name}"
+    try:
+        return window.legs(column) > 0.5
+    except KeyError:
+        known = ", ".join(recorded_reflexes(window)) or "none"
+        raise ValueError(f"the trace has no {column}_<leg> columns; reflexes recorded: {known}"
+                         ) from None
+
+
+def recorded_reflexes(trace: Trace) -> list[str]:
+    """Reflex names with a ``reflex_<name>_<leg>`` column for the first leg, in column order."""
+    suffix = f"_{LEGS[0]}"
+    return [
+        key[len("reflex_"): -len(suffix)]
+        for key in trace.columns
+        if key.startswith("reflex_") and key.endswith(suffix)
+    ]

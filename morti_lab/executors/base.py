@@ -1,0 +1,204 @@
+"""The executor interface (kind ``executor``) and the job every worker runs.
+
+A plugin factory is ``factory(options, evaluation: Evaluation) -> Executor``. ``submit(job)``
+queues a rollout, ``next_done()`` blocks until one finishes and returns its :class:`Outcome`;
+at most ``workers`` run at once. Every job ends in exactly one outcome: an exception, a
+non-finite cost or a time-out inside the rollout gives a failed result with the penalty.
+"""
+
+from __future__ import annotations
+
+import importlib
+import math
+import os
+import signal
+import socket
+import threading
+import time
+from abc import ABC, abstractmethod
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, replace
+from typing import Any
+
+from morti_lab.results.rollout_result import RolloutResult
+
+Evaluator = Callable[..., RolloutResult]
+"""``evaluate(cfg: dict, params: dict[str, float], seed: int, run_dir=None) -> RolloutResult``."""
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """What every worker calls, with the inputs shared by all jobs (picklable)."""
+
+    evaluator: str  # "package.module:function"
+    cfg: dict[str, Any]  # the composed run config as plain containers, without ``hydra``
+    failure_penalty: float  # cost of a failed rollout (S4)
+    timeout_s: float | None = None  # wall-clock limit of one rollout
+
+
+@dataclass(frozen=True)
+class Job:
+    """One rollout to run: its proposal number, parameters and seed."""
+
+    key: int
+    params: dict[str, float]
+    seed: int
+    attempt: int = 0  # 1 for the single retry after a worker died
+
+
+@dataclass
+class Outcome:
+    """A finished job: the result (failed ones carry the penalty) and where it ran."""
+
+    job: Job
+    result: RolloutResult
+    worker: str
+    wall_time_s: float
+
+
+class RolloutTimeout(BaseException):
+    """Raised inside a rollout when it runs past its time-out (not an ``Exception``, so an
+    evaluator's own error handling does not swallow it)."""
+
+
+def load_evaluator(path: str) -> Evaluator:
+    """The function ``module:function`` names; raises ``ValueError`` saying what is wrong."""
+    module_name, _, function_name = path.partition(":")
+    if not module_name or not function_name:
+        raise ValueError(f"{path!r} is not 'package.module:function'")
+    try:
+        module = importlib.import_module(module_name)
+    except ImportError as error:
+        raise ValueError(f"cannot import {module_name!r}: {error}") from None
+    function = getattr(module, function_name, None)
+    if not callable(function):
+        raise ValueError(f"{module_name!r} has no function {function_name!r}")
+    return function
+
+
+_EVALUATORS: dict[str, Evaluator] = {}
+
+
+def worker_name() -> str:
+    """``host/pid`` of the process running a rollout."""
+    return f"{socket.gethostname()}/{os.getpid()}"
+
+
+def failed_result(
+    params: dict[str, float], penalty: float, reason: str, wall_time_s: float
+) -> RolloutResult:
+    """A failed rollout that never produced a result of its own."""
+    return RolloutResult(
+        cost=penalty,
+        terms={},
+        raw_terms={},
+        failed=True,
+        fell_at_s=None,
+        distance_m=math.nan,
+        normalized_torque=math.nan,
+        reflex_activity={},
+        params=dict(params),
+        sim_time_s=0.0,
+        wall_time_s=wall_time_s,
+        failure_reason=reason,
+    )
+
+
+def run_job(evaluation: Evaluation, job: Job) -> Outcome:
+    """Run one rollout in this process; never raises for a rollout failure."""
+    start = time.perf_counter()
+    try:
+        evaluate = _EVALUATORS.get(evaluation.evaluator) or load_evaluator(evaluation.evaluator)
+        _EVALUATORS[evaluation.evaluator] = evaluate
+        with _time_limit(evaluation.timeout_s):
+            result = evaluate(evaluation.cfg, dict(job.params), job.seed)
+        result = _checked(result, job, evaluation.failure_penalty, time.perf_counter() - start)
+    except RolloutTimeout:
+        reason = f"timed out after {evaluation.timeout_s:g} s"
+        result = failed_result(
+            job.params, evaluation.failure_penalty, reason, time.perf_counter() - start
+        )
+    except Exception as error:
+        reason = f"{type(error).__name__}: {error}"
+        result = failed_result(
+            job.params, evaluation.failure_penalty, reason, time.perf_counter() - start
+        )
+    return Outcome(job, result, worker_name(), time.perf_counter() - start)
+
+
+def _checked(result: Any, job: Job, penalty: float, wall_time_s: float) -> RolloutResult:
+    if not isinstance(result, RolloutResult):
+        reason = f"evaluator returned {type(result).__name__}, not a RolloutResult"
+        return failed_result(job.params, penalty, reason, wall_time_s)
+    if not math.isfinite(result.cost):
+        reason = result.failure_reason or f"non-finite cost {result.cost!r}"
+        return replace(result, cost=penalty, failed=True, failure_reason=reason)
+    return result
+
+
+class _time_limit:
+    """SIGALRM-based limit in the main thread of a POSIX process; elsewhere no limit."""
+
+    def __init__(self, seconds: float | None) -> None:
+        usable = (
+            hasattr(signal, "setitimer") and threading.current_thread() is threading.main_thread()
+        )
+        self.seconds = seconds if usable else None
+        self.previous: Any = None
+
+    def __enter__(self) -> None:
+        if self.seconds:
+            self.previous = signal.signal(signal.SIGALRM, self._expired)
+            signal.setitimer(signal.ITIMER_REAL, self.seconds)
+
+    def __exit__(self, *exc: object) -> None:
+        if self.seconds:
+            signal.setitimer(signal.ITIMER_REAL, 0)
+            signal.signal(signal.SIGALRM, self.previous)
+
+    @staticmethod
+    def _expired(signum: int, frame: Any) -> None:
+        raise RolloutTimeout
+
+
+class Executor(ABC):
+    """Runs jobs on ``workers`` workers; :meth:`map` is a convenience on top of the queue."""
+
+    workers: int
+
+    def __init__(self, evaluation: Evaluation) -> None:
+        self.evaluation = evaluation
+
+    @abstractmethod
+    def submit(self, job: Job) -> None:
+        """Queue ``job``; it starts as soon as a worker is free."""
+
+    @abstractmethod
+    def next_done(self) -> Outcome:
+        """Block until a submitted job finishes; raises ``RuntimeError`` if none is pending."""
+
+    @property
+    @abstractmethod
+    def pending(self) -> int:
+        """Jobs submitted and not yet returned by :meth:`next_done`."""
+
+    @abstractmethod
+    def close(self) -> None:
+        """Stop every worker (running rollouts are abandoned); the executor is unusable after."""
+
+    def map(self, jobs: Iterable[Job]) -> list[Outcome]:
+        """Run ``jobs`` and return their outcomes in job order."""
+        jobs = list(jobs)
+        for job in jobs:
+            self.submit(job)
+        done = {}
+        while len(done) < len(jobs):
+            outcome = self.next_done()
+            done[outcome.job.key] = outcome
+        return [done[job.key] for job in jobs]
+
+    def __enter__(self) -> Executor:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

@@ -1,0 +1,201 @@
+"""``executor=process``: a pool of local worker processes, one rollout each at a time.
+
+Workers are started with ``spawn`` (or ``forkserver``) and live for the whole campaign, so the
+rollout's per-process caches (the built simulator) are reused. A worker that dies mid-rollout
+(``os._exit``, a segfault) is replaced and its job retried once, then recorded as failed; one
+that overruns the time-out by ``HARD_TIMEOUT_GRACE_S`` (stuck in C code) is killed and replaced.
+"""
+
+from __future__ import annotations
+
+import logging
+import multiprocessing
+import os
+import signal
+import time
+from collections import deque
+from dataclasses import dataclass, replace
+from multiprocessing.connection import Connection, wait
+from typing import Any
+
+from morti_lab import registry
+from morti_lab.config import check_choice, check_range
+from morti_lab.executors.base import Evaluation, Executor, Job, Outcome, failed_result, run_job
+
+log = logging.getLogger(__name__)
+
+HARD_TIMEOUT_GRACE_S = 5.0
+"""How long past ``timeout_s`` a worker may stay silent before it is killed."""
+
+
+def available_cpus() -> int:
+    """CPUs this process may run on (the affinity mask where the OS has one)."""
+    if hasattr(os, "sched_getaffinity"):
+        return len(os.sched_getaffinity(0))
+    return os.cpu_count() or 1
+
+
+@dataclass(frozen=True)
+class ProcessOptions:
+    workers: int | None = None  # worker processes (None: the CPUs this process may use)
+    start_method: str = "spawn"  # how workers start: spawn or forkserver
+
+    def __post_init__(self) -> None:
+        check_range(self, "workers", 1)
+        check_choice(self, "start_method", ("spawn", "forkserver"))
+
+
+def _worker_main(connection: Connection, evaluation: Evaluation) -> None:
+    """Worker loop: receive a job, send its outcome; stop on ``None`` or a closed pipe.
+
+    Ctrl-C is left to the campaign, which terminates the workers itself.
+    """
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    while True:
+        try:
+            job = connection.recv()
+        except (EOFError, OSError):
+            return
+        if job is None:
+            return
+        connection.send(run_job(evaluation, job))
+
+
+@dataclass
+class _Worker:
+    process: Any
+    connection: Connection
+    job: Job | None = None
+    started: float = 0.0
+
+
+class ProcessExecutor(Executor):
+    """Local worker processes fed over pipes; the campaign's process schedules them."""
+
+    def __init__(self, options: ProcessOptions, evaluation: Evaluation) -> None:
+        super().__init__(evaluation)
+        self.workers = options.workers or available_cpus()
+        self._context = multiprocessing.get_context(options.start_method)
+        self._queue: deque[Job] = deque()
+        self._done: deque[Outcome] = deque()
+        self._pool = [self._start_worker() for _ in range(self.workers)]
+
+    def _start_worker(self) -> _Worker:
+        parent, child = self._context.Pipe()
+        process = self._context.Process(
+            target=_worker_main, args=(child, self.evaluation), daemon=True, name="morti-lab-worker"
+        )
+        process.start()
+        child.close()
+        return _Worker(process, parent)
+
+    def submit(self, job: Job) -> None:
+        self._queue.append(job)
+        self._dispatch()
+
+    @property
+    def pending(self) -> int:
+        return len(self._queue) + len(self._done) + sum(w.job is not None for w in self._pool)
+
+    def next_done(self) -> Outcome:
+        if not self.pending:
+            raise RuntimeError("next_done() with no job submitted")
+        while not self._done:
+            self._dispatch()
+            busy = [w for w in self._pool if w.job is not None]
+            ready = wait(
+                [w.connection for w in busy] + [w.process.sentinel for w in busy],
+                self._wait_s(busy),
+            )
+            for worker in busy:
+                self._collect(worker, ready)
+        return self._done.popleft()
+
+    def _dispatch(self) -> None:
+        for worker in self._pool:
+            if not self._queue:
+                return
+            if worker.job is None:
+                job = self._queue.popleft()
+                worker.job, worker.started = job, time.monotonic()
+                worker.connection.send(job)
+
+    def _wait_s(self, busy: list[_Worker]) -> float | None:
+        if self.evaluation.timeout_s is None:
+            return None
+        limit = self.evaluation.timeout_s + HARD_TIMEOUT_GRACE_S
+        return max(0.0, min(w.started + limit for w in busy) - time.monotonic())
+
+    def _collect(self, worker: _Worker, ready: list[Any]) -> None:
+        """Take ``worker``'s outcome if it sent one; handle its death or its overrun."""
+        if worker.connection in ready or worker.process.sentinel in ready:
+            try:
+                outcome = worker.connection.recv()
+            except (EOFError, OSError):
+                self._died(worker)
+                return
+            self._done.append(outcome)
+            worker.job = None
+            return
+        limit = self.evaluation.timeout_s
+        if limit is not None and time.monotonic() - worker.started > limit + HARD_TIMEOUT_GRACE_S:
+            job = worker.job
+            log.warning(
+                "job %d overran its %g s time-out; killing worker %d",
+                job.key,
+                limit,
+                worker.process.pid,
+            )
+            self._replace(worker)
+            reason = f"timed out after {limit:g} s (worker killed)"
+            self._done.append(self._failed(job, reason))
+
+    def _died(self, worker: _Worker) -> None:
+        job = worker.job
+        worker.process.join(1.0)
+        code = worker.process.exitcode
+        self._replace(worker)
+        if job.attempt == 0:
+            log.warning("worker died (exit code %s) in job %d; retrying it once", code, job.key)
+            self._queue.appendleft(replace(job, attempt=1))
+        else:
+            log.warning(
+                "worker died again (exit code %s) in job %d; recording a failure", code, job.key
+            )
+            self._done.append(self._failed(job, f"worker process died twice (exit code {code})"))
+
+    def _failed(self, job: Job, reason: str) -> Outcome:
+        result = failed_result(job.params, self.evaluation.failure_penalty, reason, 0.0)
+        return Outcome(job, result, "lost", 0.0)
+
+    def _replace(self, worker: _Worker) -> None:
+        _stop(worker, terminate=True)
+        fresh = self._start_worker()
+        worker.process, worker.connection, worker.job = fresh.process, fresh.connection, None
+
+    def close(self) -> None:
+        for worker in self._pool:
+            _stop(worker, terminate=worker.job is not None)
+        self._queue.clear()
+
+
+def _stop(worker: _Worker, terminate: bool) -> None:
+    """Ask an idle worker to exit, terminate a busy one; kill it if it lingers."""
+    try:
+        if terminate:
+            worker.process.terminate()
+        else:
+            worker.connection.send(None)
+    except (OSError, ValueError):
+        pass
+    worker.process.join(2.0)
+    if worker.process.is_alive():
+        worker.process.kill()
+        worker.process.join(1.0)
+    worker.connection.close()
+
+
+@registry.register("executor", "process", schema=ProcessOptions)
+def make_process(options: ProcessOptions, evaluation: Evaluation) -> ProcessExecutor:
+    """Local worker processes (default: one per CPU)."""
+    return ProcessExecutor(options, evaluation)

@@ -1,0 +1,190 @@
+"""``optimizer=skopt_gp``: scikit-optimize's GP optimiser built exactly as ``gp_minimize`` does.
+
+The space is normalised to the unit cube and the estimator is ``cook_estimator("GP")``
+(constant × Matern ν=2.5 kernel plus learnt Gaussian noise, ``normalize_y``); the first
+``initial_random`` points are uniform random, then ``acq_func`` (``gp_hedge``: a probabilistic
+choice of LCB, EI and PI) picks each point (III-E). Points in flight are handled with the
+constant liar ``cl_min``: they are told at the best cost seen so far before the next proposal.
+BLAS runs single-threaded inside ask/tell: the GP's matrices are small and extra threads only
+compete with the rollout workers for the cores (on a loaded machine they slow the fits down).
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from morti_lab import registry
+from morti_lab.config import check_choice, check_range
+from morti_lab.optimizers.base import Optimizer
+from morti_lab.optimizers.space import SearchSpace
+
+
+@dataclass(frozen=True)
+class SkoptGpOptions:
+    acq_func: str = (
+        "gp_hedge"  # acquisition function: gp_hedge, LCB, EI or PI (gp_minimize: gp_hedge)
+    )
+    acq_optimizer: str = "auto"  # acquisition minimiser: sampling, lbfgs, auto (= lbfgs for a GP)
+    n_points: int = 10000  # random candidates the acquisition is evaluated at (gp_minimize: 10000)
+    n_restarts_optimizer: int = 5  # lbfgs runs from the best candidates (gp_minimize: 5)
+    xi: float = 0.01  # EI/PI improvement margin (gp_minimize: 0.01)
+    kappa: float = 1.96  # LCB exploration weight (gp_minimize: 1.96)
+    noise: str | float = "gaussian"  # GP noise: gaussian (learnt) or a fixed variance
+    gp_restarts: int = 2  # extra random starts of the GP hyperparameter fit (gp_minimize: 2)
+    hyperparameter_refit_every: int = 1  # fit kernel hyperparameters every k-th model update
+    warm_start: bool = False  # start each hyperparameter fit from the last fit's values
+
+    def __post_init__(self) -> None:
+        check_choice(self, "acq_func", ("gp_hedge", "LCB", "EI", "PI"))
+        check_choice(self, "acq_optimizer", ("auto", "sampling", "lbfgs"))
+        check_range(self, "n_points", 1)
+        check_range(self, "n_restarts_optimizer", 1)
+        check_range(self, "xi", 0.0)
+        check_range(self, "kappa", 0.0)
+        check_range(self, "gp_restarts", 0)
+        check_range(self, "hyperparameter_refit_every", 1)
+        if isinstance(self.noise, str):
+            check_choice(self, "noise", ("gaussian",))
+        else:
+            check_range(self, "noise", 0.0)
+
+
+class SkoptGp(Optimizer):
+    """ask/tell over ``skopt.Optimizer``; asked-but-untold points are kept as pending."""
+
+    def __init__(
+        self, options: SkoptGpOptions, space: SearchSpace, seed: int, initial_random: int
+    ) -> None:
+        from skopt import Optimizer as SkoptOptimizer
+        from skopt.space import Real
+        from skopt.utils import cook_estimator, normalize_dimensions
+        from threadpoolctl import ThreadpoolController
+
+        super().__init__(space, seed, initial_random)
+        self.options = options
+        rng = np.random.RandomState(seed)
+        dimensions = normalize_dimensions(
+            [Real(d.low, d.high, name=d.name) for d in space.dimensions]
+        )
+        estimator = cook_estimator(
+            "GP",
+            space=dimensions,
+            random_state=rng.randint(0, np.iinfo(np.int32).max),
+            noise=options.noise,
+        )
+        estimator.set_params(n_restarts_optimizer=options.gp_restarts)
+        self._estimator = estimator
+        self._opt = SkoptOptimizer(
+            dimensions,
+            estimator,
+            n_initial_points=initial_random,
+            initial_point_generator="random",
+            acq_func=options.acq_func,
+            acq_optimizer=options.acq_optimizer,
+            random_state=rng,
+            model_queue_size=1,
+            acq_optimizer_kwargs={
+                "n_points": options.n_points,
+                "n_restarts_optimizer": options.n_restarts_optimizer,
+                "n_jobs": 1,
+            },
+            acq_func_kwargs={"xi": options.xi, "kappa": options.kappa},
+        )
+        self._threads = ThreadpoolController()
+        self._pending: list[list[float]] = []
+        self._fits = 0
+        self._last_model: Any = None
+        self._last_kernel: Any = None
+
+    def _ask(self, n: int) -> list[list[float]]:
+        with self._threads.limit(limits=1):
+            return self._propose(n)
+
+    def _propose(self, n: int) -> list[list[float]]:
+        opt = self._opt
+        if not self._pending:
+            raw = opt.ask(n_points=n, strategy="cl_min") if n > 1 else [opt.ask()]
+        elif len(opt.yi) + len(self._pending) + n <= self.initial_random:
+            raw = opt.space.rvs(n_samples=n, random_state=opt.rng)
+        else:
+            raw = self._ask_with_lies(n)
+        values = [self.space.to_values(self.space.to_point(v)) for v in raw]
+        self._pending.extend(values)
+        return values
+
+    def _ask_with_lies(self, n: int) -> list[list[float]]:
+        """Tell a copy the pending points at the best cost so far (cl_min), then ask it."""
+        opt = self._opt
+        liar = copy.deepcopy(opt)
+        lie = float(np.min(opt.yi)) if opt.yi else 0.0
+        self._prepare_fit(liar, len(self._pending))
+        liar.tell(list(self._pending), [lie] * len(self._pending))
+        self._after_fit(liar)
+        raw = liar.ask(n_points=n, strategy="cl_min") if n > 1 else [liar.ask()]
+        opt.rng = liar.rng
+        if hasattr(liar, "next_xs_"):
+            opt.gains_ = np.copy(liar.gains_)
+            opt.next_xs_ = list(liar.next_xs_)
+        return raw
+
+    def _tell(self, values: list[list[float]], costs: list[float]) -> None:
+        with self._threads.limit(limits=1):
+            self._record(values, costs)
+
+    def _record(self, values: list[list[float]], costs: list[float]) -> None:
+        for value in values:
+            if value in self._pending:
+                self._pending.remove(value)
+        fit = not self._pending
+        if fit:
+            self._prepare_fit(self._opt, len(values))
+        self._opt.tell(values, costs, fit=fit)
+        if fit:
+            self._after_fit(self._opt)
+
+    def _prepare_fit(self, opt: Any, n_new: int) -> None:
+        """Choose the estimator of the next model update: a hyperparameter fit every
+        ``hyperparameter_refit_every`` updates (from the last fit's values with ``warm_start``),
+        otherwise the last fitted kernel, held fixed."""
+        if len(opt.yi) + n_new < self.initial_random:
+            return
+        refit = (
+            self._last_kernel is None or self._fits % self.options.hyperparameter_refit_every == 0
+        )
+        if refit and (self._last_kernel is None or not self.options.warm_start):
+            opt.base_estimator_ = self._estimator
+        elif refit:
+            opt.base_estimator_ = copy.copy(self._estimator).set_params(kernel=self._last_kernel)
+        else:
+            opt.base_estimator_ = copy.copy(self._estimator).set_params(
+                kernel=self._last_kernel, optimizer=None
+            )
+        self._fits += 1
+
+    def _after_fit(self, opt: Any) -> None:
+        """Remember the fitted kernel, noise included, for updates that skip the refit."""
+        if not opt.models or opt.models[-1] is self._last_model:
+            return
+        from sklearn.base import clone
+        from sklearn.gaussian_process.kernels import WhiteKernel
+        from skopt.learning.gaussian_process.gpr import _param_for_white_kernel_in_Sum
+
+        model = opt.models[-1]
+        self._last_model = model
+        kernel = clone(model.kernel_)
+        present, white = _param_for_white_kernel_in_Sum(kernel)
+        if present and model.noise_ is not None:
+            kernel.set_params(**{white: WhiteKernel(noise_level=model.noise_)})
+        self._last_kernel = kernel
+
+
+@registry.register("optimizer", "skopt_gp", schema=SkoptGpOptions)
+def make_skopt_gp(
+    options: SkoptGpOptions, space: SearchSpace, seed: int, initial_random: int
+) -> SkoptGp:
+    """scikit-optimize GP with gp_hedge, as gp_minimize builds it (the paper's optimiser)."""
+    return SkoptGp(options, space, seed, initial_random)

@@ -1,0 +1,99 @@
+"""The search space of a campaign: named real intervals over CPG parameters (``params.*``).
+
+Built from a ``{name: [low, high]}`` mapping (``task.space``) and validated: every name is a
+CPG parameter, ``low < high``, and both bounds are values :class:`CpgParams` accepts.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+from morti_lab.config import RangeError
+from morti_lab.cpg.params import CpgParams
+
+PAPER_SPACE: dict[str, list[float]] = {
+    "hip_offset": [-5.0, 5.0],
+    "hip_amplitude": [5.0, 20.0],
+    "duty_factor_front": [0.3, 0.6],
+    "duty_factor_hind": [0.3, 0.6],
+    "knee_phase_shift": [-0.2 * math.pi, 0.2 * math.pi],
+    "overswing": [-0.2 * math.pi, 0.2 * math.pi],
+}
+"""The six parameters of III-E with the optimisation ranges of Table S6 (deg, rad, share)."""
+
+
+@dataclass(frozen=True)
+class Dimension:
+    """One optimised CPG parameter and its closed interval, in config units."""
+
+    name: str
+    low: float
+    high: float
+
+    def contains(self, value: float) -> bool:
+        return self.low <= value <= self.high
+
+
+@dataclass(frozen=True)
+class SearchSpace:
+    """Ordered dimensions; points are ``{name: value}`` dicts in this order."""
+
+    dimensions: tuple[Dimension, ...]
+
+    @classmethod
+    def from_config(cls, space: Mapping[str, Sequence[float]], field: str = "space") -> SearchSpace:
+        """Validate ``space`` (``name -> [low, high]``); ``field`` names it in errors."""
+        if not space:
+            raise RangeError(field, dict(space), "must name at least one CPG parameter to optimise")
+        known = [f.name for f in dataclasses.fields(CpgParams)]
+        dimensions = []
+        for name, bounds in space.items():
+            if name not in known:
+                raise RangeError(
+                    f"{field}.{name}",
+                    list(bounds),
+                    f"not a CPG parameter; known: {', '.join(known)}",
+                )
+            if len(bounds) != 2:
+                raise RangeError(f"{field}.{name}", list(bounds), "must be [low, high]")
+            low, high = float(bounds[0]), float(bounds[1])
+            if not low < high:
+                raise RangeError(f"{field}.{name}", [low, high], "needs low < high")
+            for bound in (low, high):
+                try:
+                    CpgParams(**{name: bound})
+                except RangeError as error:
+                    raise RangeError(
+                        f"{field}.{name}", [low, high], f"bound outside params: {error.allowed}"
+                    ) from None
+            dimensions.append(Dimension(name, low, high))
+        return cls(tuple(dimensions))
+
+    @property
+    def names(self) -> list[str]:
+        return [d.name for d in self.dimensions]
+
+    @property
+    def lows(self) -> list[float]:
+        return [d.low for d in self.dimensions]
+
+    @property
+    def highs(self) -> list[float]:
+        return [d.high for d in self.dimensions]
+
+    def to_point(self, values: Sequence[float]) -> dict[str, float]:
+        """``{name: value}`` from values in dimension order, clipped into the box."""
+        return {
+            d.name: min(max(float(v), d.low), d.high)
+            for d, v in zip(self.dimensions, values, strict=True)
+        }
+
+    def to_values(self, point: Mapping[str, float]) -> list[float]:
+        """Values in dimension order from a point; raises ``KeyError`` for a missing name."""
+        return [float(point[name]) for name in self.names]
+
+    def contains(self, point: Mapping[str, float]) -> bool:
+        return all(d.contains(float(point[d.name])) for d in self.dimensions)

@@ -1,0 +1,197 @@
+"""Figures and tables of a campaign from its ``rollouts.csv`` table: Fig. 5a (cost per rollout,
+running and global minimum, failures), Fig. 5b (weighted cost terms), Fig. 6 (normalised torque,
+eq. 1) and Table S6 (best parameters beside the paper's) in Markdown.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from morti_lab.plots.figure import Plotted, pyplot, save_figure
+
+TERMS = ("feedback", "distance", "periodicity", "contact", "pitch")
+"""The weighted cost terms of S24 / Table S3; ``rollouts.csv`` holds them as ``term_<name>``."""
+
+PAPER_TERMS_AT_OPTIMUM = {
+    "distance": 1.67, "pitch": 0.80, "feedback": 0.13, "contact": 0.03, "periodicity": 0.0,
+}
+"""Weighted terms the paper reports for its simulated optimum (Results)."""
+
+TABLE_S6 = (
+    # (parameter, label, unit, paper simulation, paper hardware, paper range)
+    ("hip_offset", "Θ_hipOffset", "°", 0.0, -0.45, "[-5, 5]°"),
+    ("hip_amplitude", "Θ_hipAmplitude", "°", 16.0, 15.0, "[5, 20]°"),
+    ("knee_amplitude", "Θ_kneeAmplitude", "°", 30.0, 30.0, "[30]° (fixed)"),
+    ("knee_phase_shift", "δ_φ,knee", " rad", 0.1, 0.8, "[-0.2π, 0.2π]"),
+    ("overswing", "δ_overSwing", " rad", 0.13, 0.11, "[-0.2π, 0.2π]"),
+    ("duty_factor_front", "D_front", "", 0.56, 0.55, "[0.3, 0.6]"),
+    ("duty_factor_hind", "D_hind", "", 0.56, 0.55, "[0.3, 0.6]"),
+)
+
+
+def failed_mask(rollouts: pd.DataFrame) -> np.ndarray:
+    """Which rows failed; the ``failed`` column may hold booleans, 0/1 or true/false text."""
+    column = rollouts["failed"]
+    if pd.api.types.is_bool_dtype(column) or pd.api.types.is_numeric_dtype(column):
+        return column.fillna(False).astype(bool).to_numpy()
+    return column.astype(str).str.strip().str.lower().isin(("true", "1", "yes")).to_numpy()
+
+
+def succeeded(rollouts: pd.DataFrame) -> pd.DataFrame:
+    """Rows of rollouts that did not fail."""
+    return rollouts[~failed_mask(rollouts)]
+
+
+def term_columns(rollouts: pd.DataFrame) -> dict[str, str]:
+    """Term name -> its column in ``rollouts`` (``term_<name>``, or plain ``<name>``)."""
+    found = {}
+    for column in rollouts.columns:
+        name = column.removeprefix("term_")
+        if name in TERMS and (column.startswith("term_") or name not in found):
+            found[name] = column
+    return {name: found[name] for name in TERMS if name in found}
+
+
+def best_row(rollouts: pd.DataFrame) -> pd.Series | None:
+    """The rollout with the lowest cost among those that did not fail (None if all failed)."""
+    ok = succeeded(rollouts).dropna(subset=["cost"])
+    if ok.empty:
+        return None
+    return ok.loc[ok["cost"].idxmin()]
+
+
+def reward(rollouts: pd.DataFrame, out_dir: Path) -> Plotted:
+    """Fig. 5a: cost J (S24) per rollout, its running minimum, the global minimum (red dot) and
+    the failed rollouts (crosses, at the failure penalty)."""
+    index = rollouts["index"].to_numpy()
+    cost = rollouts["cost"].to_numpy(dtype=float)
+    failed = failed_mask(rollouts)
+    running_min = pd.Series(cost).cummin().ffill().to_numpy()
+    best = best_row(rollouts)
+    series = {
+        "index": index, "cost": cost, "running_min": running_min,
+        "failed_index": index[failed], "failed_cost": cost[failed],
+        "best_index": None if best is None else int(best["index"]),
+        "best_cost": None if best is None else float(best["cost"]),
+    }
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(7.0, 3.6))
+    ax.plot(index[~failed], cost[~failed], "o-", color="tab:blue", markersize=3, linewidth=0.8,
+            label="cost per rollout")
+    ax.step(index, running_min, where="post", color="tab:orange", label="current minimum")
+    if failed.any():
+        ax.plot(index[failed], cost[failed], "x", color="k", label="failed rollout")
+        ax.set_yscale("log")
+    if best is not None:
+        ax.plot([series["best_index"]], [series["best_cost"]], "o", color="red", markersize=8,
+                label=f"global minimum {series['best_cost']:.2f} (rollout {series['best_index']})")
+    ax.set_xlabel("rollout")
+    ax.set_ylabel("cost J")
+    ax.legend(fontsize="small", loc="best")
+    ax.set_title("Cost over the optimisation (cf. Fig. 5a)")
+    return Plotted(save_figure(fig, out_dir, "fig5a_reward"), series)
+
+
+def reward_terms(rollouts: pd.DataFrame, out_dir: Path) -> Plotted:
+    """Fig. 5b: the weighted terms w_j·J_j of the rollouts that did not fail; the paper's values at
+    its simulated optimum are drawn as dashed levels."""
+    ok = succeeded(rollouts)
+    index = ok["index"].to_numpy()
+    terms = {name: ok[column].to_numpy(dtype=float)
+             for name, column in term_columns(rollouts).items()}
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(7.0, 3.6))
+    for name, values in terms.items():
+        (line,) = ax.plot(index, values, linewidth=1, label=name)
+        if name in PAPER_TERMS_AT_OPTIMUM:
+            ax.axhline(PAPER_TERMS_AT_OPTIMUM[name], color=line.get_color(), linestyle="--",
+                       linewidth=0.8)
+    ax.set_xlabel("rollout")
+    ax.set_ylabel("weighted term w_j·J_j")
+    ax.legend(fontsize="small", ncol=3, title="dashed: paper's simulated optimum",
+              title_fontsize="x-small")
+    ax.set_title("Cost terms over the optimisation (cf. Fig. 5b)")
+    series = {"index": index, "terms": terms}
+    return Plotted(save_figure(fig, out_dir, "fig5b_reward_terms"), series)
+
+
+def normalized_torque(rollouts: pd.DataFrame, out_dir: Path, trend_window: int = 10) -> Plotted:
+    """Fig. 6: the normalised torque (eq. 1) of the rollouts that did not fail, with its running
+    mean over ``trend_window`` rollouts."""
+    ok = succeeded(rollouts).dropna(subset=["normalized_torque"])
+    index = ok["index"].to_numpy()
+    torque = ok["normalized_torque"].to_numpy(dtype=float)
+    trend = pd.Series(torque).rolling(trend_window, min_periods=1).mean().to_numpy()
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(7.0, 3.6))
+    ax.plot(index, torque, "o", color="tab:blue", markersize=3, label="rollout")
+    ax.plot(index, trend, color="tab:orange", label=f"running mean of {trend_window}")
+    ax.set_xlabel("rollout")
+    ax.set_ylabel("normalised torque (N m s/m)")
+    ax.legend(fontsize="small")
+    ax.set_title("Normalised torque over the optimisation (cf. Fig. 6)")
+    series = {"index": index, "normalized_torque": torque, "trend": trend}
+    return Plotted(save_figure(fig, out_dir, "fig6_normalized_torque"), series)
+
+
+def table_s6(best: dict[str, float], ranges: dict[str, tuple[float, float]] | None = None) -> str:
+    """Table S6 in Markdown: ``best`` parameters beside the paper's simulation and hardware
+    results and optimisation ranges (and this run's ranges where ``ranges`` gives them)."""
+    ranges = ranges or {}
+    header = ["Parameter", "This run", "Paper (simulation)", "Paper (hardware)", "Paper's range"]
+    if ranges:
+        header.append("This run's range")
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    for name, label, unit, sim, hardware, paper_range in TABLE_S6:
+        row = [f"{label} (`{name}`)", _value(best.get(name), unit), _value(sim, unit),
+               _value(hardware, unit), paper_range]
+        if ranges:
+            low_high = ranges.get(name)
+            row.append("fixed" if low_high is None else
+                       f"[{_number(low_high[0])}, {_number(low_high[1])}]{unit}")
+        lines.append("| " + " | ".join(row) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def summary(rollouts: pd.DataFrame) -> dict[str, float | int | None]:
+    """Campaign figures the paper's Results quote: rollouts, failures, cost statistics and the
+    normalised torque at the start, at the end and at the best rollout."""
+    ok = succeeded(rollouts)
+    cost = ok["cost"].to_numpy(dtype=float)
+    torque = ok["normalized_torque"].to_numpy(dtype=float)
+    best = best_row(rollouts)
+    n_failed = int(len(rollouts) - len(ok))
+    return {
+        "rollouts": int(len(rollouts)), "failed": n_failed,
+        "failed_percent": 100.0 * n_failed / max(len(rollouts), 1),
+        "best_index": None if best is None else int(best["index"]),
+        "best_cost": None if best is None else float(best["cost"]),
+        "worst_cost": _stat(np.max, cost), "mean_cost": _stat(np.mean, cost),
+        "std_cost": _stat(np.std, cost), "median_cost": _stat(np.median, cost),
+        "torque_first": float(torque[0]) if len(torque) else None,
+        "torque_last": float(torque[-1]) if len(torque) else None,
+        "torque_best": None if best is None else float(best["normalized_torque"]),
+        "torque_mean": _stat(np.mean, torque), "torque_std": _stat(np.std, torque),
+        "torque_median": _stat(np.median, torque),
+    }
+
+
+def _stat(fn: object, values: np.ndarray) -> float | None:
+    finite = values[np.isfinite(values)]
+    return float(fn(finite)) if len(finite) else None
+
+
+def _number(value: float) -> str:
+    if abs(value) > 0 and abs(value / math.pi * 5 - round(value / math.pi * 5)) < 1e-9:
+        return f"{value / math.pi:.1f}π"
+    return f"{value:.3g}"
+
+
+def _value(value: float | None, unit: str) -> str:
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return "–"
+    return f"{value:.2f}{unit}"

@@ -1,0 +1,46 @@
+"""Shared figure plumbing: a headless pyplot, saving one figure as PNG and PDF, and the
+:class:`Plotted` record each plotting function returns (files written, arrays drawn).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+FORMATS = ("png", "pdf")
+LEG_COLORS = {"FL": "tab:blue", "FR": "tab:orange", "HL": "tab:green", "HR": "tab:red"}
+"""One colour per leg, as in the paper's Fig. 4b (front left blue, front right orange)."""
+REFLEX_COLORS = {"ltd": "tab:red", "etd": "tab:purple", "eto": "tab:green", "lto": "gold"}
+"""Reflex colours of Fig. 2d / 4b: late touchdown red, early touchdown purple,
+early toe-off green, late toe-off yellow."""
+
+
+@dataclass
+class Plotted:
+    """What a plotting function produced: the files and the data series behind them."""
+
+    paths: list[Path]
+    series: dict[str, Any] = field(default_factory=dict)
+
+
+def pyplot() -> Any:
+    """``matplotlib.pyplot`` on the non-interactive Agg backend (safe without a display)."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=True)
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def save_figure(fig: Any, out_dir: Path, stem: str, dpi: int = 150) -> list[Path]:
+    """Write ``fig`` as ``<stem>.png`` and ``<stem>.pdf`` into ``out_dir`` and close it."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for fmt in FORMATS:
+        path = out_dir / f"{stem}.{fmt}"
+        fig.savefig(path, dpi=dpi, bbox_inches="tight")
+        paths.append(path)
+    pyplot().close(fig)
+    return paths

@@ -1,0 +1,75 @@
+"""The reflex interface (supplement S3): a reflex reads the legs' warped phases and contacts,
+reports its per-leg activity and may decelerate a phase, add knee flexion, switch a hip motor
+off or re-time the knee flexion through the shared :class:`LegState`.
+
+The controller calls :meth:`Reflex.update` once per tick (before the network integrates) and
+:meth:`Reflex.new_cycle` for a leg whose phase wrapped past 2π (the nominal touchdown).
+"""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+
+import numpy as np
+
+TWO_PI = 2.0 * math.pi
+
+
+class LegState:
+    """What the reflexes see and command, as plain per-leg lists (FL, FR, HL, HR).
+
+    Warped phases ϕ (S3): stance [0, π), swing [π, 2π). The desired touchdown lies between
+    ``touchdown_start`` (late swing, 2π + min(δ_overSwing, 0)) and ``touchdown_end`` (early
+    stance, max(δ_overSwing, 0)); the desired toe-off between ``toe_off_start`` =
+    min(π, φ_kneeShift) and ``toe_off_end`` = max(π, φ_kneeShift) (the nominal toe-off π or the
+    knee flexion onset).
+    """
+
+    def __init__(self) -> None:
+        # Inputs, written by the controller (phase and contact every tick, the windows whenever
+        # the parameters move).
+        self.phase = [0.0] * 4  # ϕ, warped phase (rad)
+        self.contact = [False] * 4  # measured foot contact
+        self.touchdown_start = [TWO_PI] * 4  # rad: desired touchdown window opens (late swing)
+        self.touchdown_end = [0.0] * 4  # rad: desired touchdown window closes (early stance)
+        self.toe_off_start = [math.pi] * 4  # rad: desired toe-off opens, min(π, φ_kneeShift)
+        self.toe_off_end = [math.pi] * 4  # rad: desired toe-off closes, max(π, φ_kneeShift)
+        self.knee_phase_shift = [0.0] * 4  # δ_φ,knee (S7), fraction of the swing
+        # Outputs, reset by the controller (phase_rate every tick, the others at each wrap).
+        self.phase_rate = [1.0] * 4  # factor on φ̇ (S16-S17)
+        self.knee_extra = [0.0] * 4  # rad of knee flexion added to Θ_knee,des
+        self.hip_enabled = [True] * 4  # hip motor on
+        self.knee_onset = [math.inf] * 4  # rad: re-timed knee flexion onset (inf: the nominal)
+
+
+class Reflex(ABC):
+    """A contact reflex: per-leg activity in :attr:`active` (bool array (4,), updated in place)."""
+
+    name = ""
+
+    def __init__(self) -> None:
+        self.active = np.zeros(4, dtype=bool)
+        """Which legs the reflex acts on (or measures a mismatch of) this tick."""
+        self._on = [False] * 4
+
+    def reset(self) -> None:
+        """Forget everything (start of a rollout)."""
+        for leg in range(4):
+            self._set(leg, False)
+            self.new_cycle(leg)
+
+    @abstractmethod
+    def update(self, legs: LegState) -> None:
+        """Read ``legs.phase`` and ``legs.contact``; set activity; write the outputs it owns."""
+
+    def new_cycle(self, leg: int) -> None:
+        """Leg ``leg`` wrapped past 2π: its activity of the last cycle ends; subclasses also
+        forget their memory of that cycle."""
+        self._set(leg, False)
+
+    def _set(self, leg: int, on: bool) -> None:
+        """Record the activity of ``leg`` (the array is only written on a change)."""
+        if self._on[leg] is not on:
+            self._on[leg] = on
+            self.active[leg] = on

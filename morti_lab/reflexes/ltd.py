@@ -1,0 +1,64 @@
+"""Late touchdown r_LTD (S3 A, S16-S17): a leg past its desired touchdown without contact waits.
+
+After b consecutive ticks in stance (ϕ ≥ touchdown_end + margin) without contact since the
+last wrap, the leg's phase velocity is scaled by δ_decay^b (u of S17), until contact.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from morti_lab import registry
+from morti_lab.config import check_range
+from morti_lab.reflexes.base import LegState, Reflex
+
+
+@dataclass(frozen=True)
+class LateTouchdownOptions:
+    decay: float = 0.95  # δ_decay (S17): φ̇ is scaled by decay^b after b ticks without contact
+    margin: float = 0.0  # rad of warped phase past the desired touchdown before the leg waits
+
+    def __post_init__(self) -> None:
+        check_range(self, "decay", 0.0, 1.0)
+        check_range(self, "margin", 0.0, math.pi / 2)
+
+
+class LateTouchdown(Reflex):
+    """Phase deceleration while a leg waits for its touchdown (S16-S17)."""
+
+    name = "ltd"
+
+    def __init__(self, options: LateTouchdownOptions) -> None:
+        super().__init__()
+        self.options = options
+        self._decay = options.decay
+        self._margin = options.margin
+        self._touched = [False] * 4
+        self._rate = [1.0] * 4
+
+    def new_cycle(self, leg: int) -> None:
+        self._touched[leg] = False
+        self._rate[leg] = 1.0
+        super().new_cycle(leg)
+
+    def update(self, legs: LegState) -> None:
+        phase, contact, start = legs.phase, legs.contact, legs.touchdown_end
+        touched, rate, on, margin = self._touched, self._rate, self._on, self._margin
+        decay, phase_rate = self._decay, legs.phase_rate
+        for leg in range(4):
+            if contact[leg]:
+                touched[leg] = True
+            elif not touched[leg] and start[leg] + margin <= phase[leg] < math.pi:
+                # δ_decay^b, cut to 0 below 1e-12 (no denormal arithmetic while a leg waits)
+                rate[leg] = rate[leg] * decay if rate[leg] > 1e-12 else 0.0
+                phase_rate[leg] *= rate[leg]
+                if not on[leg]:
+                    self._set(leg, True)
+                continue
+            if on[leg]:
+                self._set(leg, False)
+                rate[leg] = 1.0
+
+
+registry.register("reflex", "ltd", LateTouchdown, schema=LateTouchdownOptions)

@@ -1,0 +1,66 @@
+"""Late toe-off r_LTO (S3 B): contact that persists past the desired toe-off (max(π, φ_kneeShift))
+without the foot having lifted in this swing is measured; the phase deceleration of S17 is an
+option, off by default as in the paper.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from morti_lab import registry
+from morti_lab.config import check_range
+from morti_lab.reflexes.base import LegState, Reflex
+
+
+@dataclass(frozen=True)
+class LateToeOffOptions:
+    decelerate: bool = False  # also slow the phase (S17) while the foot stays down; paper: off
+    decay: float = 0.95  # δ_decay of that deceleration: φ̇ scaled by decay^b after b ticks
+    margin: float = 0.0  # rad past the desired toe-off before lasting contact counts as late
+
+    def __post_init__(self) -> None:
+        check_range(self, "decay", 0.0, 1.0)
+        check_range(self, "margin", 0.0, math.pi / 2)
+
+
+class LateToeOff(Reflex):
+    """Measures (and optionally waits out) a stance that lasts past the desired toe-off."""
+
+    name = "lto"
+
+    def __init__(self, options: LateToeOffOptions) -> None:
+        super().__init__()
+        self.options = options
+        self._decelerate = options.decelerate
+        self._decay = options.decay
+        self._margin = options.margin
+        self._lifted = [False] * 4
+        self._rate = [1.0] * 4
+
+    def new_cycle(self, leg: int) -> None:
+        self._lifted[leg] = False
+        self._rate[leg] = 1.0
+        super().new_cycle(leg)
+
+    def update(self, legs: LegState) -> None:
+        phase, contact, toe_off = legs.phase, legs.contact, legs.toe_off_end
+        lifted, rate, on, margin = self._lifted, self._rate, self._on, self._margin
+        for leg in range(4):
+            if phase[leg] >= math.pi:
+                if not contact[leg]:
+                    lifted[leg] = True
+                elif not lifted[leg] and phase[leg] >= toe_off[leg] + margin:
+                    if self._decelerate:
+                        # δ_decay^b, cut to 0 below 1e-12 (no denormal arithmetic)
+                        rate[leg] = rate[leg] * self._decay if rate[leg] > 1e-12 else 0.0
+                        legs.phase_rate[leg] *= rate[leg]
+                    if not on[leg]:
+                        self._set(leg, True)
+                    continue
+            if on[leg]:
+                self._set(leg, False)
+                rate[leg] = 1.0
+
+
+registry.register("reflex", "lto", LateToeOff, schema=LateToeOffOptions)

@@ -1,0 +1,62 @@
+"""Per-tick recording of a rollout into preallocated arrays, turned into a :class:`Trace`.
+
+One row per control tick in the column order of :func:`morti_lab.results.trace.trace_columns`;
+the tick loop stores radians and the trace converts angle columns to degrees once at the end.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from morti_lab.results.trace import REFLEXES, Trace, trace_columns
+
+ANGLE_COLUMNS = ("pitch", "hip_des", "hip", "knee_des", "knee")
+"""Columns recorded in radians and written in degrees."""
+
+
+class Recorder:
+    """Stores ``capacity`` ticks of (observation, controller state); ``trace()`` returns them."""
+
+    def __init__(self, capacity: int, reflexes: tuple[str, ...] = REFLEXES) -> None:
+        self.reflexes = reflexes
+        self.columns = trace_columns(reflexes)
+        self._rows = np.zeros((capacity, len(self.columns)))
+        self._count = 0
+
+    def clear(self) -> None:
+        self._count = 0
+
+    def __len__(self) -> int:
+        return self._count
+
+    def record(self, obs: Any, controller: Any) -> None:
+        """Append one tick: ``obs`` an Observation, ``controller`` with ``phase``, ``hip_des``,
+        ``knee_des`` and ``reflex_active`` (arrays over the legs)."""
+        row = self._rows[self._count]
+        row[0] = obs.time
+        row[1] = obs.body_x
+        row[2] = obs.body_z
+        row[3] = obs.body_pitch
+        active = controller.reflex_active
+        # The order of PER_LEG_COLUMNS in morti_lab.results.trace, then the reflexes.
+        np.concatenate(
+            (controller.phase, obs.contact, controller.hip_des, obs.hip_angle,
+             controller.knee_des, obs.knee_angle, obs.hip_torque, obs.knee_torque,
+             *[active[name] for name in self.reflexes]),
+            out=row[4:],
+        )
+        self._count += 1
+
+    def trace(self, meta: dict[str, float] | None = None) -> Trace:
+        """The recorded ticks as a :class:`Trace` (angles in degrees, phases in radians)."""
+        rows = self._rows[: self._count]
+        columns = {name: rows[:, i].copy() for i, name in enumerate(self.columns)}
+        degrees = 180.0 / math.pi
+        for name in self.columns:
+            if name == "pitch" or name.rsplit("_", 1)[0] in ANGLE_COLUMNS:
+                columns[name] *= degrees
+        return Trace(columns, dict(meta or {}))
+

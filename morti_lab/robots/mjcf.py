@@ -1,0 +1,178 @@
+"""The MJCF (MuJoCo XML) of Morti on its sagittal rail, generated from a :class:`RobotModel`.
+
+Names the backend relies on: joints ``rail_x``, ``rail_z``, ``pitch`` and ``<leg>_hip``,
+``<leg>_knee``, ``<leg>_ankle``; actuators ``<leg>_hip_motor``, ``<leg>_knee_motor`` (control =
+motor current in A); touch sensors ``<leg>_foot_touch``; tendons ``<leg>_biarticular``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable
+from dataclasses import dataclass
+
+from morti_lab.robots.morti import RobotModel, Segment
+
+# Hinge axes that make the model's angles follow the project's conventions (module docstring of
+# morti_lab.robots.morti). A MuJoCo hinge about +y turns a downward segment backward.
+HIP_AXIS = "0 -1 0"
+KNEE_AXIS = "0 1 0"
+ANKLE_AXIS = "0 -1 0"
+PITCH_AXIS = "0 -1 0"
+
+FLOOR_BITS = 'contype="1" conaffinity="1"'
+COLLIDER_BITS = 'contype="1" conaffinity="0"'  # collides with the floor only
+VISUAL_BITS = 'contype="0" conaffinity="0" group="1"'
+
+
+@dataclass(frozen=True)
+class PhysicsSettings:
+    """Simulator settings that go into ``<option>`` and the contact parameters."""
+
+    timestep: float = 0.001
+    integrator: str = "implicitfast"
+    solver: str = "Newton"
+    iterations: int = 20
+    ls_iterations: int = 10
+    cone: str = "pyramidal"
+    contact_solref: tuple[float, float] = (0.005, 1.0)
+    contact_solimp: tuple[float, float, float] = (0.9, 0.95, 0.001)
+    limit_solref: tuple[float, float] = (0.005, 1.0)
+
+
+def morti_mjcf(robot: RobotModel, physics: PhysicsSettings | None = None) -> str:
+    """The MJCF string of Morti on the rail, with a flat floor."""
+    physics = physics or PhysicsSettings()
+    body = robot.options.body
+    legs = "\n".join(_leg_xml(robot, i) for i in range(4))
+    tendons = "\n".join(_tendon_xml(robot, leg) for leg in robot.legs)
+    actuators = _actuators_xml(robot)
+    sensors = "\n".join(
+        f'    <touch name="{leg}_foot_touch" site="{leg}_foot_site"/>' for leg in robot.legs
+    )
+    return f"""<mujoco model="morti">
+  <compiler angle="radian" autolimits="true"/>
+  <option timestep="{physics.timestep}" integrator="{physics.integrator}"
+          solver="{physics.solver}" iterations="{physics.iterations}"
+          ls_iterations="{physics.ls_iterations}" cone="{physics.cone}" gravity="0 0 -9.81">
+    <flag energy="disable"/>
+  </option>
+  <size memory="1M"/>
+  <default>
+    <geom solref="{_join(physics.contact_solref)}" solimp="{_join(physics.contact_solimp)}"
+          friction="{robot.options.foot.friction} 0.005 0.0001" condim="3"/>
+    <joint solreflimit="{_join(physics.limit_solref)}"/>
+  </default>
+  <worldbody>
+    <geom name="floor" type="plane" size="0 0 0.1" {FLOOR_BITS}/>
+    <body name="torso" pos="0 0 0">
+      <joint name="rail_x" type="slide" axis="1 0 0" damping="0"/>
+      <joint name="rail_z" type="slide" axis="0 0 1" damping="0"/>
+      <joint name="pitch" type="hinge" axis="{PITCH_AXIS}" damping="0"/>
+      <inertial pos="0 0 0" mass="{body.mass}" diaginertia="{_body_inertia(robot)}"/>
+      <geom name="torso_box" type="box" size="{_join((body.length / 2 + 0.02,
+                                                        body.width / 2, body.thickness / 2))}"
+            pos="0 0 {body.hip_height}" mass="0" {COLLIDER_BITS}/>
+{legs}
+    </body>
+  </worldbody>
+  <tendon>
+{tendons}
+  </tendon>
+  <actuator>
+{actuators}
+  </actuator>
+  <sensor>
+{sensors}
+  </sensor>
+</mujoco>
+"""
+
+
+def _leg_xml(robot: RobotModel, index: int) -> str:
+    leg = robot.legs[index]
+    femur, shank, foot = robot.segments
+    options = robot.options
+    motors = options.motors
+    hip = robot.hip_positions[index]
+    damping = motors.joint_damping
+    knee_max = math.radians(options.leg.knee_max)
+    ankle_max = math.radians(options.leg.ankle_max)
+    radius = options.foot.dome_radius
+    tip = _point(foot, foot.length)
+    return f"""      <body name="{leg}_femur" pos="{_join(hip)}">
+        <joint name="{leg}_hip" type="hinge" axis="{HIP_AXIS}" damping="{damping}"
+               armature="{motors.hip_armature}"/>
+{_segment_xml(leg, femur)}
+        <body name="{leg}_shank" pos="{_join(_point(femur, femur.length))}">
+          <joint name="{leg}_knee" type="hinge" axis="{KNEE_AXIS}" range="0 {knee_max}"
+                 damping="{damping}" armature="{motors.knee_armature}"
+                 stiffness="{robot.knee_spring_stiffness}" springref="{robot.knee_spring_rest}"/>
+{_segment_xml(leg, shank)}
+          <body name="{leg}_foot" pos="{_join(_point(shank, shank.length))}">
+            <joint name="{leg}_ankle" type="hinge" axis="{ANKLE_AXIS}"
+                   range="{-ankle_max} {ankle_max}" damping="{damping}"/>
+{_segment_xml(leg, foot)}
+            <geom name="{leg}_dome" type="sphere" size="{radius}" pos="{_join(tip)}" mass="0"
+                  {COLLIDER_BITS}/>
+            <site name="{leg}_foot_site" type="sphere" size="{2.5 * radius}" pos="{_join(tip)}"/>
+          </body>
+        </body>
+      </body>"""
+
+
+def _segment_xml(leg: str, segment: Segment) -> str:
+    middle = _point(segment, segment.length / 2)
+    end = _point(segment, segment.length)
+    inertia = max(segment.inertia, 1e-7)
+    return (
+        f'        <inertial pos="{_join(middle)}" mass="{segment.mass}" '
+        f'diaginertia="{inertia} {inertia} 1e-7"/>\n'
+        f'        <geom name="{leg}_{segment.name}" type="capsule" size="0.006" '
+        f'fromto="0 0 0 {_join(end)}" mass="0" {VISUAL_BITS}/>'
+    )
+
+
+def _tendon_xml(robot: RobotModel, leg: str) -> str:
+    """The biarticular spring: length = ankle - knee, relaxed at zero; the parallel mechanism's
+    hard stop keeps it at or above ``ankle_stop``."""
+    stop = math.radians(robot.options.leg.ankle_stop)
+    return (
+        f'    <fixed name="{leg}_biarticular" stiffness="{robot.biarticular_stiffness}" '
+        f'springlength="0" range="{stop} {math.pi}">\n'
+        f'      <joint joint="{leg}_ankle" coef="1"/>\n'
+        f'      <joint joint="{leg}_knee" coef="-1"/>\n'
+        f'    </fixed>'
+    )
+
+
+def _actuators_xml(robot: RobotModel) -> str:
+    """The four hip motors, then the four knee motors (control = motor current, A)."""
+    motors = robot.options.motors
+    hips = [
+        f'    <motor name="{leg}_hip_motor" joint="{leg}_hip" gear="{robot.hip_torque_gain}" '
+        f'ctrlrange="{-motors.hip_max_current} {motors.hip_max_current}"/>'
+        for leg in robot.legs
+    ]
+    knees = [
+        f'    <motor name="{leg}_knee_motor" joint="{leg}_knee" gear="{robot.knee_torque_gain}" '
+        f'ctrlrange="0 {motors.knee_max_current}"/>'
+        for leg in robot.legs
+    ]
+    return "\n".join(hips + knees)
+
+
+def _point(segment: Segment, distance: float) -> tuple[float, float, float]:
+    dx, dz = segment.direction
+    return (distance * dx, 0.0, distance * dz)
+
+
+def _body_inertia(robot: RobotModel) -> str:
+    """Roll (a box's; the rail holds it), pitch (configured) and yaw (as pitch)."""
+    body = robot.options.body
+    roll = body.mass * (body.width**2 + body.thickness**2) / 12.0
+    return _join((roll, body.pitch_inertia, body.pitch_inertia))
+
+
+def _join(values: Iterable[float]) -> str:
+    return " ".join(f"{float(v):.9g}" for v in values)

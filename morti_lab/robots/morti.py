@@ -1,0 +1,263 @@
+"""Morti's parameters (Table S1 plus documented modelling choices) and the backend-neutral
+:class:`RobotModel` built from them: segment geometry, masses and inertias, springs, motors,
+joint limits and the FootTile contact model. Simulators generate their model files from it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from morti_lab import LEGS, registry
+from morti_lab.config import RangeError, check_range
+
+
+@dataclass(frozen=True)
+class BodyConfig:
+    length: float = 0.35  # m, shoulder-hip distance (Table S1)
+    width: float = 0.12  # m, shoulder-shoulder distance (Table S1)
+    thickness: float = 0.03  # m, height of the body's collision box
+    mass: float = 2.4  # kg, body with motors, electronics and rail carriage
+    pitch_inertia: float = 0.04  # kg m^2, body inertia about the pitch axis through its COM
+    hip_height: float = 0.0  # m, hip axes above the body's COM
+
+    def __post_init__(self) -> None:
+        for name in ("length", "width", "thickness", "mass", "pitch_inertia"):
+            check_range(self, name, 1e-6, None)
+
+
+@dataclass(frozen=True)
+class LegConfig:
+    femur_length: float = 0.13  # m, hip to knee
+    shank_length: float = 0.15  # m, knee to ankle
+    foot_length: float = 0.128  # m, ankle to the FootTile dome's centre
+    femur_mass: float = 0.15  # kg
+    shank_mass: float = 0.10  # kg
+    foot_mass: float = 0.05  # kg
+    femur_angle: float = 20.0  # deg, femur forward of vertical at zero hip and knee angles
+    knee_max: float = 100.0  # deg, knee flexion limit (the extension stop is at 0)
+    ankle_max: float = 100.0  # deg, ankle flexion limit relative to the shank
+    ankle_stop: float = 0.0  # deg, least foot flexion relative to the parallel mechanism
+
+    def __post_init__(self) -> None:
+        for name in ("femur_length", "shank_length", "foot_length"):
+            check_range(self, name, 1e-3, 1.0)
+        for name in ("femur_mass", "shank_mass", "foot_mass"):
+            check_range(self, name, 1e-4, None)
+        check_range(self, "femur_angle", 0.0, 60.0)
+        check_range(self, "knee_max", 10.0, 170.0)
+        check_range(self, "ankle_max", 10.0, 170.0)
+        check_range(self, "ankle_stop", -30.0, 30.0)
+        reach = self.shank_length / (self.femur_length + self.foot_length)
+        if math.sin(math.radians(self.femur_angle)) > reach:
+            raise RangeError(
+                "femur_angle", self.femur_angle,
+                f"too large: the toe cannot reach below the hip (sin must be <= {reach:.3f})",
+            )
+
+    @property
+    def length(self) -> float:
+        """Total leg length (Table S1: 408 mm)."""
+        return self.femur_length + self.shank_length + self.foot_length
+
+    @property
+    def mass(self) -> float:
+        return self.femur_mass + self.shank_mass + self.foot_mass
+
+
+@dataclass(frozen=True)
+class SpringConfig:
+    knee_stiffness: float = 10.89  # N/mm, monoarticular knee spring (Table S1)
+    knee_cam_radius: float = 0.030  # m, knee cam radius (Table S1)
+    biarticular_stiffness: float = 9.8  # N/mm, biarticular spring (Table S1)
+    biarticular_lever: float = 0.025  # m, moment arm of the biarticular spring at knee and ankle
+    knee_preload: float = 0.0  # deg, knee spring rest angle below the extension stop
+
+    def __post_init__(self) -> None:
+        for name in ("knee_stiffness", "knee_cam_radius", "biarticular_stiffness",
+                     "biarticular_lever"):
+            check_range(self, name, 0.0, None)
+        check_range(self, "knee_preload", 0.0, 45.0)
+
+
+@dataclass(frozen=True)
+class MotorConfig:
+    torque_constant: float = 0.083  # N m/A, MN7005 KV115 outrunner (60 / (2π·115))
+    hip_gear: float = 5.0  # hip planetary gearbox ratio 1:5 (Table S1)
+    knee_gear: float = 12.0  # knee cable drive ratio 1:12 (Table S1)
+    hip_max_torque: float = 6.2  # N m at the hip joint (Table S1)
+    knee_max_torque: float = 14.9  # N m at the knee joint (Table S1)
+    hip_armature: float = 0.001  # kg m^2, rotor inertia reflected through the hip gear
+    knee_armature: float = 0.002  # kg m^2, rotor and cable inertia reflected to the knee
+    joint_damping: float = 0.02  # N m s/rad, viscous friction of every leg joint
+
+    def __post_init__(self) -> None:
+        for name in ("torque_constant", "hip_gear", "knee_gear", "hip_max_torque",
+                     "knee_max_torque"):
+            check_range(self, name, 1e-6, None)
+        for name in ("hip_armature", "knee_armature", "joint_damping"):
+            check_range(self, name, 0.0, None)
+
+    @property
+    def hip_max_current(self) -> float:
+        """A: the current limit that gives the hip torque limit."""
+        return self.hip_max_torque / (self.torque_constant * self.hip_gear)
+
+    @property
+    def knee_max_current(self) -> float:
+        return self.knee_max_torque / (self.torque_constant * self.knee_gear)
+
+
+@dataclass(frozen=True)
+class FootConfig:
+    dome_radius: float = 0.005  # m, FootTile dome radius (10 mm diameter, Table S1)
+    friction: float = 0.9  # sliding friction coefficient, Vytaflex dome on the treadmill belt
+    idle_pressure: float = 98.7  # kPa, FootTile reading without contact (98.5-99 kPa, S1)
+    pressure_gain: float = 2.0  # kPa/N, FootTile pressure rise per newton of normal force
+    contact_threshold: float = 100.0  # kPa, contact when the pressure is above this (S1)
+    pressure_time_constant: float = 0.01  # s, first-order lag of the dome's pressure response
+
+    def __post_init__(self) -> None:
+        check_range(self, "dome_radius", 1e-4, 0.05)
+        check_range(self, "friction", 0.0, 5.0)
+        check_range(self, "pressure_gain", 1e-6, None)
+        check_range(self, "pressure_time_constant", 0.0, 1.0)
+        if self.contact_threshold <= self.idle_pressure:
+            raise RangeError("contact_threshold", self.contact_threshold,
+                             f"must be above idle_pressure ({self.idle_pressure} kPa)")
+
+
+@dataclass(frozen=True)
+class InitialPose:
+    hip: float = 0.0  # deg, hip angle of every leg at reset
+    knee: float = 5.0  # deg, knee flexion of every leg at reset
+    drop: float = 0.002  # m, toes above the ground at reset
+    perturbation: float = 0.0  # deg, std of a seeded random hip-angle perturbation at reset
+
+    def __post_init__(self) -> None:
+        check_range(self, "hip", -45.0, 45.0)
+        check_range(self, "knee", 0.0, 90.0)
+        check_range(self, "drop", 0.0, 0.1)
+        check_range(self, "perturbation", 0.0, 10.0)
+
+
+@dataclass(frozen=True)
+class MortiOptions:
+    """The ``robot`` section for Morti: every length, mass, spring, motor and limit."""
+
+    body: BodyConfig = field(default_factory=BodyConfig)  # carbon-fibre body
+    leg: LegConfig = field(default_factory=LegConfig)  # one biarticular leg (all four equal)
+    springs: SpringConfig = field(default_factory=SpringConfig)  # knee and biarticular springs
+    motors: MotorConfig = field(default_factory=MotorConfig)  # hip and knee drives
+    foot: FootConfig = field(default_factory=FootConfig)  # FootTile domes and contact sensing
+    initial: InitialPose = field(default_factory=InitialPose)  # standing pose at reset
+
+
+@dataclass(frozen=True)
+class Segment:
+    """A rigid leg segment: ``direction`` is its unit vector (x forward, z up) at zero angles."""
+
+    name: str
+    length: float
+    mass: float
+    direction: tuple[float, float]
+
+    @property
+    def inertia(self) -> float:
+        """Pitch-axis inertia about its centre, a slender rod."""
+        return self.mass * self.length**2 / 12.0
+
+
+@dataclass(frozen=True)
+class RobotModel:
+    """Everything a backend needs to build Morti, in SI units and radians.
+
+    Joint conventions: a positive hip angle swings the leg forward, a positive knee angle
+    flexes the knee, a positive ankle angle flexes the foot toward the shank. The biarticular
+    spring's deflection is ``ankle - knee`` (zero when the foot is parallel to the femur).
+    """
+
+    options: MortiOptions
+    segments: tuple[Segment, Segment, Segment]
+    hip_positions: np.ndarray
+    """(4, 3) hip positions in the body frame (x forward, y left, z up), legs in LEGS order."""
+
+    @property
+    def legs(self) -> tuple[str, ...]:
+        return LEGS
+
+    @property
+    def total_mass(self) -> float:
+        return self.options.body.mass + 4 * self.options.leg.mass
+
+    @property
+    def knee_spring_stiffness(self) -> float:
+        """N m/rad: k·r² of the knee spring on its cam."""
+        s = self.options.springs
+        return s.knee_stiffness * 1000.0 * s.knee_cam_radius**2
+
+    @property
+    def biarticular_stiffness(self) -> float:
+        """N m/rad per rad of ``ankle - knee``: k·r² of the biarticular spring on its lever."""
+        s = self.options.springs
+        return s.biarticular_stiffness * 1000.0 * s.biarticular_lever**2
+
+    @property
+    def knee_spring_rest(self) -> float:
+        """rad: knee angle at which the knee spring is relaxed (≤ 0, the extension stop)."""
+        return -math.radians(self.options.springs.knee_preload)
+
+    @property
+    def hip_torque_gain(self) -> float:
+        """N m/A at the hip joint: k_t · gear."""
+        return self.options.motors.torque_constant * self.options.motors.hip_gear
+
+    @property
+    def knee_torque_gain(self) -> float:
+        return self.options.motors.torque_constant * self.options.motors.knee_gear
+
+    @property
+    def standing_height(self) -> float:
+        """m: hip height above the ground with all joints at zero (toe below the hip)."""
+        reach = sum(-seg.length * seg.direction[1] for seg in self.segments)
+        return reach + self.options.foot.dome_radius
+
+    def toe_position(self, hip: float, knee: float, ankle: float) -> tuple[float, float]:
+        """(x, z) of the dome centre relative to the hip axis, for joint angles in rad."""
+        femur, shank, foot = self.segments
+        absolute = (hip, hip - knee, hip - knee + ankle)
+        x = z = 0.0
+        for seg, angle in zip((femur, shank, foot), absolute, strict=True):
+            dx, dz = seg.direction
+            c, s = math.cos(angle), math.sin(angle)
+            x += seg.length * (c * dx - s * dz)
+            z += seg.length * (s * dx + c * dz)
+        return x, z
+
+
+def build_morti(options: MortiOptions) -> RobotModel:
+    """The :class:`RobotModel` of Morti from its validated options."""
+    leg = options.leg
+    femur_angle = math.radians(leg.femur_angle)
+    # The shank leans back just enough that the toe lies below the hip at zero angles.
+    shank_angle = math.asin((leg.femur_length + leg.foot_length) * math.sin(femur_angle)
+                            / leg.shank_length)
+    forward = (math.sin(femur_angle), -math.cos(femur_angle))
+    backward = (-math.sin(shank_angle), -math.cos(shank_angle))
+    segments = (
+        Segment("femur", leg.femur_length, leg.femur_mass, forward),
+        Segment("shank", leg.shank_length, leg.shank_mass, backward),
+        Segment("foot", leg.foot_length, leg.foot_mass, forward),
+    )
+    half_length, half_width = options.body.length / 2, options.body.width / 2
+    z = options.body.hip_height
+    hips = np.array([
+        [half_length, half_width, z], [half_length, -half_width, z],
+        [-half_length, half_width, z], [-half_length, -half_width, z],
+    ])
+    return RobotModel(options=options, segments=segments, hip_positions=hips)
+
+
+registry.register("robot", "morti", build_morti, schema=MortiOptions)

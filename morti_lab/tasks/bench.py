@@ -1,0 +1,144 @@
+"""``task=bench``: how fast a rollout runs. Times the rollout loop (backend, controller,
+recorder), the bare physics of the same model replaying the same motor currents, and the
+controller alone; writes bench.json (a benchmark: it prints figures, it asserts nothing).
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from morti_lab import registry
+from morti_lab.config import build, check_range, to_container
+from morti_lab.cpg.params import CpgParams
+from morti_lab.tasks.rollout import clear_cache, make_controller, setup_for, simulate
+from morti_lab.tasks.spec import RunSpec
+
+BENCH_FILE = "bench.json"
+
+
+@dataclass(frozen=True)
+class BenchOptions:
+    entrainment_s: float = 10.0  # s, entrainment part of the timed rollout
+    evaluation_s: float = 10.0  # s, evaluated part of the timed rollout
+    repeats: int = 3  # timed repetitions of each measurement; the fastest is reported
+
+    def __post_init__(self) -> None:
+        check_range(self, "entrainment_s", 0.0, 600.0)
+        check_range(self, "evaluation_s", 0.01, 600.0)
+        check_range(self, "repeats", 1, 100)
+
+
+@dataclass
+class BenchResult:
+    backend: str  # the backend's name
+    simulated_s: float  # simulated seconds of one rollout
+    ticks: int  # control ticks of one rollout
+    rollout_wall_s: float  # wall seconds of the rollout loop (backend + controller + recorder)
+    physics_only_wall_s: float  # wall seconds of the bare physics for the same ticks
+    realtime_factor: float  # simulated s / rollout wall s
+    overhead_ratio: float  # rollout wall / physics-only wall
+    rollout_cpu_s: float  # CPU seconds of the rollout loop (steadier than wall on a busy machine)
+    physics_only_cpu_s: float  # CPU seconds of the bare physics
+    controller_tick_us: float  # µs per controller call (instrumented pass)
+    backend_step_us: float  # µs per backend step, physics and its glue (instrumented pass)
+    recorder_tick_us: float  # µs per recorded tick (instrumented pass)
+
+
+def measure(cfg: dict[str, Any], seed: int, repeats: int) -> BenchResult:
+    """Time one rollout of ``cfg`` and its parts, each the fastest of ``repeats``."""
+    setup = setup_for(cfg)
+    cpg = build(CpgParams, dict(cfg["params"]), "params")
+    backend = setup.backend
+    controls, parts = _profile_parts(setup, cpg, seed)
+    rollout_times, physics_times = [], []
+    for _ in range(repeats):  # interleaved, so that all see the same machine load
+        rollout_times.append(_timed(lambda: _run_rollout(setup, cpg, seed)))
+        physics_times.append(_timed(lambda: _run_physics(backend, controls, seed)))
+        again = _profile_parts(setup, cpg, seed)[1]
+        parts = {name: min(spent, again[name]) for name, spent in parts.items()}
+    (rollout_wall, rollout_cpu), (physics_wall, physics_cpu) = (
+        (min(t[0] for t in times), min(t[1] for t in times))
+        for times in (rollout_times, physics_times)
+    )
+    ticks = len(controls)
+    simulated = ticks * backend.control_dt
+    return BenchResult(
+        backend=setup.spec.backend.name,
+        simulated_s=simulated,
+        ticks=ticks,
+        rollout_wall_s=rollout_wall,
+        physics_only_wall_s=physics_wall,
+        realtime_factor=simulated / rollout_wall,
+        overhead_ratio=rollout_wall / physics_wall,
+        rollout_cpu_s=rollout_cpu,
+        physics_only_cpu_s=physics_cpu,
+        controller_tick_us=1e6 * parts["controller"] / ticks,
+        backend_step_us=1e6 * parts["backend"] / ticks,
+        recorder_tick_us=1e6 * parts["recorder"] / ticks,
+    )
+
+
+def _timed(work: Callable[[], None]) -> tuple[float, float]:
+    """(wall s, CPU s) of ``work()``."""
+    wall, cpu = time.perf_counter(), time.process_time()
+    work()
+    return time.perf_counter() - wall, time.process_time() - cpu
+
+
+def _run_rollout(setup: Any, cpg: CpgParams, seed: int) -> None:
+    simulate(setup, make_controller(setup, cpg), seed, cpg.frequency)
+
+
+def _profile_parts(setup: Any, cpg: CpgParams, seed: int) -> tuple[np.ndarray, dict[str, float]]:
+    """One instrumented rollout without the fall stop: the applied controls of every tick and
+    the seconds spent in controller, backend and recorder."""
+    backend, recorder = setup.backend, setup.recorder
+    controller = make_controller(setup, cpg)
+    recorder.clear()
+    obs = backend.reset(seed)
+    controller.reset(seed)
+    controls = np.zeros((setup.ticks, len(backend.applied_controls())))
+    clock = time.perf_counter
+    spent = {"controller": 0.0, "backend": 0.0, "recorder": 0.0}
+    for tick in range(setup.ticks):
+        t0 = clock()
+        command = controller(obs)
+        t1 = clock()
+        obs = backend.step(command)
+        t2 = clock()
+        recorder.record(obs, controller)
+        t3 = clock()
+        spent["controller"] += t1 - t0
+        spent["backend"] += t2 - t1
+        spent["recorder"] += t3 - t2
+        controls[tick] = backend.applied_controls()
+        if obs.diverged:
+            return controls[:tick], spent
+    return controls, spent
+
+
+def _run_physics(backend: Any, controls: np.ndarray, seed: int) -> None:
+    backend.reset(seed)
+    backend.replay_physics(controls)
+
+
+@registry.register("task", "bench", schema=BenchOptions)
+def run_bench(spec: RunSpec, cfg: Any, run_dir: Path) -> None:
+    """Time a rollout, the bare physics and the controller; write bench.json."""
+    options: BenchOptions = spec.task.options
+    plain = {k: v for k, v in to_container(cfg).items() if k != "hydra"}
+    try:
+        result = measure(plain, spec.seed, options.repeats)
+    finally:
+        clear_cache()
+    run_dir.mkdir(parents=True, exist_ok=True)
+    (run_dir / BENCH_FILE).write_text(json.dumps(asdict(result), indent=2) + "\n")
+    for name, value in asdict(result).items():
+        print(f"{name}: {value:.4g}" if isinstance(value, float) else f"{name}: {value}")

@@ -1,0 +1,235 @@
+"""``task=compare task.sweep=<dir>``: the table of a finished multirun and, for campaigns, best
+cost against rollouts per choice (seeds as a band around their median), with convergence figures
+per choice: median best cost, median rollouts to come within ``tolerance`` of the final best,
+median wall time. Writes summary.csv, comparison.csv and best_cost_vs_rollouts.png/.pdf there.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from morti_lab import registry
+from morti_lab.config import RangeError, check_choice, check_range
+from morti_lab.results import summary
+
+ROLLOUTS_FILE = "rollouts.csv"
+COMPARISON_FILE = "comparison.csv"
+FIGURE_STEM = "best_cost_vs_rollouts"
+BANDS = ("minmax", "quartiles")
+TABLE_FIGURES = (
+    "best_cost", "cost", "failed", "distance_m", "normalized_torque", "wall_time_s",
+    "job_wall_time_s",
+)
+"""Figures the printed table shows beside the overrides (all of them are in summary.csv)."""
+ROLLOUT_FIGURES = ("distance_m", "normalized_torque")
+"""Rollout figures whose median per choice the comparison adds where the jobs have them."""
+
+
+@dataclass(frozen=True)
+class CompareOptions:
+    sweep: str = "???"  # the multirun's sweep directory: the folder that holds its job folders
+    tolerance: float = 0.05  # converged once the best is within this share of the final best
+    band: str = "minmax"  # seeds' spread around the median: minmax or quartiles (25-75 %)
+    repeat_keys: tuple[str, ...] = ("seed",)  # overrides that repeat a choice (drawn as its band)
+
+    def __post_init__(self) -> None:
+        check_range(self, "tolerance", 0.0, 1.0)
+        check_choice(self, "band", BANDS)
+        if self.sweep in ("", "???"):
+            raise RangeError("sweep", self.sweep, "missing: set it to a multirun's sweep directory")
+        if not Path(self.sweep).is_dir():
+            raise RangeError("sweep", self.sweep, "no such directory")
+        if not summary.find_job_dirs(Path(self.sweep)):
+            raise RangeError("sweep", self.sweep, "holds no Hydra jobs (no */.hydra or job.json)")
+
+
+@dataclass
+class Choice:
+    """The jobs of one choice (same overrides apart from the repeat keys)."""
+
+    label: str
+    rows: list[summary.JobRow]
+    curves: list[np.ndarray | None]
+    """Per row: the running minimum of its campaign's cost per rollout (None: no rollouts.csv)."""
+
+    @property
+    def campaign_curves(self) -> list[np.ndarray]:
+        return [curve for curve in self.curves if curve is not None]
+
+
+def running_best(rollouts_csv: Path) -> np.ndarray:
+    """Best cost so far after each rollout, in rollout order (``index`` column where present)."""
+    table = pd.read_csv(rollouts_csv)
+    if "index" in table:
+        table = table.sort_values("index")
+    costs = pd.to_numeric(table["cost"], errors="coerce").astype(float)
+    return costs.cummin().ffill().to_numpy()
+
+
+def rollouts_to_converge(curve: np.ndarray, tolerance: float) -> int | None:
+    """Rollouts until the running best is within ``tolerance`` (share) of the final best."""
+    finite = np.isfinite(curve)
+    if not finite.any():
+        return None
+    final = curve[finite][-1]
+    reached = np.nonzero(finite & (curve <= final + tolerance * abs(final)))[0]
+    return int(reached[0]) + 1
+
+
+def group_choices(rows: list[summary.JobRow], repeat_keys: tuple[str, ...]) -> list[Choice]:
+    """Jobs grouped by the overrides that differ between jobs, repeat keys left out."""
+    keys = [k for k in _override_keys(rows) if k not in repeat_keys and _varies(rows, k)]
+    groups: dict[str, list[summary.JobRow]] = {}
+    for row in rows:
+        label = " ".join(f"{k}={row.overrides.get(k, '')}" for k in keys) or "all jobs"
+        groups.setdefault(label, []).append(row)
+    return [
+        Choice(label, members, [_curve(row) for row in members])
+        for label, members in groups.items()
+    ]
+
+
+def convergence(choices: list[Choice], tolerance: float) -> pd.DataFrame:
+    """One row per choice: jobs, median best cost, median rollouts to converge, median wall time
+    (and medians of :data:`ROLLOUT_FIGURES` for rollout jobs)."""
+    records = []
+    for choice in choices:
+        best = [_best(row, curve) for row, curve in zip(choice.rows, choice.curves, strict=True)]
+        steps = [rollouts_to_converge(curve, tolerance) for curve in choice.campaign_curves]
+        wall = [_wall_time(row) for row in choice.rows]
+        records.append({
+            "choice": choice.label,
+            "jobs": len(choice.rows),
+            "failed_jobs": sum(row.status == "failed" for row in choice.rows),
+            "median_best_cost": _median(best),
+            f"median_rollouts_to_{round(100 * tolerance)}pct": _median(steps),
+            "median_wall_time_s": _median(wall),
+            **{
+                f"median_{name}": _median([_number(row.figures.get(name)) for row in choice.rows])
+                for name in ROLLOUT_FIGURES
+                if any(name in row.figures for row in choice.rows)
+            },
+        })
+    return pd.DataFrame.from_records(records)
+
+
+def verdict(table: pd.DataFrame) -> list[str]:
+    """Which choice reaches the lowest median best cost, and which converges in fewest rollouts
+    (every tied choice is named)."""
+    steps = next((c for c in table.columns if c.startswith("median_rollouts_to_")), None)
+    lines = []
+    for column, what in (("median_best_cost", "lowest median best cost"),
+                         (steps, "fewest rollouts to converge")):
+        if len(table) < 2 or column is None or table[column].isna().all():
+            continue
+        lowest = table[column].min()
+        tied = table.loc[np.isclose(table[column], lowest), "choice"]
+        lines.append(f"{what}: {', '.join(tied)} ({lowest:.4g})")
+    return lines
+
+
+def plot_best_cost(choices: list[Choice], band: str, out_dir: Path) -> list[Path]:
+    """Best cost against rollouts, one median line per choice with its seeds' band."""
+    from morti_lab.plots.figure import pyplot, save_figure
+
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(6.0, 4.0))
+    for choice in choices:
+        curves = choice.campaign_curves
+        if not curves:
+            continue
+        length = min(len(c) for c in curves)
+        stack = np.vstack([c[:length] for c in curves])
+        x = np.arange(1, length + 1)
+        low, high = (
+            (stack.min(axis=0), stack.max(axis=0))
+            if band == "minmax"
+            else (np.quantile(stack, 0.25, axis=0), np.quantile(stack, 0.75, axis=0))
+        )
+        label = f"{choice.label} (n={len(stack)})"
+        (line,) = ax.plot(x, np.median(stack, axis=0), drawstyle="steps-post", label=label)
+        ax.fill_between(x, low, high, step="post", color=line.get_color(), alpha=0.2, linewidth=0)
+    ax.set_xlabel("rollout")
+    ax.set_ylabel("best cost so far")
+    ax.set_title(f"Best cost against rollouts (median, {band} band across seeds)")
+    ax.legend(fontsize="x-small")
+    return save_figure(fig, out_dir, FIGURE_STEM)
+
+
+def job_table(rows: list[summary.JobRow]) -> pd.DataFrame:
+    """The printed table: job, status, the overrides that vary, and the headline figures."""
+    columns, records = summary.table(rows)
+    frame = pd.DataFrame.from_records(records, columns=columns)
+    varying = [k for k in _override_keys(rows) if _varies(rows, k)]
+    reflexes = [c for c in columns if c.startswith("reflex_activity.")]
+    shown = ["job", "status", *varying, *[c for c in TABLE_FIGURES if c in columns], *reflexes]
+    return frame[list(dict.fromkeys(shown))]
+
+
+@registry.register("task", "compare", schema=CompareOptions)
+def run_compare(spec: Any, cfg: Any, run_dir: Path) -> None:
+    """Print a multirun's table and convergence per choice; draw best cost against rollouts."""
+    options: CompareOptions = spec.task.options
+    sweep = Path(options.sweep)
+    rows = summary.collect(sweep)
+    summary.write_summary(sweep)
+    choices = group_choices(rows, options.repeat_keys)
+    table = convergence(choices, options.tolerance)
+    with pd.option_context("display.width", 200, "display.max_columns", 40):
+        print(job_table(rows).to_string(index=False))
+        print()
+        print(table.to_string(index=False))
+    for line in verdict(table):
+        print(line)
+    table.to_csv(sweep / COMPARISON_FILE, index=False)
+    if any(choice.campaign_curves for choice in choices):
+        for path in plot_best_cost(choices, options.band, sweep):
+            print(f"wrote {path}")
+
+
+def _curve(row: summary.JobRow) -> np.ndarray | None:
+    path = row.job_dir / ROLLOUTS_FILE
+    return running_best(path) if path.exists() else None
+
+
+def _best(row: summary.JobRow, curve: np.ndarray | None) -> float | None:
+    for key in ("best_cost", "cost"):
+        value = _number(row.figures.get(key))
+        if value is not None:
+            return value
+    if curve is not None and np.isfinite(curve).any():
+        return float(curve[np.isfinite(curve)][-1])
+    return row.return_value
+
+
+def _wall_time(row: summary.JobRow) -> float | None:
+    for key in ("wall_time_s", "job_wall_time_s"):
+        value = _number(row.figures.get(key))
+        if value is not None:
+            return value
+    return None
+
+
+def _median(values: list[Any]) -> float:
+    numbers = [v for v in values if v is not None and math.isfinite(v)]
+    return float(np.median(numbers)) if numbers else math.nan
+
+
+def _number(value: Any) -> float | None:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        return None
+    return float(value) if math.isfinite(value) else None
+
+
+def _override_keys(rows: list[summary.JobRow]) -> list[str]:
+    return list(dict.fromkeys(key for row in rows for key in row.overrides))
+
+
+def _varies(rows: list[summary.JobRow], key: str) -> bool:
+    return len({row.overrides.get(key) for row in rows}) > 1

@@ -1,0 +1,1 @@
+"""An example third-party extension of morti-lab (entry point: :func:`plugin.register`)."""

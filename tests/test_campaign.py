@@ -1,0 +1,243 @@
+"""task=campaign end to end with cheap evaluators: journal, summary files, resume after a
+kill or a stop, failures that do not stop the campaign, and composition-time checks."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import toy_evaluators
+import yaml
+from hydra import compose, initialize_config_module
+
+from morti_lab.app import run_task
+from morti_lab.config import ConfigError
+from morti_lab.results.journal import read_rows
+from morti_lab.tasks.campaign import BEST_PARAMS_FILE, CONFIG_FILE, SUMMARY_FILE
+from morti_lab.tasks.spec import validate_run
+
+TOY = toy_evaluators.__name__
+TESTS_DIR = str(Path(toy_evaluators.__file__).parent)
+FAST_SKOPT = [
+    "optimizer.acq_optimizer=sampling",
+    "optimizer.n_points=300",
+    "optimizer.gp_restarts=0",
+]
+
+
+def composed(*overrides: str):
+    with initialize_config_module("morti_lab.conf", version_base="1.3"):
+        return compose("config", overrides=list(overrides))
+
+
+def campaign(run_dir: Path, *overrides: str, evaluator: str = "quadratic") -> float:
+    cfg = composed(f"task.evaluator={TOY}:{evaluator}", "executor=serial", *overrides)
+    return run_task(cfg, run_dir)
+
+
+def journal_rows(run_dir: Path) -> list[dict]:
+    return read_rows(run_dir / "rollouts.csv")
+
+
+def test_the_default_run_is_the_papers_campaign():
+    spec = validate_run(composed())
+    options = spec.task.options
+    assert spec.task.name == "campaign" and spec.optimizer.name == "skopt_gp"
+    assert spec.executor.name == "process" and spec.executor.options.workers is None
+    assert (options.rollouts, options.initial_random) == (150, 15)
+    assert options.evaluator == "morti_lab.tasks.rollout:evaluate"
+    assert spec.optimizer.options.acq_func == "gp_hedge"
+
+
+def test_a_short_campaign_writes_journal_summary_and_best_params(tmp_path, capsys):
+    best = campaign(tmp_path, "task.rollouts=8", "task.initial_random=3", *FAST_SKOPT)
+    rows = journal_rows(tmp_path)
+    assert [r["index"] for r in rows] == list(range(8))
+    summary = json.loads((tmp_path / SUMMARY_FILE).read_text())
+    assert summary["best_cost"] == best == min(r["cost"] for r in rows)
+    assert summary["n_rollouts"] == 8 and summary["n_failed"] == 0
+    assert summary["optimizer"] == "skopt_gp" and summary["executor"] == "serial"
+    assert summary["optimizer_overhead_s"] > 0 and summary["wall_time_s"] > 0
+    best_row = rows[summary["best_index"]]
+    params = yaml.safe_load((tmp_path / BEST_PARAMS_FILE).read_text())
+    assert set(params) == set(composed().params)
+    assert params["knee_amplitude"] == 30.0 and params["frequency"] == 1.0
+    assert all(params[name] == best_row[name] for name in summary["best_params"])
+    assert "task.params_file=" in capsys.readouterr().out
+    assert (tmp_path / "campaign.log").read_text()
+
+
+@pytest.mark.parametrize("evaluator", ["raising", "nan_cost"])
+def test_failed_rollouts_get_the_penalty_and_the_campaign_goes_on(tmp_path, evaluator):
+    campaign(
+        tmp_path,
+        "optimizer=random",
+        "task.rollouts=20",
+        "task.initial_random=2",
+        evaluator=evaluator,
+    )
+    rows = journal_rows(tmp_path)
+    failed = [r for r in rows if r["failed"]]
+    assert len(rows) == 20 and failed
+    assert all(r["cost"] == 100.0 and r["hip_offset"] > 3.0 for r in failed)
+    assert all(r["hip_offset"] <= 3.0 for r in rows if not r["failed"])
+
+
+def test_resume_completes_a_partial_journal_without_repeating_rows(tmp_path):
+    campaign(tmp_path, "optimizer=tpe", "task.rollouts=10", "task.initial_random=4")
+    lines = (tmp_path / "rollouts.csv").read_text().splitlines(keepends=True)
+    (tmp_path / "rollouts.csv").write_text("".join(lines[:5]) + lines[5][:20])
+    kept = journal_rows(tmp_path)
+    elsewhere = tmp_path / "hydra-of-the-resume"
+    best = run_task(composed(f"task.resume={tmp_path}", "executor=serial"), elsewhere)
+    rows = journal_rows(tmp_path)
+    assert [r["index"] for r in rows] == list(range(10))
+    assert rows[:4] == kept
+    points = {tuple(r[n] for n in ("hip_offset", "overswing")) for r in rows}
+    assert len(points) == 10
+    summary = json.loads((tmp_path / SUMMARY_FILE).read_text())
+    assert summary["resumed_rows"] == 4 and summary["optimizer"] == "tpe"
+    assert best == summary["best_cost"] and not (elsewhere / "rollouts.csv").exists()
+
+
+def test_resuming_a_finished_campaign_only_rewrites_the_summary(tmp_path):
+    campaign(tmp_path, "optimizer=random", "task.rollouts=3", "task.initial_random=1")
+    run_task(composed(f"task.resume={tmp_path}", "executor=serial"), tmp_path)
+    assert len(journal_rows(tmp_path)) == 3
+
+
+@pytest.mark.parametrize(
+    ("overrides", "key"),
+    [
+        (["task.evaluator=no_colon"], "task.evaluator"),
+        (["task.initial_random=20", "task.rollouts=10"], "task.initial_random"),
+        (["task.space.hip_offset=[5,-5]"], "task.space.hip_offset"),
+        (["task.rollout_timeout_s=0"], "task.rollout_timeout_s"),
+        (["executor.workers=0"], "executor.workers"),
+    ],
+)
+def test_bad_campaign_options_fail_at_composition(overrides, key):
+    with pytest.raises(ConfigError, match=key.replace(".", r"\.")):
+        validate_run(composed(*overrides))
+
+
+def test_an_evaluator_that_does_not_import_fails_before_any_rollout(tmp_path):
+    with pytest.raises(ConfigError, match="task.evaluator.*cannot import"):
+        run_task(composed("task.evaluator=no_such_module:evaluate", "executor=serial"), tmp_path)
+    assert not (tmp_path / "rollouts.csv").exists()
+
+
+def test_resume_needs_a_campaign_directory(tmp_path):
+    with pytest.raises(ConfigError, match="task.resume.*not a campaign run directory"):
+        run_task(composed(f"task.resume={tmp_path}"), tmp_path / "new")
+
+
+def cli(run_dir: Path, *overrides: str, sleep_s: float = 0.0) -> subprocess.Popen:
+    env = {**os.environ, "PYTHONPATH": TESTS_DIR, "TOY_SLEEP_S": str(sleep_s)}
+    command = [sys.executable, "-m", "morti_lab.app", *overrides, f"hydra.run.dir={run_dir}"]
+    return subprocess.Popen(
+        command,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
+
+
+def wait_for_rows(run_dir: Path, n: int, process: subprocess.Popen, limit_s: float = 120.0) -> None:
+    journal = run_dir / "rollouts.csv"
+    deadline = time.monotonic() + limit_s
+    while time.monotonic() < deadline:
+        if journal.exists() and len(journal.read_text().splitlines()) > n:
+            return
+        assert process.poll() is None, process.communicate()
+        time.sleep(0.05)
+    raise AssertionError(f"fewer than {n} rows after {limit_s} s")
+
+
+@pytest.mark.slow
+def test_sigkill_mid_campaign_then_resume_gives_exactly_the_budget(tmp_path):
+    budget = 16
+    overrides = [
+        f"task.evaluator={TOY}:quadratic",
+        f"task.rollouts={budget}",
+        "task.initial_random=4",
+        "executor.workers=2",
+        *FAST_SKOPT,
+    ]
+    process = cli(tmp_path, *overrides, sleep_s=0.3)
+    wait_for_rows(tmp_path, 5, process)
+    os.killpg(process.pid, signal.SIGKILL)
+    process.communicate()
+    before = journal_rows(tmp_path)
+    assert 5 <= len(before) < budget
+    resumed = cli(tmp_path / "resume", f"task.resume={tmp_path}", "executor.workers=2")
+    out, err = resumed.communicate(timeout=300)
+    assert resumed.returncode == 0, err
+    rows = journal_rows(tmp_path)
+    assert len(rows) == budget and [r["index"] for r in rows] == list(range(budget))
+    assert rows[: len(before)] == before
+    assert json.loads((tmp_path / SUMMARY_FILE).read_text())["resumed_rows"] == len(before)
+
+
+@pytest.mark.slow
+def test_ctrl_c_stops_cleanly_and_says_how_to_resume(tmp_path):
+    overrides = [
+        f"task.evaluator={TOY}:quadratic",
+        "task.rollouts=200",
+        "task.initial_random=2",
+        "optimizer=random",
+        "executor.workers=2",
+    ]
+    process = cli(tmp_path, *overrides, sleep_s=0.2)
+    wait_for_rows(tmp_path, 3, process)
+    os.killpg(process.pid, signal.SIGINT)
+    out, err = process.communicate(timeout=60)
+    assert process.returncode == 130, err
+    assert f"task.resume={tmp_path}" in err and "Traceback" not in err
+    rows = journal_rows(tmp_path)
+    assert 3 <= len(rows) < 200 and [r["index"] for r in rows] == list(range(len(rows)))
+    assert (tmp_path / CONFIG_FILE).exists() and not (tmp_path / SUMMARY_FILE).exists()
+
+
+@pytest.mark.slow
+def test_a_crashing_worker_is_retried_then_recorded_and_the_campaign_completes(tmp_path):
+    cfg = composed(
+        f"task.evaluator={TOY}:crashing",
+        "optimizer=random",
+        "task.rollouts=12",
+        "task.initial_random=2",
+        "executor.workers=2",
+        "seed=3",
+    )
+    run_task(cfg, tmp_path)
+    rows = journal_rows(tmp_path)
+    crashed = [r for r in rows if r["failed"]]
+    assert len(rows) == 12 and crashed
+    assert all("died twice" in r["failure_reason"] and r["cost"] == 100.0 for r in crashed)
+    assert "retrying it once" in (tmp_path / "campaign.log").read_text()
+
+
+@pytest.mark.slow
+def test_a_short_mujoco_campaign_and_the_replay_of_its_best_gait(tmp_path):
+    timing = ["task.entrainment_s=0.4", "task.evaluation_s=0.4"]
+    cfg = composed(
+        "task.rollouts=4", "task.initial_random=2", "executor=serial", *timing, *FAST_SKOPT
+    )
+    best = run_task(cfg, tmp_path / "campaign")
+    rows = journal_rows(tmp_path / "campaign")
+    assert len(rows) == 4 and all(r["worker"] for r in rows)
+    assert best == min(r["cost"] for r in rows)
+    params_file = tmp_path / "campaign" / BEST_PARAMS_FILE
+    replay = composed("task=rollout", f"task.params_file={params_file}", *timing)
+    assert run_task(replay, tmp_path / "replay") == pytest.approx(best, rel=1e-9)
+    assert json.loads((tmp_path / "replay" / "result.json").read_text())["cost"] == pytest.approx(
+        best, rel=1e-9
+    )

@@ -1,0 +1,164 @@
+"""Bad configs fail at composition time with one line naming the key: misspelt keys (with
+"did you mean"), wrong types, out-of-range values, missing values (???) and unknown plugin names;
+checked through validate_run, through the pre-flight check, and through the command line."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from hydra import compose, initialize_config_module
+
+from morti_lab.cli_checks import preflight
+from morti_lab.config import ConfigError
+from morti_lab.tasks.spec import validate_run
+
+# (overrides that compose, text the message must contain)
+COMPOSED = [
+    (
+        ["+params.hip_amplitud=3"],
+        "params.hip_amplitud=3: unknown key (did you mean 'hip_amplitude'?)",
+    ),
+    (["params.frequency=fast"], "params.frequency=fast: must be a number"),
+    (["params.frequency=9"], "params.frequency=9.0: must lie in [0.05, 5]"),
+    (["params.duty_factor_hind=1.2"], "params.duty_factor_hind=1.2: must lie in [0.05, 0.95]"),
+    (["params.frequency=???"], "params.frequency=???: missing value"),
+    (["task.name=cpgg"], "task.name=cpgg: unknown task (did you mean 'cpg'?); available:"),
+    (["+reflexes.ltdd.enabled=true"], "reflexes=ltdd: unknown reflex (did you mean 'ltd'?)"),
+    (["reflexes.ltd.decay=1.5"], "reflexes.ltd.decay=1.5: must lie in [0, 1]"),
+    (
+        ["+reflexes.eto.retime=false"],
+        "reflexes.eto.retime=False: unknown key (did you mean 'retime_knee'?)",
+    ),
+    (["reflexes.etd.disable_hip=3"], "reflexes.etd.disable_hip=3: must be true or false"),
+    (["control.hip_pid.kp=-2"], "control.hip_pid.kp=-2.0: must lie in [0, inf]"),
+    (["+control.knee_pid.kpp=2"], "control.knee_pid.kpp=2: unknown key (did you mean 'kp'?)"),
+    (["control.smoothing.frequency=???"], "control.smoothing.frequency=???: missing value"),
+    (["gait.phase_offsets=[0,0.5]"], "gait.phase_offsets=[0.0, 0.5]: must list 4 values"),
+    (["task.duration=abc"], "task.duration=abc: must be a number"),
+]
+
+# (command-line overrides, text the message must contain): Hydra cannot compose these.
+CLI_ONLY = [
+    (
+        ["params.hip_amplitud=3"],
+        "params.hip_amplitud=3: unknown key (did you mean 'hip_amplitude'?)",
+    ),
+    (["gait=trott"], "gait=trott: unknown choice (did you mean 'trot'?); available: bound, pace"),
+    (["reflexes=no_ltdd"], "reflexes=no_ltdd: unknown choice (did you mean 'no_ltd'?)"),
+    (["control.hip_pid.kpp=2"], "control.hip_pid.kpp=2: unknown key (did you mean 'kp'?)"),
+]
+
+
+def composed(overrides: list[str]):
+    with initialize_config_module("morti_lab.conf", version_base="1.3"):
+        return compose("config", overrides=["task=cpg", *overrides])
+
+
+def test_the_default_cpg_run_validates() -> None:
+    spec = validate_run(composed([]))
+    assert spec.task.name == "cpg"
+    assert set(spec.reflexes) == {"ltd", "etd", "eto", "lto"}
+
+
+@pytest.mark.parametrize(
+    ("choice", "enabled"),
+    [
+        ("all", {"ltd", "etd", "eto", "lto"}),
+        ("none", set()),
+        ("no_ltd", {"etd", "eto", "lto"}),
+        ("no_etd", {"ltd", "eto", "lto"}),
+        ("no_eto", {"ltd", "etd", "lto"}),
+        ("no_lto", {"ltd", "etd", "eto"}),
+        ("ltd", {"ltd"}),
+        ("[ltd,eto]", {"ltd", "eto"}),
+    ],
+)
+def test_reflex_choices(choice: str, enabled: set[str]) -> None:
+    assert set(validate_run(composed([f"reflexes={choice}"])).reflexes) == enabled
+
+
+def test_reflex_options_reach_the_reflexes() -> None:
+    spec = validate_run(composed(["reflexes.ltd.decay=0.9", "reflexes.etd.extra_knee_flexion=8"]))
+    assert spec.reflexes["ltd"].options.decay == 0.9
+    assert spec.reflexes["etd"].options.extra_knee_flexion == 8.0
+
+
+@pytest.mark.parametrize(("overrides", "message"), COMPOSED)
+def test_validate_run_names_the_bad_key(overrides: list[str], message: str) -> None:
+    with pytest.raises(ConfigError) as caught:
+        validate_run(composed(overrides))
+    assert message in str(caught.value)
+    assert "\n" not in str(caught.value)
+
+
+@pytest.mark.parametrize(("overrides", "message"), CLI_ONLY + COMPOSED[1:6])
+def test_preflight_names_the_bad_key(overrides: list[str], message: str) -> None:
+    with pytest.raises(ConfigError) as caught:
+        preflight("morti_lab.conf", ["task=cpg", *overrides])
+    assert message in str(caught.value)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    ("overrides", "message"),
+    [
+        CLI_ONLY[0],
+        CLI_ONLY[1],
+        COMPOSED[1],
+        COMPOSED[2],
+        COMPOSED[4],
+        COMPOSED[6],
+    ],
+)
+def test_command_line_fails_with_one_line_and_no_run_directory(
+    overrides: list[str], message: str, tmp_path: Path
+) -> None:
+    run_dir = tmp_path / "run"
+    result = subprocess.run(
+        [sys.executable, "-m", "morti_lab.app", "task=cpg", *overrides, f"hydra.run.dir={run_dir}"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=tmp_path,
+    )
+    lines = result.stderr.strip().splitlines()
+    assert result.returncode != 0
+    assert 1 <= len(lines) <= 2, result.stderr
+    assert message in result.stderr
+    assert "Traceback" not in result.stderr + result.stdout
+    assert not run_dir.exists()
+
+
+@pytest.mark.slow
+def test_command_line_cpg_run_writes_its_trace(tmp_path: Path) -> None:
+    import pandas as pd
+
+    from morti_lab import LEGS
+
+    run_dir = tmp_path / "run"
+    result = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "morti_lab.app",
+            "task=cpg",
+            "task.duration=2",
+            "gait=bound",
+            "params.duty_factor_front=0.4",
+            f"hydra.run.dir={run_dir}",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=tmp_path,
+    )
+    assert result.returncode == 0, result.stderr
+    assert "phase-lock error" in result.stdout
+    frame = pd.read_csv(run_dir / "cpg_trace.csv")
+    expected = ["t", *(f"{c}_{leg}" for c in ("phase", "hip_des", "knee_des") for leg in LEGS)]
+    assert list(frame.columns) == expected
+    assert len(frame) == 1000
+    assert frame["t"].iloc[-1] == pytest.approx(2.0)

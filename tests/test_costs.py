@@ -1,0 +1,361 @@
+"""Cost terms S18–S23, the weighted sum S24, the failure rules of S4 and the rollout metrics,
+each on a synthetic trace whose answer is known."""
+
+from __future__ import annotations
+
+import math
+from importlib.resources import files
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+from hydra import compose, initialize_config_module
+from omegaconf import OmegaConf
+
+from morti_lab import LEGS, registry
+from morti_lab.config import ConfigError, Section, build
+from morti_lab.costs import (
+    FailureRules,
+    evaluate_cost,
+    normalized_torque,
+    reflex_activity,
+    rollout_metrics,
+)
+from morti_lab.results.trace import Trace, trace_columns
+
+DT = 0.002  # s, one control tick
+FREQUENCY = 1.0  # Hz, CPG frequency of the synthetic gait
+ENTRAINMENT = 10.0  # s
+TROT_OFFSETS = {"FL": 0.0, "FR": 0.5, "HL": 0.5, "HR": 0.0}  # stride fractions
+
+
+def make_trace(
+    duration: float = 20.0,
+    *,
+    speed: float = 0.54,
+    pitch_amplitude_deg: float = 2.0,
+    pitch_frequency: float = FREQUENCY,
+    duty_factor: float = 0.56,
+    height: float = 0.35,
+) -> Trace:
+    """A clean trot: x at constant speed, sinusoidal pitch, one stance per stride and leg."""
+    t = np.arange(round(duration / DT)) * DT
+    columns = {name: np.zeros(len(t)) for name in trace_columns()}
+    columns["t"] = t
+    columns["x"] = speed * t
+    columns["z"] = np.full(len(t), height)
+    columns["pitch"] = pitch_amplitude_deg * np.sin(2 * np.pi * pitch_frequency * t)
+    for leg in LEGS:
+        cycle = np.mod(FREQUENCY * t + TROT_OFFSETS[leg], 1.0)
+        columns[f"phase_{leg}"] = 2 * np.pi * cycle
+        columns[f"contact_{leg}"] = (cycle < duty_factor).astype(float)
+        columns[f"hip_torque_{leg}"] = np.full(len(t), 0.5)
+        columns[f"knee_torque_{leg}"] = np.full(len(t), -1.0)
+    return Trace(columns, {"control_dt": DT})
+
+
+def paper_cost(**failure: float) -> SimpleNamespace:
+    """The cost of conf/cost/paper.yaml, built the way the run spec builds it."""
+    values = OmegaConf.to_container(OmegaConf.load(files("morti_lab.conf") / "cost" / "paper.yaml"))
+    terms = {}
+    for name, options in values["terms"].items():
+        plugin = registry.get("cost_term", name)
+        terms[name] = Section(plugin, build(plugin.schema, options, f"cost.terms.{name}"))
+    rules = build(FailureRules, {**values["failure"], **failure}, "cost.failure")
+    return SimpleNamespace(terms=terms, failure_penalty=values["failure_penalty"], failure=rules)
+
+
+def term(name: str, window: Trace, **options: float) -> float:
+    """The unweighted J of term ``name`` on ``window`` at the synthetic CPG frequency."""
+    plugin = registry.get("cost_term", name)
+    return plugin.factory(plugin.schema(**options), window, frequency=FREQUENCY)
+
+
+def evaluated(trace: Trace) -> Trace:
+    return trace.window(ENTRAINMENT)
+
+
+def set_periodic(trace: Trace, column: str, legs: tuple[str, ...], fraction: float) -> None:
+    """Column on for the first ``fraction`` of every stride, for the given legs."""
+    ticks_per_stride = round(1.0 / (FREQUENCY * DT))
+    tick = np.rint(trace["t"] / DT).astype(int) % ticks_per_stride
+    on = (tick < round(fraction * ticks_per_stride)).astype(float)
+    for leg in legs:
+        trace.columns[f"{column}_{leg}"] = on.copy()
+
+
+# --- S18 feedback ------------------------------------------------------------------------------
+
+
+def test_feedback_is_the_mean_active_fraction_per_leg_summed_over_reflexes():
+    trace = make_trace()
+    set_periodic(trace, "reflex_ltd", ("FL",), 0.10)
+    set_periodic(trace, "reflex_eto", LEGS, 0.05)
+    # FL: 0.10 + 0.05; the other legs 0.05 -> mean over legs 0.075
+    assert term("feedback", evaluated(trace)) == pytest.approx(0.075, abs=1e-3)
+    assert term("feedback", evaluated(trace), reflexes=("ltd",)) == pytest.approx(0.025, abs=1e-3)
+
+
+def test_feedback_is_zero_without_reflex_activity():
+    assert term("feedback", evaluated(make_trace())) == 0.0
+
+
+def test_feedback_names_a_missing_reflex_column():
+    trace = make_trace()
+    for leg in LEGS:
+        del trace.columns[f"reflex_lto_{leg}"]
+    with pytest.raises(ValueError, match="reflex_lto"):
+        term("feedback", evaluated(trace))
+
+
+# --- S19 distance ------------------------------------------------------------------------------
+
+
+def test_distance_is_the_inverse_of_the_evaluated_travel():
+    window = evaluated(make_trace(speed=0.54))
+    travelled = window["x"][-1] - window["x"][0]
+    assert travelled == pytest.approx(5.4, abs=0.01)
+    assert term("distance", window) == pytest.approx(1.0 / travelled)
+    assert 9.0 * term("distance", window) == pytest.approx(1.67, abs=0.01)
+
+
+def test_distance_is_infinite_without_forward_travel():
+    assert term("distance", evaluated(make_trace(speed=-0.1))) == math.inf
+
+
+# --- S21-S23 periodicity -----------------------------------------------------------------------
+
+
+def test_periodicity_is_zero_for_pitch_at_the_cpg_frequency():
+    assert term("periodicity", evaluated(make_trace())) == pytest.approx(0.0, abs=0.01)
+
+
+def test_periodicity_accepts_two_pitch_oscillations_per_stride_up_to_max_harmonic():
+    window = evaluated(make_trace(pitch_frequency=2 * FREQUENCY))
+    assert term("periodicity", window) == pytest.approx(0.0, abs=0.01)
+    assert term("periodicity", window, max_harmonic=1) == pytest.approx(FREQUENCY, abs=0.01)
+
+
+def test_periodicity_measures_a_frequency_mismatch():
+    window = evaluated(make_trace(pitch_frequency=1.3 * FREQUENCY))
+    assert term("periodicity", window) == pytest.approx(0.3, abs=0.02)
+
+
+def test_periodicity_of_a_half_stride_rhythm_is_penalised():
+    window = evaluated(make_trace(pitch_frequency=0.5 * FREQUENCY))
+    assert term("periodicity", window) == pytest.approx(0.5, abs=0.02)
+
+
+def test_periodicity_of_noise_is_the_cpg_frequency():
+    trace = make_trace()
+    trace.columns["pitch"] = np.random.default_rng(0).normal(0.0, 2.0, len(trace))
+    assert term("periodicity", evaluated(trace)) == pytest.approx(FREQUENCY)
+
+
+def test_periodicity_of_a_still_body_is_zero():
+    assert term("periodicity", evaluated(make_trace(pitch_amplitude_deg=0.0))) == 0.0
+
+
+# --- S20 contact -------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("start", [ENTRAINMENT, ENTRAINMENT + 0.3, ENTRAINMENT + 0.77])
+def test_contact_is_zero_for_one_stance_per_stride(start):
+    assert term("contact", make_trace().window(start)) == pytest.approx(0.0, abs=0.01)
+
+
+def test_contact_counts_an_extra_stance_per_stride():
+    trace = make_trace()
+    cycle = np.mod(FREQUENCY * trace["t"], 1.0)
+    lifted = (cycle >= 0.20) & (cycle < 0.25)  # FL skips once in the middle of each stance
+    trace.columns["contact_FL"] = np.where(lifted, 0.0, trace["contact_FL"])
+    # FL: 4 switches per stride, 2 too many; mean over the four legs: 0.5
+    assert term("contact", evaluated(trace)) == pytest.approx(0.5, abs=0.01)
+
+
+def test_contact_penalises_a_dragging_foot():
+    trace = make_trace()
+    trace.columns["contact_HR"] = np.ones(len(trace))
+    assert term("contact", evaluated(trace)) == pytest.approx(0.5, abs=0.01)
+
+
+# --- S23 pitch ---------------------------------------------------------------------------------
+
+
+def test_pitch_is_the_mean_stride_range_in_radians():
+    window = evaluated(make_trace(pitch_amplitude_deg=2.0))
+    assert term("pitch", window) == pytest.approx(math.radians(4.0), rel=1e-3)
+    weight = paper_cost().terms["pitch"].options.weight
+    assert weight * term("pitch", window) == pytest.approx(0.80, rel=1e-3)
+
+
+def test_pitch_range_is_averaged_over_strides():
+    trace = make_trace(pitch_amplitude_deg=1.0)
+    late = trace["t"] >= 15.0
+    trace.columns["pitch"] = np.where(late, 3.0 * trace["pitch"], trace["pitch"])
+    # five strides of 2° range, five of 6°: mean 4°
+    assert term("pitch", evaluated(trace)) == pytest.approx(math.radians(4.0), rel=1e-3)
+
+
+# --- S24 total and the failure rules of S4 -----------------------------------------------------
+
+
+def test_total_is_the_weighted_sum_of_the_terms():
+    trace = make_trace()
+    set_periodic(trace, "reflex_etd", LEGS, 0.03)
+    cost = paper_cost()
+    result = evaluate_cost(trace, cost, FREQUENCY, ENTRAINMENT)
+    assert not result.failed and result.fell_at_s is None and result.failure_reason is None
+    assert set(result.terms) == {"feedback", "distance", "periodicity", "contact", "pitch"}
+    for name, raw in result.raw_terms.items():
+        assert result.terms[name] == pytest.approx(cost.terms[name].options.weight * raw)
+    assert result.cost == pytest.approx(sum(result.terms.values()))
+    assert result.terms["feedback"] == pytest.approx(6.0 * 0.03, abs=1e-3)
+    assert result.terms["distance"] == pytest.approx(9.0 / 5.4, abs=0.01)
+    assert result.evaluated_s == pytest.approx((ENTRAINMENT, 20.0))
+
+
+def test_every_registered_term_accepts_its_defaults_on_a_nominal_trace():
+    window = evaluated(make_trace())
+    for name in registry.names("cost_term"):
+        plugin = registry.get("cost_term", name)
+        options = plugin.schema()
+        assert options.weight >= 0.0, name
+        assert math.isfinite(plugin.factory(options, window, frequency=FREQUENCY)), name
+
+
+def test_the_paper_config_carries_table_s3_weights_and_matches_the_defaults():
+    cost = paper_cost()
+    weights = {name: section.options.weight for name, section in cost.terms.items()}
+    assert weights == pytest.approx(
+        {"feedback": 6.0, "distance": 9.0, "periodicity": 2.0, "contact": 0.5,
+         "pitch": 180.0 / (5.0 * math.pi)}
+    )
+    for name, section in cost.terms.items():
+        assert section.options == section.plugin.schema(), name
+    assert cost.failure == FailureRules() and cost.failure_penalty == 100.0
+
+
+def test_the_composed_run_spec_carries_the_cost_and_evaluates():
+    from morti_lab.tasks.spec import validate_run
+
+    with initialize_config_module("morti_lab.conf", version_base="1.3"):
+        cfg = compose("config", overrides=["task=plugins", "cost.failure.max_pitch_deg=45"])
+    spec = validate_run(cfg)
+    assert spec.cost.failure.max_pitch_deg == 45.0
+    trace = make_trace()
+    trace.columns["pitch"] = np.where(trace["t"] >= 16.0, 50.0, trace["pitch"])
+    result = evaluate_cost(trace, spec.cost, FREQUENCY, ENTRAINMENT)
+    assert not result.failed and result.fell_at_s == pytest.approx(16.0)
+    assert result.cost == pytest.approx(sum(result.terms.values()))
+
+
+def test_failure_options_are_checked_when_built():
+    with pytest.raises(ConfigError, match="cost.failure.max_pitch"):
+        build(FailureRules, {"max_pitch": 30.0}, "cost.failure")
+    with pytest.raises(ConfigError, match="cost.failure.min_height_m"):
+        build(FailureRules, {"min_height_m": -1.0}, "cost.failure")
+
+
+@pytest.mark.parametrize(
+    ("column", "value"), [("pitch", 75.0), ("pitch", -61.0), ("z", 0.05)]
+)
+def test_a_fall_before_the_end_of_entrainment_costs_the_penalty(column, value):
+    trace = make_trace()
+    trace.columns[column] = np.where(trace["t"] >= 5.0, value, trace[column])
+    result = evaluate_cost(trace, paper_cost(), FREQUENCY, ENTRAINMENT)
+    assert result.failed and result.cost == 100.0
+    assert result.fell_at_s == pytest.approx(5.0)
+    assert "entrainment" in result.failure_reason
+    assert all(math.isnan(v) for v in result.terms.values())
+
+
+@pytest.mark.parametrize("speed", [-0.1, 0.0, 0.009])
+def test_backward_or_no_motion_costs_the_penalty(speed):
+    result = evaluate_cost(make_trace(speed=speed), paper_cost(), FREQUENCY, ENTRAINMENT)
+    assert result.failed and result.cost == 100.0 and result.fell_at_s is None
+    assert "backward" in result.failure_reason
+
+
+def test_the_backward_threshold_is_an_option():
+    slow = make_trace(speed=0.009)  # 0.09 m over the evaluated 10 s
+    result = evaluate_cost(slow, paper_cost(min_distance_m=0.0), FREQUENCY, ENTRAINMENT)
+    assert not result.failed
+    assert result.terms["distance"] == pytest.approx(9.0 / 0.09, rel=1e-3)
+
+
+def test_a_fall_after_entrainment_is_evaluated_up_to_the_fall():
+    cost = paper_cost()
+    upright = evaluate_cost(make_trace(), cost, FREQUENCY, ENTRAINMENT)
+    trace = make_trace()
+    trace.columns["pitch"] = np.where(trace["t"] >= 15.0, 90.0, trace["pitch"])
+    trace.columns["x"] = np.where(trace["t"] >= 15.0, np.nan, trace["x"])  # diverged after it
+    result = evaluate_cost(trace, cost, FREQUENCY, ENTRAINMENT)
+    assert not result.failed and result.failure_reason is None
+    assert result.fell_at_s == pytest.approx(15.0)
+    assert result.evaluated_s == pytest.approx((ENTRAINMENT, 15.0))
+    assert result.raw_terms["distance"] == pytest.approx(1.0 / (0.54 * 5.0), rel=1e-3)
+    assert result.terms["distance"] > upright.terms["distance"]
+    assert result.terms["pitch"] == pytest.approx(upright.terms["pitch"], rel=1e-3)
+
+
+def test_a_fall_right_after_entrainment_counts_as_no_progress():
+    trace = make_trace()
+    trace.columns["z"] = np.where(trace["t"] >= ENTRAINMENT + 0.1, 0.02, trace["z"])
+    result = evaluate_cost(trace, paper_cost(), FREQUENCY, ENTRAINMENT)
+    assert result.failed and result.cost == 100.0
+    assert result.fell_at_s == pytest.approx(ENTRAINMENT + 0.1)
+
+
+@pytest.mark.parametrize("column", ["x", "pitch", "knee_torque_HL", "t"])
+def test_a_non_finite_trace_fails(column):
+    trace = make_trace()
+    trace.columns[column] = np.where(trace["t"] >= 12.0, np.nan, trace[column])
+    result = evaluate_cost(trace, paper_cost(), FREQUENCY, ENTRAINMENT)
+    assert result.failed and result.cost == 100.0
+    assert "non-finite" in result.failure_reason and column in result.failure_reason
+
+
+def test_diverged_physics_fails():
+    result = evaluate_cost(make_trace(), paper_cost(), FREQUENCY, ENTRAINMENT, diverged=True)
+    assert result.failed and result.cost == 100.0 and "diverged" in result.failure_reason
+
+
+def test_a_trace_that_ends_during_entrainment_fails():
+    result = evaluate_cost(make_trace(duration=8.0), paper_cost(), FREQUENCY, ENTRAINMENT)
+    assert result.failed and result.cost == 100.0
+
+
+def test_the_cpg_frequency_must_be_positive():
+    with pytest.raises(ValueError, match="frequency"):
+        evaluate_cost(make_trace(), paper_cost(), 0.0, ENTRAINMENT)
+
+
+# --- metrics: eq. 1 and reflex activity ---------------------------------------------------------
+
+
+def test_normalized_torque_of_constant_torques_and_speed():
+    # Σ_legs (|0.5| + |-1.0|) / 0.5 m/s = 4 · 1.5 / 0.5
+    assert normalized_torque(evaluated(make_trace(speed=0.5))) == pytest.approx(12.0)
+
+
+def test_normalized_torque_is_undefined_without_forward_motion():
+    assert math.isnan(normalized_torque(evaluated(make_trace(speed=0.0))))
+
+
+def test_reflex_activity_is_the_percent_of_time_averaged_over_legs():
+    trace = make_trace()
+    set_periodic(trace, "reflex_ltd", LEGS, 0.07)
+    set_periodic(trace, "reflex_etd", ("FL", "HR"), 0.10)
+    activity = reflex_activity(evaluated(trace))
+    assert activity == pytest.approx({"ltd": 7.0, "etd": 5.0, "eto": 0.0, "lto": 0.0}, abs=0.05)
+
+
+def test_rollout_metrics_cover_the_window_up_to_end_s():
+    trace = make_trace(speed=0.5)
+    metrics = rollout_metrics(trace, entrainment_s=ENTRAINMENT, end_s=15.0)
+    assert metrics["distance_m"] == pytest.approx(0.5 * 5.0, abs=0.01)
+    assert metrics["normalized_torque"] == pytest.approx(12.0)
+    assert set(metrics["reflex_activity"]) == {"ltd", "etd", "eto", "lto"}
+    full = rollout_metrics(trace, entrainment_s=ENTRAINMENT)
+    assert full["distance_m"] == pytest.approx(0.5 * 10.0, abs=0.01)

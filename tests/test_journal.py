@@ -1,0 +1,109 @@
+"""The campaign journal: durable appends, exact round trips, torn-tail repair, one writer."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from morti_lab.results.journal import Journal, JournalError, journal_columns, outcome_row
+from morti_lab.results.rollout_result import RolloutResult
+
+COLUMNS = journal_columns(["hip_offset", "overswing"], ["distance", "pitch"], ["ltd", "etd"])
+
+
+def result(cost: float, failed: bool = False) -> RolloutResult:
+    return RolloutResult(
+        cost=cost,
+        terms={"distance": cost * 0.7, "pitch": cost * 0.3},
+        raw_terms={},
+        failed=failed,
+        fell_at_s=3.25 if failed else None,
+        distance_m=math.nan if failed else 5.4,
+        normalized_torque=1.02,
+        reflex_activity={"ltd": 7.0, "etd": 5.0},
+        params={},
+        sim_time_s=20.0,
+        wall_time_s=0.4,
+        failure_reason="fell" if failed else None,
+    )
+
+
+def row(cost: float, hip_offset: float = 0.1, failed: bool = False) -> dict:
+    params = {"hip_offset": hip_offset, "overswing": 1 / 3}
+    return outcome_row(result(cost, failed), params, "host/12", 0.41)
+
+
+def test_columns_follow_the_documented_order():
+    assert COLUMNS == [
+        "index",
+        "hip_offset",
+        "overswing",
+        "cost",
+        "term_distance",
+        "term_pitch",
+        "failed",
+        "fell_at_s",
+        "distance_m",
+        "normalized_torque",
+        "reflex_ltd",
+        "reflex_etd",
+        "wall_time_s",
+        "worker",
+        "failure_reason",
+    ]
+
+
+def test_rows_round_trip_exactly(tmp_path):
+    path = tmp_path / "rollouts.csv"
+    with Journal(path, COLUMNS) as journal:
+        first = journal.append(row(2.59))
+        journal.append(row(100.0, hip_offset=-4.999999999999999, failed=True))
+    assert first["index"] == 0
+    with Journal(path, COLUMNS) as journal:
+        rows = journal.rows
+    assert [r["index"] for r in rows] == [0, 1]
+    assert rows[0]["overswing"] == 1 / 3 and rows[1]["hip_offset"] == -4.999999999999999
+    assert rows[0]["term_distance"] == 2.59 * 0.7
+    assert rows[0]["failed"] is False and rows[1]["failed"] is True
+    assert rows[0]["fell_at_s"] is None and rows[1]["fell_at_s"] == 3.25
+    assert rows[1]["distance_m"] is None
+    assert rows[1]["failure_reason"] == "fell" and rows[0]["failure_reason"] is None
+    assert rows[0]["worker"] == "host/12"
+
+
+def test_each_row_is_on_disk_when_append_returns(tmp_path):
+    path = tmp_path / "rollouts.csv"
+    journal = Journal(path, COLUMNS)
+    journal.append(row(3.0))
+    assert len(path.read_text().splitlines()) == 2
+    journal.close()
+
+
+def test_a_torn_last_line_is_dropped_on_open(tmp_path):
+    path = tmp_path / "rollouts.csv"
+    with Journal(path, COLUMNS) as journal:
+        journal.append(row(3.0))
+        journal.append(row(4.0))
+    text = path.read_text()
+    path.write_text(text[: len(text) - 9])
+    with Journal(path, COLUMNS) as journal:
+        assert len(journal) == 1
+        assert journal.append(row(5.0))["index"] == 1
+    with Journal(path, COLUMNS) as journal:
+        assert [r["cost"] for r in journal.rows] == [3.0, 5.0]
+
+
+def test_a_journal_of_other_columns_is_refused(tmp_path):
+    path = tmp_path / "rollouts.csv"
+    Journal(path, COLUMNS).close()
+    with pytest.raises(JournalError, match="has columns"):
+        Journal(path, journal_columns(["hip_offset"], ["distance"], ["ltd"]))
+
+
+def test_only_one_writer_at_a_time(tmp_path):
+    path = tmp_path / "rollouts.csv"
+    with Journal(path, COLUMNS):
+        with pytest.raises(JournalError, match="another campaign"):
+            Journal(path, COLUMNS)
+    Journal(path, COLUMNS).close()

@@ -1,0 +1,160 @@
+"""Optimisers: the search space from config, ask/tell behaviour, resume by re-telling, and
+each optimiser beating random search on a known function at the same small budget."""
+
+from __future__ import annotations
+
+import math
+import statistics
+
+import pytest
+
+from morti_lab import registry
+from morti_lab.config import ConfigError, RangeError, build, build_plugin_config
+from morti_lab.optimizers import PAPER_SPACE, SearchSpace
+from morti_lab.optimizers.benchmark_functions import shifted_sphere
+
+SPACE = SearchSpace.from_config(PAPER_SPACE)
+FAST_SKOPT = {"acq_optimizer": "sampling", "n_points": 500, "gp_restarts": 0}
+OPTIONS = {"skopt_gp": FAST_SKOPT, "tpe": {}, "cmaes": {}, "random": {}}
+AVAILABLE = [name for name in registry.names("optimizer") if name != "gp"]
+
+
+def make(name: str, seed: int = 0, initial: int = 5, **overrides: object):
+    plugin = registry.get("optimizer", name)
+    options = build(plugin.schema, {**OPTIONS.get(name, {}), **overrides}, "optimizer")
+    return plugin.factory(options, SPACE, seed, initial)
+
+
+def minimise(optimizer, budget: int, function=shifted_sphere, workers: int = 1) -> float:
+    """Best cost after ``budget`` evaluations, ``workers`` points in flight at a time."""
+    best, told, pending = math.inf, 0, []
+    while told < budget:
+        free = min(workers, budget - told) - len(pending)
+        if free > 0:
+            pending.extend(optimizer.ask(free))
+        point = pending.pop(0)
+        cost = function(SPACE, point)
+        best = min(best, cost)
+        optimizer.tell([point], [cost])
+        told += 1
+    return best
+
+
+def test_paper_space_is_table_s6():
+    assert SPACE.names == [
+        "hip_offset",
+        "hip_amplitude",
+        "duty_factor_front",
+        "duty_factor_hind",
+        "knee_phase_shift",
+        "overswing",
+    ]
+    assert SPACE.lows[0] == -5.0 and SPACE.highs[1] == 20.0
+    assert SPACE.highs[4] == pytest.approx(0.2 * math.pi)
+
+
+@pytest.mark.parametrize(
+    ("space", "message"),
+    [
+        ({"hip_ofset": [-5, 5]}, "not a CPG parameter"),
+        ({"hip_offset": [5, -5]}, "low < high"),
+        ({"hip_offset": [1]}, "[low, high]"),
+        ({"duty_factor_front": [0.3, 0.99]}, "bound outside params"),
+        ({}, "at least one"),
+    ],
+)
+def test_space_validation_names_the_problem(space, message):
+    with pytest.raises(RangeError, match=message.replace("[", r"\[").replace("]", r"\]")):
+        SearchSpace.from_config(space)
+
+
+def test_bad_space_fails_at_composition():
+    with pytest.raises(ConfigError, match=r"task\.space\.hip_ofset"):
+        build_plugin_config("task", {"name": "campaign", "space": {"hip_ofset": [-5, 5]}}, "task")
+
+
+@pytest.mark.parametrize("name", AVAILABLE)
+def test_ask_returns_distinct_points_inside_the_box(name):
+    optimizer = make(name)
+    points = []
+    for _ in range(4):
+        batch = optimizer.ask(3)
+        assert len(batch) == 3
+        points += batch
+        optimizer.tell(batch[:2], [shifted_sphere(SPACE, p) for p in batch[:2]])
+    assert all(SPACE.contains(p) and list(p) == SPACE.names for p in points)
+    assert len({tuple(p.values()) for p in points}) == len(points)
+    assert optimizer.n_told == 8 and optimizer.overhead_s > 0
+
+
+@pytest.mark.parametrize("name", AVAILABLE)
+def test_tell_refuses_a_nan_cost(name):
+    optimizer = make(name)
+    point = optimizer.ask(1)[0]
+    with pytest.raises(ValueError, match="finite"):
+        optimizer.tell([point], [math.nan])
+
+
+@pytest.mark.parametrize("name", AVAILABLE)
+def test_state_is_rebuilt_by_telling_journal_rows(name):
+    """Telling never-asked points (a journal) then asking continues from that data."""
+    first = make(name, seed=1)
+    rows = first.ask(6)
+    costs = [shifted_sphere(SPACE, p) for p in rows]
+    resumed = make(name, seed=2)
+    resumed.tell(rows, costs)
+    assert resumed.n_told == 6
+    following = resumed.ask(2)
+    assert all(SPACE.contains(p) for p in following)
+    assert not {tuple(p.values()) for p in following} & {tuple(p.values()) for p in rows}
+
+
+def test_skopt_switches_to_the_model_after_the_initial_points():
+    optimizer = make("skopt_gp", initial=4)
+    minimise(optimizer, 6, workers=2)
+    assert len(optimizer._opt.models) == 1
+    assert len(optimizer._opt.yi) == 6
+
+
+def test_skopt_refits_hyperparameters_only_every_k_updates():
+    optimizer = make("skopt_gp", initial=3, hyperparameter_refit_every=3)
+    minimise(optimizer, 8)
+    assert optimizer._fits == 6
+    assert optimizer._opt.models[-1].optimizer is None
+    optimizer.tell(optimizer.ask(1), [1.0])
+    assert optimizer._opt.models[-1].optimizer == "fmin_l_bfgs_b"
+
+
+def test_gp_without_torch_is_a_one_line_error():
+    pytest.importorskip("optuna")
+    try:
+        import torch  # noqa: F401
+    except ImportError:
+        with pytest.raises(ConfigError, match=r"optimizer\.name=gp: .*morti-lab\[gp\]"):
+            build_plugin_config("optimizer", {"name": "gp"}, "optimizer")
+    else:
+        build_plugin_config("optimizer", {"name": "gp"}, "optimizer")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", [n for n in AVAILABLE if n != "random"])
+def test_beats_random_search_at_the_same_budget(name):
+    """Median best cost over three seeds on a shifted sphere in the Table S6 box."""
+    seeds = range(3)
+    budget = 60 if name == "cmaes" else 25
+    extra = {"hyperparameter_refit_every": 4} if name == "skopt_gp" else {}
+    mine = statistics.median(
+        minimise(make(name, seed=s, initial=8, **extra), budget) for s in seeds
+    )
+    baseline = statistics.median(minimise(make("random", seed=s, initial=8), budget) for s in seeds)
+    assert mine < 0.5 * baseline
+
+
+
+def test_skopt_warm_start_fits_from_the_last_hyperparameters():
+    optimizer = make("skopt_gp", initial=3, warm_start=True)
+    minimise(optimizer, 5)
+    start = optimizer._opt.base_estimator_.kernel
+    assert optimizer._opt.base_estimator_.optimizer == "fmin_l_bfgs_b"
+    matern = next(v for k, v in start.get_params().items() if k.endswith("k2") and hasattr(v, "nu"))
+    assert matern.length_scale.tolist() != [1.0] * 6

@@ -1,0 +1,251 @@
+"""The reflexes of supplement S3: each fires on a contact sequence made for it, stays silent on
+the nominal one (contact exactly in the warped stance [0, π)), and acts as described."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+
+from morti_lab import registry
+from morti_lab.backends.base import Observation
+from morti_lab.config import Section
+from morti_lab.control.controller import ControlConfig, Controller, InitialParams, MotorConstants
+from morti_lab.cpg.params import CpgParams
+from morti_lab.cpg.trajectories import TWO_PI
+from morti_lab.reflexes.base import LegState, Reflex
+from morti_lab.tasks.cpg import run_open_loop
+
+SETTLED = ControlConfig(
+    initial=InitialParams(hip_amplitude=None, knee_amplitude=None, frequency=None)
+)
+FL = 0
+Contact = Callable[[np.ndarray], np.ndarray]
+
+
+def reflexes(**options: dict) -> dict[str, Section]:
+    chosen = {}
+    for name in registry.names("reflex"):
+        plugin = registry.get("reflex", name)
+        chosen[name] = Section(plugin, plugin.schema(**options.get(name, {})))
+    return chosen
+
+
+def controller(
+    chosen: dict[str, Section] | None = None, control: ControlConfig = SETTLED
+) -> Controller:
+    gait = registry.get("gait", "trot").factory()
+    made = Controller(
+        CpgParams(), gait, reflexes() if chosen is None else chosen, control, MotorConstants()
+    )
+    made.reset(initial_phases=[TWO_PI * offset for offset in gait.phase_offsets])
+    return made
+
+
+def nominal(warped: np.ndarray) -> np.ndarray:
+    return warped < math.pi
+
+
+@dataclass
+class Run:
+    warped: np.ndarray
+    phase: np.ndarray
+    knee_des: np.ndarray
+    hip_enabled: np.ndarray
+    hip_current: np.ndarray
+    active: dict[str, np.ndarray]
+
+
+def drive(made: Controller, contact: Contact, seconds: float = 2.0) -> Run:
+    """Tick ``made`` with ``contact(warped_phase)`` as the measured contact; joints on target."""
+    ticks = round(seconds / made.dt)
+    obs = Observation()
+    run = Run(
+        np.empty((ticks, 4)),
+        np.empty((ticks, 4)),
+        np.empty((ticks, 4)),
+        np.empty((ticks, 4), bool),
+        np.empty((ticks, 4)),
+        {name: np.empty((ticks, 4), bool) for name in made.reflex_active},
+    )
+    for tick in range(ticks):
+        obs.contact[:] = contact(made.warped_phase.copy())
+        obs.hip_angle[:] = made.hip_des
+        obs.knee_angle[:] = made.knee_des
+        command = made(obs)
+        run.warped[tick], run.phase[tick], run.knee_des[tick] = (
+            made.warped_phase,
+            made.phase,
+            made.knee_des,
+        )
+        run.hip_enabled[tick], run.hip_current[tick] = command.hip_enabled, command.hip_current
+        for name, active in made.reflex_active.items():
+            run.active[name][tick] = active
+    return run
+
+
+def only_front_left(changed: Callable[[float, bool], bool]) -> Contact:
+    """Nominal contact, with the front-left leg's replaced by ``changed(warped, nominal)``."""
+
+    def contact(warped: np.ndarray) -> np.ndarray:
+        flags = nominal(warped)
+        flags[FL] = changed(float(warped[FL]), bool(flags[FL]))
+        return flags
+
+    return contact
+
+
+def test_every_registered_reflex_is_reported() -> None:
+    made = controller({"ltd": reflexes()["ltd"]})
+    assert set(made.reflex_active) == set(registry.names("reflex"))
+    assert all(a.shape == (4,) and a.dtype == bool for a in made.reflex_active.values())
+
+
+@pytest.mark.parametrize(("shift", "overswing"), [(0.1, 0.13), (-0.3, -0.2), (0.5, 0.4)])
+def test_all_silent_on_the_nominal_contact_sequence(shift: float, overswing: float) -> None:
+    gait = registry.get("gait", "trot").factory()
+    params = CpgParams(knee_phase_shift=shift, overswing=overswing)
+    made = Controller(params, gait, reflexes(), ControlConfig(), MotorConstants())
+    made.reset(seed=5)  # from standing still, random phases
+    trace = run_open_loop(made, 6.0)
+    for name, active in trace.reflex_active.items():
+        assert not active.any(), name
+
+
+def test_late_touchdown_waits_for_contact() -> None:
+    # The front-left foot finds no ground for the first 0.3 s of its stance.
+    run = drive(controller(), lambda w: np.r_[False, nominal(w)[1:]], seconds=0.3)
+    active = run.active["ltd"]
+    waiting = run.warped[:-1, FL] >= CpgParams().overswing  # judged on the phase before the tick
+    np.testing.assert_array_equal(active[1:, FL], waiting)
+    assert not active[:, 1:].any()
+    decay = registry.get("reflex", "ltd").schema().decay
+    start = 2 * 0.56 * CpgParams().overswing  # oscillator phase of the desired touchdown
+    # Nominally ω·0.3 s = 1.9 rad; waiting, at most ω·dt/(1 − δ_decay) past the touchdown.
+    assert run.phase[-1, FL] < start + TWO_PI * 0.002 / (1.0 - decay) + 0.02
+    steps = np.diff(run.phase[:, FL])
+    assert steps[-1] < 0.01 * steps[0]  # φ̇ decays as δ_decay^b (S17)
+    assert steps[-1] / steps[-2] == pytest.approx(decay, rel=0.01)
+
+
+def test_late_touchdown_releases_on_contact_and_re_entrains() -> None:
+    made = controller()
+    drive(made, lambda w: np.r_[False, nominal(w)[1:]], seconds=0.3)
+    run = drive(made, nominal, seconds=3.0)
+    assert not run.active["ltd"][5:].any()
+    error = np.angle(
+        np.exp(1j * (run.phase[-1] - run.phase[-1, 0] - made.gait.phase_differences()[0]))
+    )
+    assert np.abs(error).max() < 0.01
+
+
+def test_early_touchdown_flexes_the_knee_and_disables_the_hip_until_the_wrap() -> None:
+    reference = drive(controller(), nominal)
+    run = drive(controller(), only_front_left(lambda w, n: n or w >= 1.5 * math.pi))
+    active = run.active["etd"][:, FL]
+    # Contact is judged on the phase before the tick; the wrap to 2π ends the reflex.
+    expected = (run.warped[:-1, FL] >= 1.5 * math.pi) & (run.warped[1:, FL] >= math.pi)
+    np.testing.assert_array_equal(active[1:], expected)
+    assert active.any() and not run.active["etd"][:, 1:].any()
+    extra = np.degrees(run.knee_des[:, FL] - reference.knee_des[:, FL])
+    np.testing.assert_allclose(extra[active], 5.0, atol=1e-9)
+    np.testing.assert_allclose(extra[~active], 0.0, atol=1e-9)
+    np.testing.assert_array_equal(run.hip_enabled[:, FL], ~active)
+    assert (run.hip_current[active, FL] == 0.0).all()
+    np.testing.assert_allclose(run.phase, reference.phase)  # no phase feedback
+
+
+def test_early_touchdown_needs_a_lift_off_first() -> None:
+    run = drive(controller(), only_front_left(lambda w, n: True))  # foot never lifts
+    assert not run.active["etd"].any()
+    assert run.active["lto"][:, FL].any()
+
+
+def test_early_toe_off_re_times_the_knee_flexion() -> None:
+    def lift_early(w: float, n: bool) -> bool:
+        return n and not 0.5 * math.pi <= w < math.pi
+
+    reference = drive(controller(), nominal)
+    run = drive(controller(), only_front_left(lift_early))
+    active = run.active["eto"][:, FL]
+    lost = (run.warped[:-1, FL] >= 0.5 * math.pi) & (run.warped[:-1, FL] < math.pi)
+    np.testing.assert_array_equal(active[1:], lost)
+    assert active.any() and not run.active["eto"][:, 1:].any()
+    offset = CpgParams().knee_offset
+    flexed = np.degrees(run.knee_des[:, FL]) > offset + 1.0
+    flexed_before = np.degrees(reference.knee_des[:, FL]) > offset + 1.0
+    stance = run.warped[:, FL] < math.pi
+    assert (flexed & stance).any()  # the knee flexes before the nominal toe-off
+    assert not (flexed_before & stance & (run.warped[:, FL] > 0.5)).any()
+    np.testing.assert_allclose(run.phase, reference.phase)
+
+
+def test_early_toe_off_without_re_timing_only_measures() -> None:
+    def lift_early(w: float, n: bool) -> bool:
+        return n and not 0.5 * math.pi <= w < math.pi
+
+    reference = drive(controller(), nominal)
+    run = drive(controller(reflexes(eto={"retime_knee": False})), only_front_left(lift_early))
+    assert run.active["eto"][:, FL].any()
+    np.testing.assert_allclose(run.knee_des, reference.knee_des)
+
+
+def test_late_toe_off_measures_lasting_contact_without_deceleration() -> None:
+    reference = drive(controller(), nominal)
+    run = drive(controller(), only_front_left(lambda w, n: n or w < 1.5 * math.pi))
+    active = run.active["lto"][:, FL]
+    onset = math.pi * (1.0 + CpgParams().knee_phase_shift)  # desired toe-off: φ_kneeShift
+    previous = run.warped[:-1, FL]
+    np.testing.assert_array_equal(active[1:], (previous >= onset) & (previous < 1.5 * math.pi))
+    assert active.any() and not run.active["lto"][:, 1:].any()
+    np.testing.assert_allclose(run.phase, reference.phase)  # off by default, as in the paper
+
+
+def test_late_toe_off_can_decelerate() -> None:
+    reference = drive(controller(), nominal)
+    run = drive(
+        controller(reflexes(lto={"decelerate": True})),
+        only_front_left(lambda w, n: n or w < 1.5 * math.pi),
+    )
+    lag = np.unwrap(reference.phase[:, FL]) - np.unwrap(run.phase[:, FL])
+    assert lag.max() > 0.1
+
+
+def test_disabled_reflexes_report_no_activity() -> None:
+    run = drive(controller({}), only_front_left(lambda w, n: n or w < 1.5 * math.pi))
+    assert not any(a.any() for a in run.active.values())
+
+
+def test_reflex_interface_is_open_to_new_reflexes() -> None:
+    class Always(Reflex):
+        name = "always"
+
+        def update(self, legs: LegState) -> None:
+            for leg in range(4):
+                self._set(leg, legs.contact[leg])
+
+    reflex = Always()
+    reflex.reset()
+    legs = LegState()
+    legs.contact = [True, False, True, False]
+    reflex.update(legs)
+    np.testing.assert_array_equal(reflex.active, [True, False, True, False])
+
+
+@pytest.mark.parametrize(
+    ("name", "field", "value"),
+    [
+        ("ltd", "decay", 1.5),
+        ("lto", "decay", -0.1),
+        ("etd", "extra_knee_flexion", -5.0),
+        ("eto", "margin", 4.0),
+    ],
+)
+def test_reflex_options_are_range_checked(name: str, field: str, value: float) -> None:
+    from morti_lab.config import RangeError
+
+    with pytest.raises(RangeError, match=field):
+        registry.get("reflex", name).schema(**{field: value})

@@ -1,0 +1,134 @@
+"""The rollout task and its campaign entry point: files, determinism, failure rules, the default
+trot (slow), and the bench task."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+from hydra import compose, initialize_config_module
+from omegaconf import OmegaConf
+
+from morti_lab.app import run_task
+from morti_lab.cpg.params import CpgParams
+from morti_lab.results.rollout_result import RolloutResult
+from morti_lab.results.trace import trace_columns
+from morti_lab.tasks import rollout
+
+SHORT = ["task=rollout", "task.entrainment_s=1", "task.evaluation_s=1"]
+
+
+def composed(overrides: list[str]):
+    with initialize_config_module("morti_lab.conf", version_base="1.3"):
+        return compose("config", overrides=overrides)
+
+
+def plain(overrides: list[str]) -> dict:
+    values = OmegaConf.to_container(composed(overrides), resolve=True)
+    values.pop("hydra", None)
+    return values
+
+
+@pytest.fixture(autouse=True)
+def fresh_cache():
+    rollout.clear_cache()
+    yield
+    rollout.clear_cache()
+
+
+def test_rollout_task_writes_result_and_trace(tmp_path, capsys):
+    cost = run_task(composed(SHORT), tmp_path)
+    result = RolloutResult.from_json(tmp_path / "result.json")
+    assert result.cost == pytest.approx(cost)
+    assert result.params["hip_amplitude"] == 16.0
+    assert result.sim_time_s == pytest.approx(2.0)
+    frame = pd.read_csv(tmp_path / "trace.csv")
+    assert list(frame.columns) == trace_columns()
+    assert len(frame) == 1000
+    np.testing.assert_allclose(np.diff(frame["t"]), 0.002, atol=1e-9)
+    assert set(np.unique(frame["contact_FL"])) <= {0.0, 1.0}
+    assert frame["knee_FL"].between(-1.0, 100.0).all()  # degrees, not radians
+    assert "cost" in capsys.readouterr().out
+
+
+def test_params_file_overrides_params(tmp_path):
+    best = tmp_path / "best_params.yaml"
+    best.write_text("hip_amplitude: 12.0\nduty_factor_front: 0.6\n")
+    run_task(composed([*SHORT, f"task.params_file={best}"]), tmp_path)
+    result = RolloutResult.from_json(tmp_path / "result.json")
+    assert result.params["hip_amplitude"] == 12.0
+    assert result.params["duty_factor_front"] == 0.6
+
+
+def test_same_config_and_seed_give_bit_identical_traces():
+    cfg = plain(SHORT)
+    setup = rollout.setup_for(cfg)
+    params = CpgParams()
+    first, _ = rollout.simulate(setup, rollout.make_controller(setup, params), 0, 1.0)
+    again, _ = rollout.simulate(setup, rollout.make_controller(setup, params), 0, 1.0)
+    rollout.clear_cache()
+    fresh_setup = rollout.setup_for(cfg)
+    fresh, _ = rollout.simulate(fresh_setup, rollout.make_controller(fresh_setup, params), 0, 1.0)
+    for name in first.columns:
+        assert np.array_equal(first[name], again[name]), name
+        assert np.array_equal(first[name], fresh[name]), name
+
+
+def test_invalid_params_give_a_failed_result_not_an_exception():
+    result = rollout.evaluate(plain(SHORT), {"hip_amplitude": 400.0}, 0)
+    assert result.failed and result.cost == 100.0
+    assert "hip_amplitude" in result.failure_reason
+
+
+def test_a_fall_before_the_end_of_entrainment_costs_the_penalty(tmp_path):
+    # Without hip stiffness the legs splay and the body drops onto the floor.
+    cfg = plain([*SHORT, "control.hip_pid.kp=0", "control.hip_pid.kd=0"])
+    result = rollout.evaluate(cfg, {}, 0, tmp_path)
+    assert result.failed and result.cost == 100.0
+    assert result.fell_at_s is not None and result.fell_at_s < 1.0
+    frame = pd.read_csv(tmp_path / "trace.csv")
+    assert frame["t"].iloc[-1] == pytest.approx(result.fell_at_s, abs=0.01)  # stopped at the fall
+
+
+def test_diverging_physics_is_a_failed_result(monkeypatch):
+    cfg = plain(SHORT)
+    setup = rollout.setup_for(cfg)
+    original = setup.backend.step
+
+    def poisoned(command):
+        setup.backend.data.qvel[0] = math.nan
+        return original(command)
+
+    monkeypatch.setattr(setup.backend, "step", poisoned)
+    result = rollout.evaluate(cfg, {}, 0)
+    assert result.failed and result.cost == 100.0
+    assert "diverged" in result.failure_reason
+
+
+@pytest.mark.slow
+def test_default_rollout_trots_forward_for_20_s(tmp_path):
+    result = rollout.evaluate(plain(["task=rollout"]), {}, 0, tmp_path)
+    assert not result.failed and result.fell_at_s is None
+    assert result.sim_time_s == pytest.approx(20.0, abs=0.01)
+    assert result.distance_m > 1.0  # toward +x over the evaluated 10 s
+    frame = pd.read_csv(tmp_path / "trace.csv")
+    evaluated = frame[frame["t"] >= 10.0]
+    assert evaluated["x"].iloc[-1] > evaluated["x"].iloc[0]
+    together = ((evaluated["contact_FL"] == evaluated["contact_HR"]).mean()
+                + (evaluated["contact_FR"] == evaluated["contact_HL"]).mean()) / 2
+    apart = (evaluated["contact_FL"] == evaluated["contact_FR"]).mean()
+    assert together > 0.7 and together > apart  # trot: diagonal legs in contact together
+
+
+@pytest.mark.slow
+def test_bench_task_writes_bench_json(tmp_path):
+    run_task(composed(["task=bench", "task.entrainment_s=0.5", "task.evaluation_s=0.5",
+                       "task.repeats=1"]), tmp_path)
+    bench = json.loads((tmp_path / "bench.json").read_text())
+    assert bench["backend"] == "mujoco" and bench["ticks"] == 500
+    for key in ("rollout_wall_s", "physics_only_wall_s", "realtime_factor", "overhead_ratio",
+                "controller_tick_us"):
+        assert bench[key] > 0.0

@@ -1,0 +1,257 @@
+"""Sweeps from the command line: ablations and optimiser comparisons as Hydra multiruns, the
+experiment and launcher presets, ``task=compare``, and the ``hydra/sweeper=morti`` plugin."""
+
+from __future__ import annotations
+
+import csv
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from hydra import compose, initialize_config_module
+from omegaconf import OmegaConf
+
+from morti_lab.results.summary import JobRow
+from morti_lab.tasks.compare import group_choices, rollouts_to_converge, running_best
+from morti_lab.tasks.spec import validate_run
+
+ROOT = Path(__file__).resolve().parents[1]
+TESTS = Path(__file__).parent
+TOY_APP_DIR = TESTS / "toy_app"
+SWEEPER_DIR = ROOT / "plugins" / "hydra-morti-sweeper"
+LIST_SWEEPERS = (
+    "from hydra.core.plugins import Plugins\n"
+    "from hydra.plugins.sweeper import Sweeper\n"
+    "print(sorted(p.__name__ for p in Plugins.instance().discover(Sweeper)))\n"
+)
+TINY_ROLLOUT = ["task.entrainment_s=0.2", "task.evaluation_s=0.2", "task.write_trace=false"]
+TOY_CAMPAIGN = [
+    "task=campaign", "task.rollouts=6", "task.initial_random=3",
+    "task.evaluator=toy_evaluators:quadratic", "executor=serial",
+]
+
+
+def morti_lab(cwd: Path, *args: str, timeout: int = 120) -> subprocess.CompletedProcess[str]:
+    """``morti-lab <args>`` in a subprocess (in ``cwd``) that sees the toy evaluators and the
+    sweeper source."""
+    path = os.pathsep.join([str(TESTS), str(SWEEPER_DIR), os.environ.get("PYTHONPATH", "")])
+    return subprocess.run(
+        [sys.executable, "-m", "morti_lab.app", *args], capture_output=True, text=True,
+        timeout=timeout, env={**os.environ, "PYTHONPATH": path}, cwd=cwd,
+    )
+
+
+def summary_rows(sweep: Path) -> list[dict[str, str]]:
+    with (sweep / "summary.csv").open() as stream:
+        return list(csv.DictReader(stream))
+
+
+def compose_with_hydra(overrides: list[str]):
+    with initialize_config_module("morti_lab.conf", version_base="1.3"):
+        return compose("config", overrides=overrides, return_hydra_config=True)
+
+
+@pytest.mark.parametrize(
+    ("experiment", "task", "swept"),
+    [
+        ("paper_campaign", "campaign", {"seed"}),
+        ("reflex_ablation", "rollout", {"reflexes", "seed"}),
+        ("optimizer_comparison", "campaign", {"optimizer", "seed"}),
+    ],
+)
+def test_experiment_presets_compose_and_every_swept_value_validates(
+    experiment: str, task: str, swept: set[str]
+) -> None:
+    cfg = compose_with_hydra([f"experiment={experiment}"])
+    assert cfg.task.name == task
+    params = dict(cfg.hydra.sweeper.params)
+    assert set(params) == swept
+    for key, values in params.items():
+        for value in str(values).split(","):
+            validate_run(compose_with_hydra([f"experiment={experiment}", f"{key}={value}"]))
+
+
+def test_paper_campaign_preset_has_the_papers_budget() -> None:
+    cfg = compose_with_hydra(["experiment=paper_campaign"])
+    assert (cfg.task.rollouts, cfg.task.initial_random, cfg.optimizer.name) == (150, 15, "skopt_gp")
+
+
+def test_slurm_launcher_preset_composes_onto_the_submitit_schema() -> None:
+    cfg = compose_with_hydra(["hydra/launcher=slurm", "hydra.launcher.partition=cpu"])
+    launcher = cfg.hydra.launcher
+    assert launcher._target_.endswith("submitit_launcher.SlurmLauncher")
+    assert (launcher.partition, launcher.timeout_min, launcher.cpus_per_task) == ("cpu", 120, 4)
+    assert OmegaConf.select(cfg, "hydra.launcher.array_parallelism") == 64
+
+
+def test_joblib_launcher_preset_composes() -> None:
+    cfg = compose_with_hydra(["hydra/launcher=joblib", "hydra.launcher.n_jobs=2"])
+    assert cfg.hydra.launcher._target_.endswith("JoblibLauncher")
+    assert cfg.hydra.launcher.n_jobs == 2
+
+
+def test_summary_callback_is_configured() -> None:
+    cfg = compose_with_hydra([])
+    assert cfg.hydra.callbacks.sweep_summary._target_ == "morti_lab.hydra_callbacks.SweepSummary"
+
+
+@pytest.mark.slow
+def test_reflex_ablation_multirun_leaves_a_summary(tmp_path: Path) -> None:
+    reflexes = ["all", "none", "no_ltd", "no_etd", "no_eto", "no_lto"]
+    result = morti_lab(tmp_path, "-m", "task=rollout", f"reflexes={','.join(reflexes)}",
+                       *TINY_ROLLOUT, f"hydra.sweep.dir={tmp_path}")
+    assert result.returncode == 0, result.stderr
+    rows = summary_rows(tmp_path)
+    assert [r["reflexes"] for r in rows] == reflexes
+    assert [r["job"] for r in rows] == [str(i) for i in range(6)]
+    assert all(r["status"] == "completed" and float(r["cost"]) > 0 for r in rows)
+    assert {"distance_m", "normalized_torque", "reflex_activity.ltd"} <= set(rows[0])
+    none = next(r for r in rows if r["reflexes"] == "none")
+    assert all(float(none[f"reflex_activity.{name}"]) == 0.0 for name in ("ltd", "etd", "eto"))
+
+
+@pytest.mark.slow
+def test_gait_multirun_through_the_joblib_launcher(tmp_path: Path) -> None:
+    gaits = ["trot", "bound", "pace", "walk"]
+    result = morti_lab(tmp_path, "-m", "task=rollout", f"gait={','.join(gaits)}",
+                       *TINY_ROLLOUT, "hydra/launcher=joblib", "hydra.launcher.n_jobs=2",
+                       f"hydra.sweep.dir={tmp_path}")
+    assert result.returncode == 0, result.stderr
+    assert "Joblib.Parallel(n_jobs=2" in result.stdout + result.stderr
+    rows = summary_rows(tmp_path)
+    assert [r["gait"] for r in rows] == gaits
+    assert all((tmp_path / r["dir"] / "job.json").exists() for r in rows)
+
+
+@pytest.mark.slow
+def test_optimizer_comparison_and_compare(tmp_path: Path) -> None:
+    sweep = tmp_path / "sweep"
+    result = morti_lab(tmp_path, "-m", *TOY_CAMPAIGN, "optimizer=skopt_gp,tpe,cmaes,random",
+                       "seed=0,1", f"hydra.sweep.dir={sweep}", timeout=180)
+    assert result.returncode == 0, result.stderr
+    rows = summary_rows(sweep)
+    assert [(r["optimizer"], r["seed"]) for r in rows] == [
+        (o, s) for o in ("skopt_gp", "tpe", "cmaes", "random") for s in ("0", "1")
+    ]
+    assert all(r["status"] == "completed" and float(r["best_cost"]) >= 0 for r in rows)
+
+    compared = morti_lab(tmp_path, "task=compare", f"task.sweep={sweep}",
+                         f"hydra.run.dir={tmp_path / 'c'}")
+    assert compared.returncode == 0, compared.stderr
+    for optimizer in ("skopt_gp", "tpe", "cmaes", "random"):
+        assert f"optimizer={optimizer}" in compared.stdout
+    assert "median_rollouts_to_5pct" in compared.stdout
+    assert "lowest median best cost: optimizer=" in compared.stdout
+    for suffix in ("png", "pdf"):
+        assert (sweep / f"best_cost_vs_rollouts.{suffix}").stat().st_size > 0
+    with (sweep / "comparison.csv").open() as stream:
+        table = list(csv.DictReader(stream))
+    assert [row["choice"] for row in table] == [
+        f"optimizer={o}" for o in ("skopt_gp", "tpe", "cmaes", "random")
+    ]
+    assert all(row["jobs"] == "2" for row in table)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("problem", ["missing", "empty"])
+def test_compare_refuses_a_sweep_without_jobs_and_writes_nothing(
+    tmp_path: Path, problem: str
+) -> None:
+    sweep = tmp_path / "sweep"
+    if problem == "empty":
+        sweep.mkdir()
+    run_dir = tmp_path / "run"
+    result = morti_lab(tmp_path, "task=compare", f"task.sweep={sweep}", f"hydra.run.dir={run_dir}")
+    assert result.returncode == 2
+    assert result.stderr.strip().count("\n") == 0 and "task.sweep=" in result.stderr
+    assert not run_dir.exists()
+    assert not sweep.exists() or not any(sweep.iterdir())
+
+
+@pytest.mark.slow
+def test_morti_sweeper_drives_a_rollout_sweep_through_joblib(tmp_path: Path) -> None:
+    result = morti_lab(
+        tmp_path, "-m", "task=rollout", "hydra/sweeper=morti",
+        "params.hip_amplitude=interval(5,20)",
+        "hydra.sweeper.n_trials=4", "hydra.sweeper.batch_size=2",
+        "hydra.sweeper.optimizer=random", "hydra/launcher=joblib", "hydra.launcher.n_jobs=2",
+        *TINY_ROLLOUT, f"hydra.sweep.dir={tmp_path}",
+    )
+    assert result.returncode == 0, result.stderr
+    assert (result.stdout + result.stderr).count("is launching 2 jobs") == 2
+    results = OmegaConf.load(tmp_path / "optimization_results.yaml")
+    assert results.n_trials == 4 and results.optimizer == "random"
+    assert 5.0 <= results.best_params["params.hip_amplitude"] <= 20.0
+    rows = summary_rows(tmp_path)
+    assert len(rows) == 4
+    assert min(float(r["cost"]) for r in rows) == pytest.approx(results.best_value)
+
+
+@pytest.mark.slow
+def test_sweep_syntax_outside_the_schema_fails_before_any_job(tmp_path: Path) -> None:
+    result = morti_lab(tmp_path, "-m", "task=rollout", "hydra/sweeper=morti",
+                       "params.hip_amplitude=interval(5,50)", f"hydra.sweep.dir={tmp_path}")
+    assert result.returncode == 2
+    assert "params.hip_amplitude=50.0: must lie in [0, 45]" in result.stderr
+    assert not tmp_path.joinpath("0").exists()
+
+
+@pytest.mark.slow
+def test_morti_sweeper_minimises_any_hydra_app(tmp_path: Path) -> None:
+    """The toy app returns (x - 2)^2; 12 GP trials over [-5, 5] find x = 2 closely."""
+    env = {**os.environ, "PYTHONPATH": str(SWEEPER_DIR)}
+    result = subprocess.run(
+        [sys.executable, str(TOY_APP_DIR / "toy_app.py"), "-m", "hydra/sweeper=morti",
+         "x=interval(-5,5)", "label=choice(a,b)", "hydra.sweeper.n_trials=12",
+         "hydra.sweeper.initial_random=4", f"hydra.sweep.dir={tmp_path}"],
+        capture_output=True, text=True, timeout=120, env=env, cwd=tmp_path,
+    )
+    assert result.returncode == 0, result.stderr
+    results = OmegaConf.load(tmp_path / "optimization_results.yaml")
+    assert results.optimizer == "skopt_gp" and results.n_trials == 12
+    assert results.best_value < 0.05
+    assert abs(results.best_params.x - 2.0) < 0.25
+    assert results.best_params.label in ("a", "b")
+    assert len(summary_rows(tmp_path)) == 12
+
+
+def test_morti_sweeper_source_is_discovered_by_hydra() -> None:
+    env = {**os.environ, "PYTHONPATH": str(SWEEPER_DIR)}
+    result = subprocess.run([sys.executable, "-c", LIST_SWEEPERS], capture_output=True,
+                            text=True, timeout=60, env=env)
+    assert "MortiSweeper" in result.stdout, result.stderr
+
+
+def test_convergence_counts_rollouts_until_within_tolerance_of_the_final_best(
+    tmp_path: Path,
+) -> None:
+    table = tmp_path / "rollouts.csv"
+    table.write_text("index,cost,failed\n2,3.0,False\n0,5.0,False\n1,,True\n3,2.05,False\n"
+                     "4,2.0,False\n")
+    curve = running_best(table)
+    assert curve.tolist() == [5.0, 5.0, 3.0, 2.05, 2.0]
+    assert rollouts_to_converge(curve, 0.05) == 4
+    assert rollouts_to_converge(curve, 0.0) == 5
+
+
+def test_choices_group_jobs_by_the_overrides_that_vary_apart_from_seed(tmp_path: Path) -> None:
+    rows = [
+        JobRow(job=i, status="completed", job_dir=tmp_path / str(i),
+               overrides={"optimizer": optimizer, "seed": str(seed), "task.rollouts": "60"})
+        for i, (optimizer, seed) in enumerate([("tpe", 0), ("tpe", 1), ("random", 0)])
+    ]
+    choices = group_choices(rows, ("seed",))
+    assert [(c.label, [r.job for r in c.rows]) for c in choices] == [
+        ("optimizer=tpe", [0, 1]), ("optimizer=random", [2]),
+    ]
+
+
+def test_project_setup_installs_a_discoverable_sweeper() -> None:
+    """The set-up installs the plugin with `pip install ./plugins/hydra-morti-sweeper` (not
+    `-e`: Hydra cannot list a namespace package that an editable install exposes by hook)."""
+    env = {key: value for key, value in os.environ.items() if key != "PYTHONPATH"}
+    result = subprocess.run([sys.executable, "-c", LIST_SWEEPERS], capture_output=True,
+                            text=True, timeout=60, env=env, cwd=TESTS)
+    assert "MortiSweeper" in result.stdout, "install: pip install ./plugins/hydra-morti-sweeper"

@@ -1,0 +1,94 @@
+"""Cheap stand-ins for ``morti_lab.tasks.rollout:evaluate`` (``task.evaluator`` paths in tests).
+
+The cost is a shifted sphere over the campaign's search-space box; ``TOY_SLEEP_S`` in the
+environment makes each evaluation sleep that long. The misbehaving variants misbehave only for
+points with ``hip_offset > 3`` (a tenth of the Table S6 range), so a campaign meets them now
+and then.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import time
+from pathlib import Path
+from typing import Any
+
+from morti_lab.optimizers.benchmark_functions import shifted_sphere
+from morti_lab.optimizers.space import SearchSpace
+from morti_lab.results.rollout_result import RolloutResult
+
+BAD_HIP_OFFSET = 3.0
+
+
+def quadratic(
+    cfg: dict[str, Any], params: dict[str, float], seed: int, run_dir: Path | None = None
+) -> RolloutResult:
+    """A successful 'rollout' whose cost is a shifted sphere in the search-space box."""
+    start = time.perf_counter()
+    time.sleep(float(os.environ.get("TOY_SLEEP_S", "0")))
+    space = SearchSpace.from_config(cfg["task"]["space"])
+    cost = shifted_sphere(space, params)
+    names = list(cfg["cost"]["terms"])
+    terms = {name: cost / len(names) for name in names}
+    return RolloutResult(
+        cost=cost,
+        terms=terms,
+        raw_terms=dict(terms),
+        failed=False,
+        fell_at_s=None,
+        distance_m=1.0 + cost,
+        normalized_torque=2.0,
+        reflex_activity={"ltd": 5.0, "etd": 1.0},
+        params={**cfg["params"], **params},
+        sim_time_s=1.0,
+        wall_time_s=time.perf_counter() - start,
+    )
+
+
+def crashing(
+    cfg: dict[str, Any], params: dict[str, float], seed: int, run_dir: Path | None = None
+) -> RolloutResult:
+    """Kills its own process (as a segfault would) for the bad points."""
+    if params["hip_offset"] > BAD_HIP_OFFSET:
+        os._exit(3)
+    return quadratic(cfg, params, seed, run_dir)
+
+
+def raising(
+    cfg: dict[str, Any], params: dict[str, float], seed: int, run_dir: Path | None = None
+) -> RolloutResult:
+    """Raises for the bad points."""
+    if params["hip_offset"] > BAD_HIP_OFFSET:
+        raise RuntimeError("simulated rollout error")
+    return quadratic(cfg, params, seed, run_dir)
+
+
+def nan_cost(
+    cfg: dict[str, Any], params: dict[str, float], seed: int, run_dir: Path | None = None
+) -> RolloutResult:
+    """Returns a NaN cost for the bad points."""
+    result = quadratic(cfg, params, seed, run_dir)
+    if params["hip_offset"] > BAD_HIP_OFFSET:
+        result.cost = math.nan
+    return result
+
+
+def hanging(
+    cfg: dict[str, Any], params: dict[str, float], seed: int, run_dir: Path | None = None
+) -> RolloutResult:
+    """Sleeps far past any test's time-out for the bad points."""
+    if params["hip_offset"] > BAD_HIP_OFFSET:
+        time.sleep(600)
+    return quadratic(cfg, params, seed, run_dir)
+
+
+def stubborn(
+    cfg: dict[str, Any], params: dict[str, float], seed: int, run_dir: Path | None = None
+) -> RolloutResult:
+    """Hangs where the soft time-out cannot reach it (SIGALRM ignored) for the bad points."""
+    if params["hip_offset"] > BAD_HIP_OFFSET:
+        signal.signal(signal.SIGALRM, signal.SIG_IGN)
+        time.sleep(600)
+    return quadratic(cfg, params, seed, run_dir)
