@@ -119,3 +119,13 @@ def test_ray_tasks_on_a_local_instance():
     assert [o.result.failed for o in outcomes] == [False, True, False]
     assert outcomes[1].result.cost == PENALTY
     assert outcomes[0].result.cost < outcomes[2].result.cost
+
+
+@pytest.mark.slow
+def test_an_idle_worker_killed_from_outside_is_replaced():
+    with executor("process", "quadratic", workers=1) as pool:
+        victim = pool._pool[0].process
+        victim.kill()
+        victim.join(5)
+        (outcome,) = pool.map(jobs(GOOD))
+    assert not outcome.result.failed and pool._pool[0].process.pid != victim.pid

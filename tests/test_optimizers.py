@@ -121,6 +121,7 @@ def test_skopt_refits_hyperparameters_only_every_k_updates():
     minimise(optimizer, 8)
     assert optimizer._fits == 6
     assert optimizer._opt.models[-1].optimizer is None
+    assert str(optimizer._opt.models[-1].kernel_).count("WhiteKernel") == 1
     optimizer.tell(optimizer.ask(1), [1.0])
     assert optimizer._opt.models[-1].optimizer == "fmin_l_bfgs_b"
 
@@ -158,3 +159,5 @@ def test_skopt_warm_start_fits_from_the_last_hyperparameters():
     assert optimizer._opt.base_estimator_.optimizer == "fmin_l_bfgs_b"
     matern = next(v for k, v in start.get_params().items() if k.endswith("k2") and hasattr(v, "nu"))
     assert matern.length_scale.tolist() != [1.0] * 6
+    minimise(optimizer, 2)
+    assert str(optimizer._opt.models[-1].kernel_).count("WhiteKernel") == 1

@@ -3,12 +3,13 @@ name: pybullet
 timestep: 0.001  # s, physics step (1 kHz)
 control_substeps: 2  # physics steps per control step (500 Hz control)
 contact_substeps: 4  # physics steps per FootTile sample (250 Hz), held in between
-solver_iterations: 50  # Bullet's constraint solver iterations per physics step
+solver_iterations: 50  # Bullet's constraint solver iterations per physics step (at most)
+solver_residual: 1.0e-7  # the solver stops once every constraint's velocity error is below this
 cone: pyramidal  # friction cone: pyramidal (as the MuJoCo backend) or elliptic
 erp: 0.2  # error reduction of joint limits: share of a violation corrected per step
-contact_erp: 0.2  # error reduction of contact penetration
-armature: rotor  # motor armature: geared virtual rotors (as MuJoCo's), or link (folded into the child links)
-armature_gear: 50.0  # ratio of the virtual rotors that carry the motors' armature (docs/pybullet.md)
+contact_erp: 0.2  # error reduction of rigid contacts (the body's box; the domes are compliant)
+armature: rotor  # motor armature: rotor (geared virtual rotors, as MuJoCo's) or link (folded in)
+armature_gear: 50.0  # ratio of the virtual rotors that carry the motors' armature
 contact_stiffness: 5.0e3  # N/m, compliant dome contact (0: Bullet's rigid contact)
 contact_damping: 100.0  # N s/m, damping of the compliant dome contact
 stop_stiffness: 100.0  # N m/rad, the parallel mechanism's stop (MuJoCo's soft tendon limit)

@@ -20,6 +20,7 @@ class FootTile:
         self.threshold = foot.contact_threshold
         self.force = np.zeros(4)
         """N: the lagged normal force of each dome."""
+        self._change = np.zeros(4)
         self._lag_step = control_dt / (foot.pressure_time_constant + control_dt)
 
     def reset(self, normal_force: np.ndarray) -> None:
@@ -28,8 +29,10 @@ class FootTile:
 
     def update(self, normal_force: np.ndarray) -> None:
         """One control step of the lag towards the simulator's ``normal_force`` (N)."""
-        force = self.force
-        force += self._lag_step * (normal_force - force)
+        change = self._change
+        np.subtract(normal_force, self.force, out=change)
+        change *= self._lag_step
+        self.force += change
 
     def sample(self, pressure: np.ndarray, contact: np.ndarray) -> None:
         """Pressures (kPa) and contacts of the feet from the lagged forces, in place."""

@@ -13,6 +13,7 @@ import numpy as np
 
 from morti_lab import registry
 from morti_lab.backends.base import Command, Observation
+from morti_lab.backends.foottile import FootTile
 from morti_lab.config import RangeError, check_choice, check_range
 from morti_lab.robots.mjcf import PhysicsSettings, morti_mjcf
 from morti_lab.robots.morti import RobotModel
@@ -129,18 +130,13 @@ class MujocoBackend:
             hip_velocity=v[0], knee_velocity=v[1], ankle_velocity=v[2],
             hip_torque=tau[0:4], knee_torque=tau[4:8],
         )
+        self._qpos, self._qvel, self._actuator_force = d.qpos, d.qvel, d.actuator_force
         self._ctrl_hip = d.ctrl[0:4]
         self._ctrl_knee = d.ctrl[4:8]
         self._touch = d.sensordata[self._touch_start:self._touch_start + 4]
         self._torque_gains = np.array([self.robot.hip_torque_gain] * 4
                                       + [self.robot.knee_torque_gain] * 4)
-        foot = self.robot.options.foot
-        self._idle_pressure = foot.idle_pressure
-        self._pressure_gain = foot.pressure_gain
-        self._threshold = foot.contact_threshold
-        self._force = np.zeros(4)
-        self._force_change = np.zeros(4)
-        self._force_step = self.control_dt / (foot.pressure_time_constant + self.control_dt)
+        self._foot_tile = FootTile(self.robot.options.foot, self.control_dt)
 
     def reset(self, seed: int = 0) -> Observation:
         """Standing still: the initial pose of the robot config, toes just above the ground.
@@ -162,7 +158,7 @@ class MujocoBackend:
         d.qpos[self._rail[1]] = -lowest + radius + initial.drop - hip_height
         mj.mj_forward(m, d)
         self._tick = 0
-        self._force[:] = self._touch
+        self._foot_tile.reset(self._touch)
         obs = self.observation
         obs.diverged = False
         self._torques[:] = 0.0
@@ -184,18 +180,14 @@ class MujocoBackend:
         self._mujoco.mj_step(self.model, self.data, nstep=self._substeps)
         self._tick += 1
         self._read_state()
-        np.multiply(self.data.actuator_force, self._torque_gains, out=self._torques)
-        force, change = self._force, self._force_change
-        np.subtract(self._touch, force, out=change)
-        change *= self._force_step
-        force += change
+        np.multiply(self._actuator_force, self._torque_gains, out=self._torques)
+        self._foot_tile.update(self._touch)
         if self._tick % self._contact_every == 0:
             self._sample_contact()
         return obs
 
     def _read_state(self) -> None:
-        d, obs = self.data, self.observation
-        qvel = d.qvel
+        d, obs, qpos, qvel = self.data, self.observation, self._qpos, self._qvel
         speed_sq = float(np.dot(qvel, qvel))
         expected = self._tick * self.control_dt
         # MuJoCo resets the data (time back to 0) when the accelerations become unusable.
@@ -203,7 +195,6 @@ class MujocoBackend:
             obs.diverged = True
             return
         x, z, pitch, pitch_dof = self._rail
-        qpos = d.qpos
         obs.time = d.time
         obs.body_x = qpos[x]
         obs.body_z = qpos[z]
@@ -214,9 +205,7 @@ class MujocoBackend:
         """FootTile: p = p_idle + gain·F_normal, F_normal through the dome's first-order lag
         (updated every control step); contact while p is above the threshold."""
         obs = self.observation
-        np.multiply(self._force, self._pressure_gain, out=obs.foot_pressure)
-        obs.foot_pressure += self._idle_pressure
-        np.greater(obs.foot_pressure, self._threshold, out=obs.contact)
+        self._foot_tile.sample(obs.foot_pressure, obs.contact)
 
     def applied_controls(self) -> np.ndarray:
         """A copy of the simulator's control vector (motor currents) of the last step."""

@@ -40,6 +40,7 @@ class PybulletOptions:
     control_substeps: int = 2  # physics steps per control step (500 Hz control)
     contact_substeps: int = 4  # physics steps per FootTile sample (250 Hz), held in between
     solver_iterations: int = 50  # Bullet's constraint solver iterations per physics step
+    solver_residual: float = 1e-7  # solver stops once every constraint's velocity error is below
     cone: str = "pyramidal"  # friction cone: pyramidal (as the MuJoCo backend) or elliptic
     erp: float = 0.2  # error reduction of joint limits (share of the violation fixed per step)
     contact_erp: float = 0.2  # error reduction of contact penetration
@@ -56,6 +57,7 @@ class PybulletOptions:
         check_range(self, "control_substeps", 1, 100)
         check_range(self, "contact_substeps", 1, 1000)
         check_range(self, "solver_iterations", 1, 1000)
+        check_range(self, "solver_residual", 0.0, 1.0)
         check_choice(self, "cone", ("pyramidal", "elliptic"))
         check_choice(self, "armature", ("rotor", "link"))
         for name in ("erp", "contact_erp"):
@@ -153,7 +155,8 @@ class PybulletBackend:
         pb.setGravity(0.0, 0.0, GRAVITY, physicsClientId=client)
         pb.setPhysicsEngineParameter(
             fixedTimeStep=options.timestep, numSubSteps=0,
-            numSolverIterations=options.solver_iterations, erp=options.erp,
+            numSolverIterations=options.solver_iterations,
+            solverResidualThreshold=options.solver_residual, erp=options.erp,
             contactERP=options.contact_erp, enableConeFriction=int(options.cone == "elliptic"),
             deterministicOverlappingPairs=1, physicsClientId=client,
         )
@@ -232,14 +235,15 @@ class PybulletBackend:
         self._positions = np.zeros(15)
         self._velocities = np.zeros(15)
         q, v = self._positions, self._velocities
-        self.observation = Observation(
-            hip_angle=q[3:7], knee_angle=q[7:11], ankle_angle=q[11:15],
-            hip_velocity=v[3:7], knee_velocity=v[7:11], ankle_velocity=v[11:15],
-        )
         self._currents = np.zeros(8)
         """Applied motor currents (A): hips then knees (MuJoCo's control vector layout)."""
         self._motor_torque = np.zeros(12)
         """Motor torques at the leg joints (hips, knees, ankles = 0), N m."""
+        self.observation = Observation(
+            hip_angle=q[3:7], knee_angle=q[7:11], ankle_angle=q[11:15],
+            hip_velocity=v[3:7], knee_velocity=v[7:11], ankle_velocity=v[11:15],
+            hip_torque=self._motor_torque[0:4], knee_torque=self._motor_torque[4:8],
+        )
         self._motor_list = self._motor_torque.tolist()
         self._springs = PassiveTorques.of(robot, self.options)
         self._normal_force = np.zeros(4)
@@ -274,8 +278,6 @@ class PybulletBackend:
         self._set_motor_torques()
         obs = self.observation
         obs.diverged = False
-        obs.hip_torque[:] = 0.0
-        obs.knee_torque[:] = 0.0
         self._read_joints()
         self._read_state()
         self._normal_force[:] = 0.0
@@ -300,12 +302,12 @@ class PybulletBackend:
         if obs.diverged:
             return obs
         hip, knee = self._currents[0:4], self._currents[4:8]
-        np.clip(command.hip_current, -self._hip_limit, self._hip_limit, out=hip)
+        np.minimum(command.hip_current, self._hip_limit, out=hip)
+        np.maximum(hip, -self._hip_limit, out=hip)
         np.multiply(hip, command.hip_enabled, out=hip)
-        np.clip(command.knee_current, 0.0, self._knee_limit, out=knee)
+        np.minimum(command.knee_current, self._knee_limit, out=knee)
+        np.maximum(knee, 0.0, out=knee)
         self._set_motor_torques()
-        obs.hip_torque[:] = self._motor_torque[0:4]
-        obs.knee_torque[:] = self._motor_torque[4:8]
         for _ in range(self._substeps):
             self._physics_step()
         self._tick += 1

@@ -117,8 +117,13 @@ class ProcessExecutor(Executor):
                 return
             if worker.job is None:
                 job = self._queue.popleft()
+                try:
+                    worker.connection.send(job)
+                except OSError:
+                    log.warning("idle worker %d is gone; starting another", worker.process.pid)
+                    self._replace(worker)
+                    worker.connection.send(job)
                 worker.job, worker.started = job, time.monotonic()
-                worker.connection.send(job)
 
     def _wait_s(self, busy: list[_Worker]) -> float | None:
         if self.evaluation.timeout_s is None:

@@ -170,8 +170,8 @@ class SkoptGp(Optimizer):
         if not opt.models or opt.models[-1] is self._last_model:
             return
         from sklearn.base import clone
-        from sklearn.gaussian_process.kernels import WhiteKernel
         from skopt.learning.gaussian_process.gpr import _param_for_white_kernel_in_Sum
+        from skopt.learning.gaussian_process.kernels import WhiteKernel
 
         model = opt.models[-1]
         self._last_model = model

@@ -62,6 +62,7 @@ def morti_mjcf(robot: RobotModel, physics: PhysicsSettings | None = None) -> str
     <geom solref="{_join(physics.contact_solref)}" solimp="{_join(physics.contact_solimp)}"
           friction="{robot.options.foot.friction} 0.005 0.0001" condim="3"/>
     <joint solreflimit="{_join(physics.limit_solref)}"/>
+    <tendon solreflimit="{_join(physics.limit_solref)}"/>
   </default>
   <worldbody>
     <geom name="floor" type="plane" size="0 0 0.1" {FLOOR_BITS}/>

@@ -15,7 +15,7 @@ def plugin_table() -> list[tuple[str, str, str, str]]:
     rows = []
     for plugin in registry.all_plugins():
         top = plugin.origin.split(".")[0]
-        dist = ",".join(distributions.get(top, [top]))
+        dist = ",".join(sorted(set(distributions.get(top, [top]))))
         rows.append((plugin.kind, plugin.name, dist, plugin.origin))
     return rows
 
