@@ -57,11 +57,14 @@ def main() -> None:
     parser.add_argument(
         "configs", nargs="+", help="conf/optimizer files, with :key=value overrides"
     )
-    parser.add_argument("--seeds", default="5", help="a count n (seeds 0..n-1) or a list: 0,3")
+    parser.add_argument("--seeds", default="5", help="a count n (seeds 0..n-1) or a list: 0,3 / 1,")
     parser.add_argument("--budget", type=int, default=150, help="evaluations per campaign")
     parser.add_argument("--initial", type=int, default=15, help="random evaluations first")
     args = parser.parse_args()
-    seeds = [int(s) for s in args.seeds.split(",")] if "," in args.seeds else range(int(args.seeds))
+    if "," in args.seeds:
+        seeds = [int(s) for s in args.seeds.split(",") if s]
+    else:
+        seeds = list(range(int(args.seeds)))
     print(
         f"Hartmann 6-D in the Table S6 box (minimum {HARTMANN6_MINIMUM}), "
         f"{args.budget} evaluations, {args.initial} random first, seeds {list(seeds)}; "

@@ -109,6 +109,7 @@ def test_resume_completes_a_partial_journal_without_repeating_rows(tmp_path):
 def test_resuming_a_finished_campaign_only_rewrites_the_summary(tmp_path):
     campaign(tmp_path, "optimizer=random", "task.rollouts=3", "task.initial_random=1")
     run_task(composed(f"task.resume={tmp_path}", "executor=serial"), tmp_path)
+    assert json.loads((tmp_path / SUMMARY_FILE).read_text())["resumed_rows"] == 3
     assert len(journal_rows(tmp_path)) == 3
 
 
@@ -131,6 +132,12 @@ def test_an_evaluator_that_does_not_import_fails_before_any_rollout(tmp_path):
     with pytest.raises(ConfigError, match="task.evaluator.*cannot import"):
         run_task(composed("task.evaluator=no_such_module:evaluate", "executor=serial"), tmp_path)
     assert not (tmp_path / "rollouts.csv").exists()
+
+
+def test_a_new_campaign_refuses_a_directory_that_holds_one(tmp_path):
+    campaign(tmp_path, "optimizer=random", "task.rollouts=2", "task.initial_random=1")
+    with pytest.raises(ConfigError, match="already holds a campaign.*task.resume="):
+        campaign(tmp_path, "optimizer=random", "task.rollouts=2", "task.initial_random=1")
 
 
 def test_resume_needs_a_campaign_directory(tmp_path):

@@ -85,6 +85,23 @@ def test_segment_masses_and_pitch_inertias_match_mujoco(bullet, mujoco):
             assert info[2][1] == pytest.approx(mujoco.model.body_inertia[body][1])
 
 
+def test_folded_armature_adds_to_the_child_links_and_leaves_out_the_rotors(robot, bullet):
+    folded = PybulletBackend(PybulletOptions(armature="link"), robot, seed=0)
+    try:
+        assert not any(name.endswith("_rotor") for name in folded.joints)
+        assert sum(name.endswith("_rotor") for name in bullet.joints) == 8
+        motors = robot.options.motors
+        for joint, armature in (("FL_hip", motors.hip_armature), ("FL_knee", motors.knee_armature)):
+            rotor_mode = pb.getDynamicsInfo(bullet.body, bullet.joints[joint],
+                                            physicsClientId=bullet.client)[2][1]
+            link_mode = pb.getDynamicsInfo(folded.body, folded.joints[joint],
+                                           physicsClientId=folded.client)[2][1]
+            assert link_mode == pytest.approx(rotor_mode + armature)
+        assert not folded.step(Command()).diverged
+    finally:
+        folded.close()
+
+
 def test_joint_limits_match_mujoco(bullet, mujoco):
     for leg in ("FL", "FR", "HL", "HR"):
         for joint in ("knee", "ankle"):
@@ -150,6 +167,20 @@ def test_a_deflected_leg_in_the_air_accelerates_as_in_mujoco(bullet, mujoco):
         speed = getattr(bullet_obs, joint)[0]
         assert abs(speed) > 1.0
         assert speed == pytest.approx(getattr(mujoco_obs, joint)[0], rel=0.1)
+
+
+def test_bullets_own_additions_are_off(bullet, robot):
+    for leg in robot.legs:
+        info = pb.getDynamicsInfo(bullet.body, bullet.joints[f"{leg}_ankle"],
+                                  physicsClientId=bullet.client)
+        assert info[1] == pytest.approx(robot.options.foot.friction)
+        assert info[5] == 0.0 and info[6] == 0.0 and info[7] == 0.0
+    assert pb.getDynamicsInfo(bullet.floor, -1, physicsClientId=bullet.client)[1] == 1.0
+    lift(bullet)
+    for _ in range(300):
+        obs = bullet.step(Command())
+    # Free fall without Bullet's default link damping (0.04, which falls 3 % short here).
+    assert obs.body_z - 3.0 == pytest.approx(-9.81 * obs.time**2 / 2, rel=0.005)
 
 
 def test_currents_become_clipped_torques_and_a_disabled_hip_gives_none(bullet, robot):
@@ -222,7 +253,6 @@ def test_same_seed_gives_bit_identical_rollouts(robot):
 
 
 def test_replayed_controls_reproduce_the_stepped_physics(bullet):
-    _rollout(bullet, 0, ticks=1)
     controls = []
     command = Command()
     obs = bullet.reset(0)

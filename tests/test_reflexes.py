@@ -1,5 +1,7 @@
 """The reflexes of supplement S3: each fires on a contact sequence made for it, stays silent on
-the nominal one (contact exactly in the warped stance [0, π)), and acts as described."""
+the nominal one (contact exactly in the warped stance [0, π)) and on the sequences its timing
+guards exclude (a touchdown bounce, contact while the swing knee still flexes, a foot that
+starts in the air), and acts as described."""
 
 from __future__ import annotations
 
@@ -142,12 +144,23 @@ def test_late_touchdown_releases_on_contact_and_re_entrains() -> None:
     assert np.abs(error).max() < 0.01
 
 
+def etd_window_opens() -> float:
+    """Warped phase where the early-touchdown window opens for the default parameters: half-way
+    through the knee window from φ_kneeShift = π(1 + δ_φ,knee) to the shifted touchdown
+    2π + δ_overSwing (the knee turns from flexion to extension)."""
+    params = CpgParams()
+    onset = math.pi * (1.0 + params.knee_phase_shift)
+    return onset + 0.5 * (TWO_PI + params.overswing - onset)
+
+
 def test_early_touchdown_flexes_the_knee_and_disables_the_hip_until_the_wrap() -> None:
+    touchdown = 1.7 * math.pi
+    assert touchdown > etd_window_opens()
     reference = drive(controller(), nominal)
-    run = drive(controller(), only_front_left(lambda w, n: n or w >= 1.5 * math.pi))
+    run = drive(controller(), only_front_left(lambda w, n: n or w >= touchdown))
     active = run.active["etd"][:, FL]
     # Contact is judged on the phase before the tick; the wrap to 2π ends the reflex.
-    expected = (run.warped[:-1, FL] >= 1.5 * math.pi) & (run.warped[1:, FL] >= math.pi)
+    expected = (run.warped[:-1, FL] >= touchdown) & (run.warped[1:, FL] >= math.pi)
     np.testing.assert_array_equal(active[1:], expected)
     assert active.any() and not run.active["etd"][:, 1:].any()
     extra = np.degrees(run.knee_des[:, FL] - reference.knee_des[:, FL])
@@ -158,10 +171,38 @@ def test_early_touchdown_flexes_the_knee_and_disables_the_hip_until_the_wrap() -
     np.testing.assert_allclose(run.phase, reference.phase)  # no phase feedback
 
 
+def test_early_touchdown_ignores_contact_while_the_knee_still_flexes() -> None:
+    # A short contact in the first half of the knee window (the toe scuffing after lift-off)...
+    opens = etd_window_opens()
+    run = drive(controller(), only_front_left(lambda w, n: n or 1.2 * math.pi <= w < 1.4 * math.pi))
+    assert not run.active["etd"].any()
+    # ...but a contact that lasts into the knee's extension counts from where the window opens.
+    run = drive(controller(), only_front_left(lambda w, n: n or w >= 1.2 * math.pi))
+    active = run.active["etd"][:, FL]
+    expected = (run.warped[:-1, FL] >= opens) & (run.warped[1:, FL] >= math.pi)
+    np.testing.assert_array_equal(active[1:], expected)
+    assert active.any()
+
+
 def test_early_touchdown_needs_a_lift_off_first() -> None:
     run = drive(controller(), only_front_left(lambda w, n: True))  # foot never lifts
     assert not run.active["etd"].any()
     assert run.active["lto"][:, FL].any()
+
+
+def test_early_touchdown_ignores_a_foot_that_starts_in_the_air() -> None:
+    # The front-left leg starts in its swing with the foot in the air (no contact seen in this
+    # cycle) and lands at 1.7π: no lift-off, no early touchdown. With a stance contact before
+    # (up to 1.05π) the same landing is one.
+    def started_in_swing(contact_until: float) -> Run:
+        made = controller()
+        gait = made.gait
+        made.reset(initial_phases=[TWO_PI * offset + math.pi for offset in gait.phase_offsets])
+        flags = only_front_left(lambda w, n: w < contact_until or w >= 1.7 * math.pi)
+        return drive(made, flags, seconds=0.4)
+
+    assert not started_in_swing(0.0).active["etd"].any()
+    assert started_in_swing(1.05 * math.pi).active["etd"][:, FL].any()
 
 
 def test_early_toe_off_re_times_the_knee_flexion() -> None:
@@ -191,6 +232,24 @@ def test_early_toe_off_without_re_timing_only_measures() -> None:
     run = drive(controller(reflexes(eto={"retime_knee": False})), only_front_left(lift_early))
     assert run.active["eto"][:, FL].any()
     np.testing.assert_allclose(run.knee_des, reference.knee_des)
+
+
+def test_early_toe_off_ignores_a_touchdown_bounce() -> None:
+    # The foot bounces off the ground right after touchdown: no early toe-off, no re-timing.
+    reference = drive(controller(), nominal)
+    run = drive(controller(), only_front_left(lambda w, n: n and not 0.2 <= w < 0.3))
+    assert not run.active["eto"].any()
+    np.testing.assert_allclose(run.knee_des, reference.knee_des)
+
+
+def test_early_toe_off_counts_a_loss_from_mid_stance() -> None:
+    # Contact lost early in stance and not regained: early toe-off from ϕ = π/2 (the leg below
+    # the hip) on, not before.
+    run = drive(controller(), only_front_left(lambda w, n: n and not 0.3 <= w < math.pi))
+    active = run.active["eto"][:, FL]
+    previous = run.warped[:-1, FL]
+    np.testing.assert_array_equal(active[1:], (previous >= 0.5 * math.pi) & (previous < math.pi))
+    assert active.any()
 
 
 def test_late_toe_off_measures_lasting_contact_without_deceleration() -> None:
@@ -242,6 +301,8 @@ def test_reflex_interface_is_open_to_new_reflexes() -> None:
         ("lto", "decay", -0.1),
         ("etd", "extra_knee_flexion", -5.0),
         ("eto", "margin", 4.0),
+        ("etd", "window_start", 1.5),
+        ("eto", "earliest", 4.0),
     ],
 )
 def test_reflex_options_are_range_checked(name: str, field: str, value: float) -> None:

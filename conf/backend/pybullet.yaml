@@ -8,8 +8,7 @@ solver_residual: 1.0e-7  # the solver stops once every constraint's velocity err
 cone: pyramidal  # friction cone: pyramidal (as the MuJoCo backend) or elliptic
 erp: 0.2  # error reduction of joint limits: share of a violation corrected per step
 contact_erp: 0.2  # error reduction of rigid contacts (the body's box; the domes are compliant)
-armature: rotor  # motor armature: rotor (geared virtual rotors, as MuJoCo's) or link (folded in)
-armature_gear: 50.0  # ratio of the virtual rotors that carry the motors' armature
+armature: rotor  # motor armature: rotor (virtual rotors geared to the joints, as MuJoCo's) or link (folded in)
 contact_stiffness: 5.0e3  # N/m, compliant dome contact (0: Bullet's rigid contact)
 contact_damping: 100.0  # N s/m, damping of the compliant dome contact
 stop_stiffness: 100.0  # N m/rad, the parallel mechanism's stop (MuJoCo's soft tendon limit)

@@ -1,12 +1,14 @@
 # scikit-optimize's GP with gp_hedge, built as gp_minimize does (the paper's optimiser, III-E),
-# with the acquisition search and hyperparameter fits cut to keep its overhead small.
+# with a lighter acquisition search and warm-started kernel fits (optimizer=skopt_gp_faithful
+# has gp_minimize's values; docs/campaign.md gives the measured overhead and best costs of both).
 name: skopt_gp
 acq_func: gp_hedge  # probabilistic choice of LCB, EI and PI (gp_minimize: gp_hedge)
-acq_optimizer: sampling  # best of n_points random candidates (gp_minimize: auto = lbfgs)
-n_points: 2000  # random candidates the acquisition is evaluated at (gp_minimize: 10000)
-n_restarts_optimizer: 5  # lbfgs runs per acquisition, unused with sampling (gp_minimize: 5)
+acq_optimizer: lbfgs  # L-BFGS from the best sampled candidates (gp_minimize: auto = lbfgs)
+n_points: 1000  # random candidates the acquisition is evaluated at (gp_minimize: 10000)
+n_restarts_optimizer: 1  # L-BFGS runs per acquisition function (gp_minimize: 5)
 xi: 0.01  # EI/PI improvement margin (gp_minimize: 0.01)
 kappa: 1.96  # LCB exploration weight (gp_minimize: 1.96)
 noise: gaussian  # GP noise level learnt with the kernel (gp_minimize: gaussian)
 gp_restarts: 0  # extra random starts of the GP hyperparameter fit (gp_minimize: 2)
 hyperparameter_refit_every: 1  # refit kernel hyperparameters every k-th update (gp_minimize: 1)
+warm_start: true  # start each kernel fit from the last fit's values (gp_minimize: false)

@@ -24,7 +24,7 @@ class MujocoOptions:
     timestep: float = 0.001  # s, physics step (1 kHz)
     control_substeps: int = 2  # physics steps per control step (500 Hz control)
     contact_substeps: int = 4  # physics steps per FootTile sample (250 Hz), held in between
-    integrator: str = "implicitfast"  # MuJoCo integrator: Euler, implicitfast, implicit, RK4
+    integrator: str = "Euler"  # MuJoCo integrator: Euler (implicit joint damping), implicitfast, implicit, RK4
     solver: str = "Newton"  # constraint solver: Newton, CG, PGS
     iterations: int = 20  # constraint solver iterations per step
     ls_iterations: int = 10  # line-search iterations per solver iteration

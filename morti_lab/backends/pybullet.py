@@ -43,9 +43,8 @@ class PybulletOptions:
     solver_residual: float = 1e-7  # solver stops once every constraint's velocity error is below
     cone: str = "pyramidal"  # friction cone: pyramidal (as the MuJoCo backend) or elliptic
     erp: float = 0.2  # error reduction of joint limits (share of the violation fixed per step)
-    contact_erp: float = 0.2  # error reduction of contact penetration
-    armature: str = "rotor"  # motor armature: geared virtual rotors, or folded into the links
-    armature_gear: float = 50.0  # ratio of the virtual rotors that carry the motors' armature
+    contact_erp: float = 0.2  # error reduction of rigid contacts (the body's box; domes are soft)
+    armature: str = "rotor"  # motor armature: rotor (geared virtual rotors) or link (folded in)
     contact_stiffness: float = 5e3  # N/m, compliant dome contact (0: Bullet's rigid contact)
     contact_damping: float = 100.0  # N s/m, damping of the compliant dome contact
     stop_stiffness: float = 100.0  # N m/rad, the parallel mechanism's stop (soft, as in MuJoCo)
@@ -62,7 +61,6 @@ class PybulletOptions:
         check_choice(self, "armature", ("rotor", "link"))
         for name in ("erp", "contact_erp"):
             check_range(self, name, 0.0, 1.0)
-        check_range(self, "armature_gear", 1.0, 1000.0)
         check_range(self, "contact_stiffness", 0.0, None)
         check_range(self, "contact_damping", 0.0, None)
         check_range(self, "stop_stiffness", 0.0, None)
@@ -134,8 +132,7 @@ class PybulletBackend:
         self._pb = pybullet
         self.options = options
         self.robot = robot
-        self.urdf = morti_urdf(
-            robot, options.armature_gear if options.armature == "rotor" else None)
+        self.urdf = morti_urdf(robot, rotors=options.armature == "rotor")
         self.control_dt = options.timestep * options.control_substeps
         self._substeps = options.control_substeps
         self._contact_every = options.contact_substeps // options.control_substeps
@@ -221,14 +218,14 @@ class PybulletBackend:
                                      forces=[0.0] * len(joints), physicsClientId=client)
 
     def _gear_rotors(self) -> None:
-        """Each rotor turns at ``armature_gear`` times its joint's speed (Bullet's gear
-        constraint: q̇_rotor + ratio·q̇_joint = 0), so the joint carries the motor's armature."""
+        """Each rotor turns with its joint's speed (Bullet's gear constraint:
+        q̇_rotor + ratio·q̇_joint = 0 with ratio -1), so the joint carries the motor's armature."""
         pb, client, body = self._pb, self.client, self.body
         for rotor, joint in self._rotors:
             gear = pb.createConstraint(body, rotor, body, joint, pb.JOINT_GEAR, [0.0, 1.0, 0.0],
                                        [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], physicsClientId=client)
-            pb.changeConstraint(gear, gearRatio=-self.options.armature_gear,
-                                maxForce=GEAR_MAX_TORQUE, physicsClientId=client)
+            pb.changeConstraint(gear, gearRatio=-1.0, maxForce=GEAR_MAX_TORQUE,
+                                physicsClientId=client)
 
     def _make_buffers(self) -> None:
         robot = self.robot

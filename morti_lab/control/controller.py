@@ -80,7 +80,7 @@ class ControlConfig:
     knee_transition: float = 12.0  # β (S9-S12): knee sigmoids' time constant T = W/(2β)
     smoothing: SmoothingRates = SmoothingRates()  # conversion rates α_m of S13 (Table S5)
     initial: InitialParams = InitialParams()  # parameter values at reset (standing still)
-    hip_pid: PidGains = PidGains(kp=10.0, ki=0.0, kd=0.25)  # hip position loop (S14)
+    hip_pid: PidGains = PidGains(kp=15.0, ki=0.0, kd=0.8)  # hip position loop (S14)
     knee_pid: PidGains = PidGains(kp=15.0, ki=0.0, kd=0.2)  # knee position loop (S15)
     knee_flex_only: bool = True  # clip knee current to >= 0: the cable drive can only flex
 

@@ -1,10 +1,13 @@
-"""Early toe-off r_ETO (S3 D): contact lost during stance, after the foot had touched down.
+"""Early toe-off r_ETO (S3 D): stance contact lost in the second half of stance, before the
+desired toe-off.
 
-Active while the foot is off the ground before the desired toe-off (ϕ < min(π, φ_kneeShift) −
-margin). On the first
-loss of a cycle the knee flexion onset is re-timed from that moment with S7:
-φ_kneeShift' = ϕ_e + max(δ_φ,knee, 0)·(2π − ϕ_e), no earlier than the desired touchdown's end
-and no later than the nominal onset.
+Active while the foot is off the ground at ``earliest`` ≤ ϕ < min(π, φ_kneeShift) − margin after
+it had contact in this cycle. ``earliest`` (default π/2, the leg below the hip, S5) keeps a
+touchdown bounce or a contact lost early in stance from flexing the knee under the loaded leg: a
+toe-off can only come early once the leg has swung back past the hip. On the first such loss of
+a cycle the knee flexion onset is re-timed from that moment with S7: φ_kneeShift' = ϕ_e +
+max(δ_φ,knee, 0)·(2π − ϕ_e), no earlier than the desired touchdown's end and no later than the
+nominal onset.
 """
 
 from __future__ import annotations
@@ -21,13 +24,15 @@ from morti_lab.reflexes.base import TWO_PI, LegState, Reflex
 class EarlyToeOffOptions:
     retime_knee: bool = True  # start the knee flexion early, from the time of the early toe-off
     margin: float = 0.0  # rad before the desired toe-off in which a lift-off is on time
+    earliest: float = math.pi / 2  # rad of warped stance phase before which a lift-off is ignored
 
     def __post_init__(self) -> None:
         check_range(self, "margin", 0.0, math.pi / 2)
+        check_range(self, "earliest", 0.0, math.pi)
 
 
 class EarlyToeOff(Reflex):
-    """Early knee flexion when a stance foot loses contact (S3 D)."""
+    """Early knee flexion when a stance foot loses contact after mid-stance (S3 D)."""
 
     name = "eto"
 
@@ -36,6 +41,7 @@ class EarlyToeOff(Reflex):
         self.options = options
         self._retime = options.retime_knee
         self._margin = options.margin
+        self._earliest = options.earliest
         self._down = [False] * 4
         self._retimed = [False] * 4
 
@@ -46,12 +52,12 @@ class EarlyToeOff(Reflex):
 
     def update(self, legs: LegState) -> None:
         phase, contact, down, on = legs.phase, legs.contact, self._down, self._on
-        end, margin = legs.toe_off_start, self._margin
+        end, margin, earliest = legs.toe_off_start, self._margin, self._earliest
         for leg in range(4):
             if phase[leg] < end[leg] - margin:
                 if contact[leg]:
                     down[leg] = True
-                elif down[leg]:
+                elif down[leg] and phase[leg] >= earliest:
                     if not on[leg]:
                         self._set(leg, True)
                         if self._retime and not self._retimed[leg]:

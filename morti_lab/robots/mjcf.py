@@ -3,6 +3,7 @@
 Names the backend relies on: joints ``rail_x``, ``rail_z``, ``pitch`` and ``<leg>_hip``,
 ``<leg>_knee``, ``<leg>_ankle``; actuators ``<leg>_hip_motor``, ``<leg>_knee_motor`` (control =
 motor current in A); touch sensors ``<leg>_foot_touch``; tendons ``<leg>_biarticular``.
+Collisions are the explicit ``<pair>`` list of :data:`COLLIDERS` against ``floor`` (no broadphase).
 """
 
 from __future__ import annotations
@@ -20,9 +21,11 @@ KNEE_AXIS = "0 1 0"
 ANKLE_AXIS = "0 -1 0"
 PITCH_AXIS = "0 -1 0"
 
-FLOOR_BITS = 'contype="1" conaffinity="1"'
-COLLIDER_BITS = 'contype="1" conaffinity="0"'  # collides with the floor only
+FLOOR_BITS = 'contype="0" conaffinity="0"'  # collisions come from the <contact> pairs only
+COLLIDER_BITS = 'contype="0" conaffinity="0"'
 VISUAL_BITS = 'contype="0" conaffinity="0" group="1"'
+TORSIONAL_FRICTION = 0.005  # torsional and rolling friction of the domes (MuJoCo's defaults)
+ROLLING_FRICTION = 0.0001
 
 
 @dataclass(frozen=True)
@@ -30,7 +33,7 @@ class PhysicsSettings:
     """Simulator settings that go into ``<option>`` and the contact parameters."""
 
     timestep: float = 0.001
-    integrator: str = "implicitfast"
+    integrator: str = "Euler"
     solver: str = "Newton"
     iterations: int = 20
     ls_iterations: int = 10
@@ -60,7 +63,7 @@ def morti_mjcf(robot: RobotModel, physics: PhysicsSettings | None = None) -> str
   <size memory="1M"/>
   <default>
     <geom solref="{_join(physics.contact_solref)}" solimp="{_join(physics.contact_solimp)}"
-          friction="{robot.options.foot.friction} 0.005 0.0001" condim="3"/>
+          friction="{robot.options.foot.friction} {TORSIONAL_FRICTION} {ROLLING_FRICTION}" condim="3"/>
     <joint solreflimit="{_join(physics.limit_solref)}"/>
     <tendon solreflimit="{_join(physics.limit_solref)}"/>
   </default>
@@ -77,6 +80,9 @@ def morti_mjcf(robot: RobotModel, physics: PhysicsSettings | None = None) -> str
 {legs}
     </body>
   </worldbody>
+  <contact>
+{_contact_pairs_xml(robot, physics)}
+  </contact>
   <tendon>
 {tendons}
   </tendon>
@@ -88,6 +94,23 @@ def morti_mjcf(robot: RobotModel, physics: PhysicsSettings | None = None) -> str
   </sensor>
 </mujoco>
 """
+
+
+def colliders(robot: RobotModel) -> list[str]:
+    """The geoms that touch the floor: the body's box, then the four domes (FL, FR, HL, HR)."""
+    return ["torso_box", *(f"{leg}_dome" for leg in robot.legs)]
+
+
+def _contact_pairs_xml(robot: RobotModel, physics: PhysicsSettings) -> str:
+    """One ``<pair>`` per collider with the floor, with the parameters the geoms would mix to
+    (both sides share the defaults): the same contacts as the broadphase gives, without it."""
+    sliding = robot.options.foot.friction
+    friction = _join((sliding, sliding, TORSIONAL_FRICTION, ROLLING_FRICTION, ROLLING_FRICTION))
+    return "\n".join(
+        f'    <pair geom1="floor" geom2="{geom}" condim="3" friction="{friction}" '
+        f'solref="{_join(physics.contact_solref)}" solimp="{_join(physics.contact_solimp)}"/>'
+        for geom in colliders(robot)
+    )
 
 
 def _leg_xml(robot: RobotModel, index: int) -> str:

@@ -5,7 +5,7 @@ Links ``world`` (fixed), ``rail_x_carriage``, ``rail_z_carriage``, ``torso``, ``
 ``<leg>_knee``, ``<leg>_ankle`` with the MJCF's axes, so angles follow the project's conventions.
 URDF has no springs, no tendons and no armature: the PyBullet backend applies the springs as
 joint torques; each motor's armature is a virtual rotor link ``<leg>_<joint>_rotor`` on the
-joint's parent link that the backend gears to the joint (:func:`rotor_inertia`).
+fixed ``world`` link, with the armature as its inertia, that the backend gears 1:1 to the joint.
 """
 
 from __future__ import annotations
@@ -16,29 +16,31 @@ from collections.abc import Iterable
 from morti_lab.robots.mjcf import ANKLE_AXIS, HIP_AXIS, KNEE_AXIS, PITCH_AXIS
 from morti_lab.robots.morti import RobotModel, Segment
 
-CARRIAGE_MASS = 1e-6
-"""kg of each massless rail carriage link (Bullet needs a mass; MuJoCo's torso has three joints)."""
-CARRIAGE_INERTIA = 1e-9
+VIRTUAL_MASS = 1e-6
+"""kg of the links that stand in for massless parts: the two rail carriages (MuJoCo's torso has
+three joints, a URDF link one) and the armature rotors."""
+VIRTUAL_INERTIA = 1e-9
 MIN_INERTIA = 1e-7
 """kg m^2: the MJCF's floor for a segment's inertia and its value about the segment's axis."""
 FREE_LIMIT = 1e3
 """Bound (m or rad) for unlimited joints: URDF requires a limit, Bullet ignores lower > upper."""
 
 
-def morti_urdf(robot: RobotModel, rotor_gear: float | None = 50.0) -> str:
-    """The URDF string of Morti on the rail (the floor is the backend's). ``rotor_gear``: the
-    ratio the backend gears each armature rotor to its joint with; None leaves the rotors out
-    and adds each armature to the pitch inertia of the joint's child link instead (cheaper,
-    but the armature then also turns with the parent link)."""
+def morti_urdf(robot: RobotModel, rotors: bool = True) -> str:
+    """The URDF string of Morti on the rail (the floor is the backend's). With ``rotors``, a
+    rotor on the fixed world link per motor carries its armature: geared 1:1 to the joint it
+    stores ½·armature·q̇² and nothing else, MuJoCo's armature. Without, each armature adds to
+    the pitch inertia of the joint's child link (cheaper, but it then also turns with the
+    parent link and couples the joints)."""
     body = robot.options.body
     parts = [
         '<?xml version="1.0"?>',
         '<robot name="morti">',
         '  <link name="world"/>',
-        _link("rail_x_carriage", CARRIAGE_MASS, (0.0, 0.0, 0.0),
-              (CARRIAGE_INERTIA,) * 3),
-        _link("rail_z_carriage", CARRIAGE_MASS, (0.0, 0.0, 0.0),
-              (CARRIAGE_INERTIA,) * 3),
+        _link("rail_x_carriage", VIRTUAL_MASS, (0.0, 0.0, 0.0),
+              (VIRTUAL_INERTIA,) * 3),
+        _link("rail_z_carriage", VIRTUAL_MASS, (0.0, 0.0, 0.0),
+              (VIRTUAL_INERTIA,) * 3),
         _link("torso", body.mass, (0.0, 0.0, 0.0),
               (_body_roll_inertia(robot), body.pitch_inertia, body.pitch_inertia),
               collision=_box((body.length + 0.04, body.width, body.thickness),
@@ -49,19 +51,12 @@ def morti_urdf(robot: RobotModel, rotor_gear: float | None = 50.0) -> str:
         _joint("pitch", "revolute", "rail_z_carriage", "torso", PITCH_AXIS, (0.0, 0.0, 0.0)),
     ]
     for index in range(4):
-        parts.extend(_leg(robot, index, rotor_gear))
+        parts.extend(_leg(robot, index, rotors))
     parts.append("</robot>")
     return "\n".join(parts) + "\n"
 
 
-def rotor_inertia(armature: float, gear: float) -> float:
-    """kg m^2 of a rotor geared ``gear``:1 to its joint: with the joint's speed q̇ it spins at
-    gear·q̇ and stores ½·armature·q̇² (MuJoCo's armature), coupling to the parent link's rotation
-    only by 1/gear of that."""
-    return max(armature / gear**2, CARRIAGE_INERTIA)
-
-
-def _leg(robot: RobotModel, index: int, rotor_gear: float | None) -> list[str]:
+def _leg(robot: RobotModel, index: int, rotors: bool) -> list[str]:
     leg = robot.legs[index]
     femur, shank, foot = robot.segments
     options = robot.options
@@ -71,7 +66,7 @@ def _leg(robot: RobotModel, index: int, rotor_gear: float | None) -> list[str]:
     dome = _sphere(options.foot.dome_radius, _point(foot, foot.length))
     hip = tuple(robot.hip_positions[index])
     knee = _point(femur, femur.length)
-    folded = (motors.hip_armature, motors.knee_armature) if rotor_gear is None else (0.0, 0.0)
+    folded = (0.0, 0.0) if rotors else (motors.hip_armature, motors.knee_armature)
     parts = [
         _segment_link(leg, femur, folded[0]),
         _segment_link(leg, shank, folded[1]),
@@ -82,13 +77,14 @@ def _leg(robot: RobotModel, index: int, rotor_gear: float | None) -> list[str]:
         _joint(f"{leg}_ankle", "revolute", f"{leg}_shank", f"{leg}_foot", ANKLE_AXIS,
                _point(shank, shank.length), limits=(-ankle_max, ankle_max)),
     ]
-    if rotor_gear is not None:
+    if rotors:
         parts += [
-            _rotor_link(f"{leg}_hip_rotor", rotor_inertia(motors.hip_armature, rotor_gear)),
-            _rotor_link(f"{leg}_knee_rotor", rotor_inertia(motors.knee_armature, rotor_gear)),
-            _joint(f"{leg}_hip_rotor", "revolute", "torso", f"{leg}_hip_rotor", HIP_AXIS, hip),
-            _joint(f"{leg}_knee_rotor", "revolute", f"{leg}_femur", f"{leg}_knee_rotor",
-                   KNEE_AXIS, knee),
+            _rotor_link(f"{leg}_hip_rotor", max(motors.hip_armature, VIRTUAL_INERTIA)),
+            _rotor_link(f"{leg}_knee_rotor", max(motors.knee_armature, VIRTUAL_INERTIA)),
+            _joint(f"{leg}_hip_rotor", "revolute", "world", f"{leg}_hip_rotor", HIP_AXIS,
+                   (0.0, 0.0, 0.0)),
+            _joint(f"{leg}_knee_rotor", "revolute", "world", f"{leg}_knee_rotor", KNEE_AXIS,
+                   (0.0, 0.0, 0.0)),
         ]
     return parts
 
@@ -103,7 +99,7 @@ def _segment_link(leg: str, segment: Segment, armature: float, collision: str = 
 
 
 def _rotor_link(name: str, inertia: float) -> str:
-    return _link(name, CARRIAGE_MASS, (0.0, 0.0, 0.0), (inertia,) * 3)
+    return _link(name, VIRTUAL_MASS, (0.0, 0.0, 0.0), (inertia,) * 3)
 
 
 def _link(name: str, mass: float, com: tuple[float, float, float],

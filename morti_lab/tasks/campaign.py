@@ -75,6 +75,12 @@ def run_campaign(spec: RunSpec, cfg: Any, run_dir: Path) -> float:
     resume = spec.task.options.resume
     if resume:
         run_dir, spec, plain = _resumed(Path(resume), plain)
+    elif (run_dir / JOURNAL_FILE).exists():
+        raise ConfigError(
+            "hydra.run.dir",
+            str(run_dir),
+            f"already holds a campaign; continue it with task.resume={run_dir} or choose another",
+        )
     run_dir.mkdir(parents=True, exist_ok=True)
     handler = _log_to(run_dir / LOG_FILE)
     try:
