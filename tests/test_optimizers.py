@@ -149,15 +149,3 @@ def test_beats_random_search_at_the_same_budget(name):
     )
     baseline = statistics.median(minimise(make("random", seed=s, initial=8), budget) for s in seeds)
     assert mine < 0.5 * baseline
-
-
-
-def test_skopt_warm_start_fits_from_the_last_hyperparameters():
-    optimizer = make("skopt_gp", initial=3, warm_start=True)
-    minimise(optimizer, 5)
-    start = optimizer._opt.base_estimator_.kernel
-    assert optimizer._opt.base_estimator_.optimizer == "fmin_l_bfgs_b"
-    matern = next(v for k, v in start.get_params().items() if k.endswith("k2") and hasattr(v, "nu"))
-    assert matern.length_scale.tolist() != [1.0] * 6
-    minimise(optimizer, 2)
-    assert str(optimizer._opt.models[-1].kernel_).count("WhiteKernel") == 1

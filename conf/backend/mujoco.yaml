@@ -3,7 +3,7 @@ name: mujoco
 timestep: 0.001  # s, physics step (1 kHz)
 control_substeps: 2  # physics steps per control step (500 Hz control)
 contact_substeps: 4  # physics steps per FootTile sample (250 Hz), held in between
-integrator: Euler  # Euler, implicitfast, implicit or RK4 (Euler: the same result here, faster; docs/rollout.md)
+integrator: Euler  # Euler, implicitfast, implicit or RK4 (Euler: same result, faster; docs/rollout.md)
 solver: Newton  # constraint solver: Newton, CG or PGS
 iterations: 20  # constraint solver iterations per physics step
 ls_iterations: 10  # line-search iterations per solver iteration

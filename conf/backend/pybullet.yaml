@@ -9,8 +9,8 @@ cone: pyramidal  # friction cone: pyramidal (as the MuJoCo backend) or elliptic
 erp: 0.2  # error reduction of joint limits: share of a violation corrected per step
 contact_erp: 0.2  # error reduction of rigid contacts (the body's box; the domes are compliant)
 armature: rotor  # motor armature: rotor (virtual rotors geared to the joints, as MuJoCo's) or link (folded in)
-contact_stiffness: 5.0e3  # N/m, compliant dome contact (0: Bullet's rigid contact)
-contact_damping: 100.0  # N s/m, damping of the compliant dome contact
+contact_stiffness: 5.0e4  # N/m, compliant dome contact (0: Bullet's rigid contact)
+contact_damping: 1000.0  # N s/m, damping of the compliant dome contact
 stop_stiffness: 100.0  # N m/rad, the parallel mechanism's stop (MuJoCo's soft tendon limit)
 stop_damping: 0.1  # N m s/rad, damping of that stop while it is engaged
 max_speed: 100.0  # m/s or rad/s: a faster generalised velocity ends the rollout as diverged

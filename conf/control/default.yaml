@@ -22,13 +22,13 @@ initial:  # parameter values at reset, ramped to params.* by S13; null: start at
   duty_factor: null  # D, both leg pairs
   frequency: 0.0  # Hz: start from standing still
 hip_pid:  # hip position loop (S14), gains at the joint; current = gain/(k_t·i_gear)
-  kp: 15.0  # N m/rad (docs/robot.md, model log: measured against 10, 20 and 30)
+  kp: 15.0  # N m/rad (docs/robot.md, model log 7: measured against 10, 20 and 30)
   ki: 0.0  # N m/(rad s)
   kd: 0.8  # N m s/rad: about critical damping of the swinging leg
   integral_limit: 0.2  # rad·s: anti-windup bound of the error integral
 knee_pid:  # knee position loop (S15) plus the knee-spring feed-forward, gains at the joint
   kp: 15.0  # N m/rad
   ki: 0.0  # N m/(rad s)
-  kd: 0.2  # N m s/rad
+  kd: 0.4  # N m s/rad (docs/robot.md, model log 8: measured against 0.2 and 0.55)
   integral_limit: 0.2  # rad·s: anti-windup bound of the error integral
 knee_flex_only: true  # clip the knee current to >= 0: the cable drive can only flex the knee

@@ -1,6 +1,6 @@
 # scikit-optimize's GP with gp_hedge, built as gp_minimize does (the paper's optimiser, III-E),
-# with a lighter acquisition search and warm-started kernel fits (optimizer=skopt_gp_faithful
-# has gp_minimize's values; docs/campaign.md gives the measured overhead and best costs of both).
+# with a lighter acquisition search and fewer kernel fits (optimizer=skopt_gp_faithful has
+# gp_minimize's values; docs/campaign.md gives the measured overhead and best costs of both).
 name: skopt_gp
 acq_func: gp_hedge  # probabilistic choice of LCB, EI and PI (gp_minimize: gp_hedge)
 acq_optimizer: lbfgs  # L-BFGS from the best sampled candidates (gp_minimize: auto = lbfgs)
@@ -10,5 +10,4 @@ xi: 0.01  # EI/PI improvement margin (gp_minimize: 0.01)
 kappa: 1.96  # LCB exploration weight (gp_minimize: 1.96)
 noise: gaussian  # GP noise level learnt with the kernel (gp_minimize: gaussian)
 gp_restarts: 0  # extra random starts of the GP hyperparameter fit (gp_minimize: 2)
-hyperparameter_refit_every: 1  # refit kernel hyperparameters every k-th update (gp_minimize: 1)
-warm_start: true  # start each kernel fit from the last fit's values (gp_minimize: false)
+hyperparameter_refit_every: 3  # fit kernel hyperparameters every 3rd update (gp_minimize: 1)

@@ -9,4 +9,3 @@ kappa: 1.96  # LCB exploration weight
 noise: gaussian  # GP noise level learnt with the kernel
 gp_restarts: 2  # extra random starts of the GP hyperparameter fit
 hyperparameter_refit_every: 1  # refit the kernel hyperparameters at every model update
-warm_start: false  # start each hyperparameter fit from the initial kernel, not the last fit

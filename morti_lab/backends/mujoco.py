@@ -24,7 +24,7 @@ class MujocoOptions:
     timestep: float = 0.001  # s, physics step (1 kHz)
     control_substeps: int = 2  # physics steps per control step (500 Hz control)
     contact_substeps: int = 4  # physics steps per FootTile sample (250 Hz), held in between
-    integrator: str = "Euler"  # MuJoCo integrator: Euler (implicit joint damping), implicitfast, implicit, RK4
+    integrator: str = "Euler"  # MuJoCo integrator: Euler, implicitfast, implicit, RK4
     solver: str = "Newton"  # constraint solver: Newton, CG, PGS
     iterations: int = 20  # constraint solver iterations per step
     ls_iterations: int = 10  # line-search iterations per solver iteration
@@ -57,6 +57,10 @@ class MujocoOptions:
         )
 
 
+_multiply, _copyto = np.multiply, np.copyto
+_RAIL_QPOS = slice(0, 3)  # qpos of rail_x, rail_z and pitch (checked against the model)
+_RAIL_Z = 1
+
 WARNINGS: list[str] = []
 """The latest MuJoCo warnings of this process (a diverging rollout is reported through
 Observation.diverged; its warning is kept here instead of in a MUJOCO_LOG.TXT file)."""
@@ -76,6 +80,7 @@ class MujocoBackend:
 
         mujoco.set_mju_user_warning(_keep_warning)
         self._mujoco = mujoco
+        self._mj_step = mujoco.mj_step
         self.options = options
         self.robot = robot
         self.xml = morti_mjcf(robot, options.physics())
@@ -107,7 +112,10 @@ class MujocoBackend:
         if not (np.array_equal(self._joint_qpos, layout)
                 and np.array_equal([dof(n) for n in names], layout)):
             raise RuntimeError("unexpected joint order in the generated MJCF")
-        self._rail = (qpos("rail_x"), qpos("rail_z"), qpos("pitch"), dof("pitch"))
+        # The rail joints come first, in order (read as one slice of qpos).
+        if [qpos("rail_x"), qpos("rail_z"), qpos("pitch")] != list(range(3)):
+            raise RuntimeError("unexpected rail joint order in the generated MJCF")
+        self._pitch_dof = dof("pitch")
         act = mj.mjtObj.mjOBJ_ACTUATOR
         hip_ids = [mj.mj_name2id(m, act, f"{leg}_hip_motor") for leg in self.robot.legs]
         knee_ids = [mj.mj_name2id(m, act, f"{leg}_knee_motor") for leg in self.robot.legs]
@@ -155,7 +163,7 @@ class MujocoBackend:
         lowest = min(self.robot.toe_position(h, knee, knee)[1] for h in hips)
         radius = self.robot.options.foot.dome_radius
         hip_height = self.robot.options.body.hip_height
-        d.qpos[self._rail[1]] = -lowest + radius + initial.drop - hip_height
+        d.qpos[_RAIL_Z] = -lowest + radius + initial.drop - hip_height
         mj.mj_forward(m, d)
         self._tick = 0
         self._foot_tile.reset(self._touch)
@@ -175,31 +183,30 @@ class MujocoBackend:
         obs = self.observation
         if obs.diverged:
             return obs
-        np.multiply(command.hip_current, command.hip_enabled, out=self._ctrl_hip)
-        np.copyto(self._ctrl_knee, command.knee_current)
-        self._mujoco.mj_step(self.model, self.data, nstep=self._substeps)
-        self._tick += 1
+        _copyto(self._ctrl_hip, command.hip_current)
+        if False in command.hip_enabled.tolist():
+            self._ctrl_hip[~command.hip_enabled] = 0.0
+        _copyto(self._ctrl_knee, command.knee_current)
+        self._mj_step(self.model, self.data, self._substeps)
+        tick = self._tick = self._tick + 1
         self._read_state()
-        np.multiply(self._actuator_force, self._torque_gains, out=self._torques)
+        _multiply(self._actuator_force, self._torque_gains, out=self._torques)
         self._foot_tile.update(self._touch)
-        if self._tick % self._contact_every == 0:
-            self._sample_contact()
+        if tick % self._contact_every == 0:
+            self._foot_tile.sample(obs.foot_pressure, obs.contact)
         return obs
 
     def _read_state(self) -> None:
-        d, obs, qpos, qvel = self.data, self.observation, self._qpos, self._qvel
-        speed_sq = float(np.dot(qvel, qvel))
-        expected = self._tick * self.control_dt
+        obs, qvel = self.observation, self._qvel
+        time = self.data.time
         # MuJoCo resets the data (time back to 0) when the accelerations become unusable.
-        if not speed_sq < self._max_speed_sq or abs(d.time - expected) > 1e-6:
+        if (not qvel.dot(qvel) < self._max_speed_sq
+                or abs(time - self._tick * self.control_dt) > 1e-6):
             obs.diverged = True
             return
-        x, z, pitch, pitch_dof = self._rail
-        obs.time = d.time
-        obs.body_x = qpos[x]
-        obs.body_z = qpos[z]
-        obs.body_pitch = qpos[pitch]
-        obs.body_pitch_rate = qvel[pitch_dof]
+        obs.time = time
+        obs.body_x, obs.body_z, obs.body_pitch = self._qpos[_RAIL_QPOS].tolist()
+        obs.body_pitch_rate = qvel[self._pitch_dof]
 
     def _sample_contact(self) -> None:
         """FootTile: p = p_idle + gain·F_normal, F_normal through the dome's first-order lag

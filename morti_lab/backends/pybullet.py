@@ -45,8 +45,8 @@ class PybulletOptions:
     erp: float = 0.2  # error reduction of joint limits (share of the violation fixed per step)
     contact_erp: float = 0.2  # error reduction of rigid contacts (the body's box; domes are soft)
     armature: str = "rotor"  # motor armature: rotor (geared virtual rotors) or link (folded in)
-    contact_stiffness: float = 5e3  # N/m, compliant dome contact (0: Bullet's rigid contact)
-    contact_damping: float = 100.0  # N s/m, damping of the compliant dome contact
+    contact_stiffness: float = 5e4  # N/m, compliant dome contact (0: Bullet's rigid contact)
+    contact_damping: float = 1000.0  # N s/m, damping of the compliant dome contact
     stop_stiffness: float = 100.0  # N m/rad, the parallel mechanism's stop (soft, as in MuJoCo)
     stop_damping: float = 0.1  # N m s/rad, damping of the stop while it is engaged
     max_speed: float = 100.0  # m/s or rad/s: a faster generalised velocity counts as diverged

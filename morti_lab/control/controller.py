@@ -81,7 +81,7 @@ class ControlConfig:
     smoothing: SmoothingRates = SmoothingRates()  # conversion rates α_m of S13 (Table S5)
     initial: InitialParams = InitialParams()  # parameter values at reset (standing still)
     hip_pid: PidGains = PidGains(kp=15.0, ki=0.0, kd=0.8)  # hip position loop (S14)
-    knee_pid: PidGains = PidGains(kp=15.0, ki=0.0, kd=0.2)  # knee position loop (S15)
+    knee_pid: PidGains = PidGains(kp=15.0, ki=0.0, kd=0.4)  # knee position loop (S15)
     knee_flex_only: bool = True  # clip knee current to >= 0: the cable drive can only flex
 
     def __post_init__(self) -> None:
@@ -278,16 +278,18 @@ class Controller:
             self._hip_enabled_sent,
             self.command.hip_enabled,
         )
+        warps, knee_timings = self._warps, self._knee
+        warp, hip_target, knee_target = warp_phase, hip_angle, knee_angle
         for leg in range(4):
             phase = phase_out[leg] = network_phase[leg]
-            warped = warped_list[leg] = warped_out[leg] = warp_phase(phase, self._warps[leg])
-            timing = self._knee[leg]
+            warped = warped_list[leg] = warped_out[leg] = warp(phase, warps[leg])
+            timing = knee_timings[leg]
             onset = knee_onset[leg]
             if onset > timing.onset:
                 onset = timing.onset
-            hip[leg] = hip_out[leg] = hip_angle(warped, hip_offset[leg], hip_amplitude[leg])
+            hip[leg] = hip_out[leg] = hip_target(warped, hip_offset[leg], hip_amplitude[leg])
             knee[leg] = knee_out[leg] = (
-                knee_angle(warped, onset, timing, knee_amplitude[leg], knee_offset[leg])
+                knee_target(warped, onset, timing, knee_amplitude[leg], knee_offset[leg])
                 + knee_extra[leg]
             )
             if sent[leg] is not hip_enabled[leg]:

@@ -36,7 +36,6 @@ class SkoptGpOptions:
     noise: str | float = "gaussian"  # GP noise: gaussian (learnt) or a fixed variance
     gp_restarts: int = 2  # extra random starts of the GP hyperparameter fit (gp_minimize: 2)
     hyperparameter_refit_every: int = 1  # fit kernel hyperparameters every k-th model update
-    warm_start: bool = False  # start each hyperparameter fit from the last fit's values
 
     def __post_init__(self) -> None:
         check_choice(self, "acq_func", ("gp_hedge", "LCB", "EI", "PI"))
@@ -147,18 +146,16 @@ class SkoptGp(Optimizer):
             self._after_fit(self._opt)
 
     def _prepare_fit(self, opt: Any, n_new: int) -> None:
-        """Choose the estimator of the next model update: a hyperparameter fit every
-        ``hyperparameter_refit_every`` updates (from the last fit's values with ``warm_start``),
+        """Choose the estimator of the next model update: a hyperparameter fit (from the
+        initial kernel, as gp_minimize does) every ``hyperparameter_refit_every`` updates,
         otherwise the last fitted kernel, held fixed."""
         if len(opt.yi) + n_new < self.initial_random:
             return
         refit = (
             self._last_kernel is None or self._fits % self.options.hyperparameter_refit_every == 0
         )
-        if refit and (self._last_kernel is None or not self.options.warm_start):
+        if refit:
             opt.base_estimator_ = self._estimator
-        elif refit:
-            opt.base_estimator_ = copy.copy(self._estimator).set_params(kernel=self._last_kernel)
         else:
             opt.base_estimator_ = copy.copy(self._estimator).set_params(
                 kernel=self._last_kernel, optimizer=None

@@ -25,6 +25,8 @@ class Recorder:
         self.columns = trace_columns(reflexes)
         self._rows = np.zeros((capacity, len(self.columns)))
         self._count = 0
+        self._bound: tuple[Any, Any] = (None, None)
+        self._sources: tuple[np.ndarray, ...] = ()
 
     def clear(self) -> None:
         self._count = 0
@@ -34,21 +36,28 @@ class Recorder:
 
     def record(self, obs: Any, controller: Any) -> None:
         """Append one tick: ``obs`` an Observation, ``controller`` with ``phase``, ``hip_des``,
-        ``knee_des`` and ``reflex_active`` (arrays over the legs)."""
+        ``knee_des`` and ``reflex_active`` (arrays over the legs, updated in place)."""
+        if self._bound[0] is not obs or self._bound[1] is not controller:
+            self._bind(obs, controller)
         row = self._rows[self._count]
         row[0] = obs.time
         row[1] = obs.body_x
         row[2] = obs.body_z
         row[3] = obs.body_pitch
-        active = controller.reflex_active
-        # The order of PER_LEG_COLUMNS in morti_lab.results.trace, then the reflexes.
-        np.concatenate(
-            (controller.phase, obs.contact, controller.hip_des, obs.hip_angle,
-             controller.knee_des, obs.knee_angle, obs.hip_torque, obs.knee_torque,
-             *[active[name] for name in self.reflexes]),
-            out=row[4:],
-        )
+        np.concatenate(self._sources, out=row[4:])
         self._count += 1
+
+    def _bind(self, obs: Any, controller: Any) -> None:
+        """The per-leg arrays of a row, in the order of PER_LEG_COLUMNS in
+        morti_lab.results.trace, then the reflexes: the same objects every tick, so the tuple is
+        built once per (observation, controller) pair."""
+        active = controller.reflex_active
+        self._sources = (
+            controller.phase, obs.contact, controller.hip_des, obs.hip_angle,
+            controller.knee_des, obs.knee_angle, obs.hip_torque, obs.knee_torque,
+            *[active[name] for name in self.reflexes],
+        )
+        self._bound = (obs, controller)
 
     def trace(self, meta: dict[str, float] | None = None) -> Trace:
         """The recorded ticks as a :class:`Trace` (angles in degrees, phases in radians)."""

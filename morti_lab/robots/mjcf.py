@@ -3,7 +3,8 @@
 Names the backend relies on: joints ``rail_x``, ``rail_z``, ``pitch`` and ``<leg>_hip``,
 ``<leg>_knee``, ``<leg>_ankle``; actuators ``<leg>_hip_motor``, ``<leg>_knee_motor`` (control =
 motor current in A); touch sensors ``<leg>_foot_touch``; tendons ``<leg>_biarticular``.
-Collisions are the explicit ``<pair>`` list of :data:`COLLIDERS` against ``floor`` (no broadphase).
+Collisions are explicit ``<pair>`` elements, :func:`colliders` against ``floor`` (no broadphase);
+the robot is one kinematic tree, so constraint islands are off.
 """
 
 from __future__ import annotations
@@ -58,12 +59,13 @@ def morti_mjcf(robot: RobotModel, physics: PhysicsSettings | None = None) -> str
   <option timestep="{physics.timestep}" integrator="{physics.integrator}"
           solver="{physics.solver}" iterations="{physics.iterations}"
           ls_iterations="{physics.ls_iterations}" cone="{physics.cone}" gravity="0 0 -9.81">
-    <flag energy="disable"/>
+    <flag energy="disable" island="disable"/>
   </option>
   <size memory="1M"/>
   <default>
     <geom solref="{_join(physics.contact_solref)}" solimp="{_join(physics.contact_solimp)}"
-          friction="{robot.options.foot.friction} {TORSIONAL_FRICTION} {ROLLING_FRICTION}" condim="3"/>
+          friction="{robot.options.foot.friction} {TORSIONAL_FRICTION} {ROLLING_FRICTION}"
+          condim="3"/>
     <joint solreflimit="{_join(physics.limit_solref)}"/>
     <tendon solreflimit="{_join(physics.limit_solref)}"/>
   </default>

@@ -1,6 +1,7 @@
 """``task=bench``: how fast a rollout runs. Times the rollout loop (backend, controller,
-recorder), the bare physics of the same model replaying the same motor currents, and the
-controller alone; writes bench.json (a benchmark: it prints figures, it asserts nothing).
+recorder), the bare physics of the same model replaying the motor currents of that very rollout
+(the same ``mj_step`` calls, sensors included), and each part per tick; writes bench.json
+(a benchmark: it prints figures, it asserts nothing).
 """
 
 from __future__ import annotations
@@ -17,7 +18,14 @@ import numpy as np
 from morti_lab import registry
 from morti_lab.config import build, check_range, to_container
 from morti_lab.cpg.params import CpgParams
-from morti_lab.tasks.rollout import clear_cache, make_controller, setup_for, simulate
+from morti_lab.tasks.rollout import (
+    clear_cache,
+    fall_limits,
+    initial_phases,
+    make_controller,
+    setup_for,
+    simulate,
+)
 from morti_lab.tasks.spec import RunSpec
 
 BENCH_FILE = "bench.json"
@@ -40,12 +48,17 @@ class BenchResult:
     backend: str  # the backend's name
     simulated_s: float  # simulated seconds of one rollout
     ticks: int  # control ticks of one rollout
+    physics_steps: int  # physics steps of one rollout (control_substeps per tick)
     rollout_wall_s: float  # wall seconds of the rollout loop (backend + controller + recorder)
     physics_only_wall_s: float  # wall seconds of the bare physics for the same ticks
     realtime_factor: float  # simulated s / rollout wall s
     overhead_ratio: float  # rollout wall / physics-only wall
     rollout_cpu_s: float  # CPU seconds of the rollout loop (steadier than wall on a busy machine)
     physics_only_cpu_s: float  # CPU seconds of the bare physics
+    realtime_factor_cpu: float  # simulated s / rollout CPU s
+    overhead_ratio_cpu: float  # rollout CPU / physics-only CPU
+    physics_step_us: float  # wall µs per physics step (physics-only run)
+    physics_step_cpu_us: float  # CPU µs per physics step (physics-only run)
     controller_tick_us: float  # µs per controller call (instrumented pass)
     backend_step_us: float  # µs per backend step, physics and its glue (instrumented pass)
     recorder_tick_us: float  # µs per recorded tick (instrumented pass)
@@ -68,17 +81,23 @@ def measure(cfg: dict[str, Any], seed: int, repeats: int) -> BenchResult:
         for times in (rollout_times, physics_times)
     )
     ticks = len(controls)
+    steps = ticks * backend.options.control_substeps
     simulated = ticks * backend.control_dt
     return BenchResult(
         backend=setup.spec.backend.name,
         simulated_s=simulated,
         ticks=ticks,
+        physics_steps=steps,
         rollout_wall_s=rollout_wall,
         physics_only_wall_s=physics_wall,
         realtime_factor=simulated / rollout_wall,
         overhead_ratio=rollout_wall / physics_wall,
         rollout_cpu_s=rollout_cpu,
         physics_only_cpu_s=physics_cpu,
+        realtime_factor_cpu=simulated / max(rollout_cpu, 1e-9),
+        overhead_ratio_cpu=rollout_cpu / max(physics_cpu, 1e-9),
+        physics_step_us=1e6 * physics_wall / steps,
+        physics_step_cpu_us=1e6 * physics_cpu / steps,
         controller_tick_us=1e6 * parts["controller"] / ticks,
         backend_step_us=1e6 * parts["backend"] / ticks,
         recorder_tick_us=1e6 * parts["recorder"] / ticks,
@@ -97,13 +116,15 @@ def _run_rollout(setup: Any, cpg: CpgParams, seed: int) -> None:
 
 
 def _profile_parts(setup: Any, cpg: CpgParams, seed: int) -> tuple[np.ndarray, dict[str, float]]:
-    """One instrumented rollout without the fall stop: the applied controls of every tick and
-    the seconds spent in controller, backend and recorder."""
+    """One instrumented rollout that follows :func:`simulate` (same start, same end at a fall
+    or divergence): the applied controls of every tick and the seconds spent in controller,
+    backend and recorder."""
     backend, recorder = setup.backend, setup.recorder
     controller = make_controller(setup, cpg)
     recorder.clear()
     obs = backend.reset(seed)
-    controller.reset(seed)
+    controller.reset(seed, initial_phases(setup))
+    stop_at_fall, min_height, max_pitch = fall_limits(setup)
     controls = np.zeros((setup.ticks, len(backend.applied_controls())))
     clock = time.perf_counter
     spent = {"controller": 0.0, "backend": 0.0, "recorder": 0.0}
@@ -113,14 +134,17 @@ def _profile_parts(setup: Any, cpg: CpgParams, seed: int) -> tuple[np.ndarray, d
         t1 = clock()
         obs = backend.step(command)
         t2 = clock()
-        recorder.record(obs, controller)
-        t3 = clock()
-        spent["controller"] += t1 - t0
-        spent["backend"] += t2 - t1
-        spent["recorder"] += t3 - t2
         controls[tick] = backend.applied_controls()
         if obs.diverged:
-            return controls[:tick], spent
+            return controls[: tick + 1], spent
+        t3 = clock()
+        recorder.record(obs, controller)
+        t4 = clock()
+        spent["controller"] += t1 - t0
+        spent["backend"] += t2 - t1
+        spent["recorder"] += t4 - t3
+        if stop_at_fall and (obs.body_z < min_height or abs(obs.body_pitch) > max_pitch):
+            return controls[: tick + 1], spent
     return controls, spent
 
 

@@ -140,14 +140,11 @@ def simulate(setup: RolloutSetup, controller: Any, seed: int, frequency: float
     """Run the rollout from standing still; the trace and whether the physics diverged.
     ``frequency`` (the commanded CPG frequency, Hz) goes into the trace's meta."""
     backend, recorder = setup.backend, setup.recorder
-    rules = setup.spec.cost.failure
-    min_height = rules.min_height_m
-    max_pitch = math.radians(rules.max_pitch_deg)
-    stop_at_fall = setup.timing.stop_at_fall
+    stop_at_fall, min_height, max_pitch = fall_limits(setup)
     recorder.clear()
     obs = backend.reset(seed)
     controller.reset(seed, initial_phases(setup))
-    step, record = backend.step, recorder.record
+    step, record, observers = backend.step, recorder.record, tuple(setup.observers)
     diverged = False
     for _ in range(setup.ticks):
         obs = step(controller(obs))
@@ -155,7 +152,7 @@ def simulate(setup: RolloutSetup, controller: Any, seed: int, frequency: float
             diverged = True
             break
         record(obs, controller)
-        for observe in setup.observers:
+        for observe in observers:
             observe()
         if stop_at_fall and (obs.body_z < min_height or abs(obs.body_pitch) > max_pitch):
             break
@@ -166,6 +163,13 @@ def simulate(setup: RolloutSetup, controller: Any, seed: int, frequency: float
         "frequency": frequency,
     }
     return recorder.trace(meta), diverged
+
+
+def fall_limits(setup: RolloutSetup) -> tuple[bool, float, float]:
+    """Whether a fall ends the rollout, and the fall's limits: body height (m) and |pitch| (rad)
+    of the failure rules (S4)."""
+    rules = setup.spec.cost.failure
+    return setup.timing.stop_at_fall, rules.min_height_m, math.radians(rules.max_pitch_deg)
 
 
 def initial_phases(setup: RolloutSetup) -> list[float]:
