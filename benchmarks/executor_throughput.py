@@ -3,7 +3,9 @@
 The default job is a CPU-bound fake rollout of about ``--work-s`` seconds (pure Python
 arithmetic, no sleeping); ``--real`` runs the MuJoCo rollout of the default config instead,
 with ``--sim-s`` simulated seconds (half entrainment, half evaluated). Prints rollouts per
-second for each executor and the ratio to serial.
+second for each executor, the ratio to serial and the parallel efficiency (the share of the
+elapsed time the workers spent inside rollouts: on a busy machine the ratio shrinks with the
+CPU the workers get, the efficiency shows the executor's own cost).
 
     python benchmarks/executor_throughput.py --jobs 20 --workers 2
     python benchmarks/executor_throughput.py --real --jobs 10 --workers 2
@@ -12,6 +14,7 @@ second for each executor and the ratio to serial.
 from __future__ import annotations
 
 import argparse
+import os
 import time
 from pathlib import Path
 from typing import Any
@@ -63,14 +66,20 @@ def real_config(sim_s: float) -> dict[str, Any]:
     return {k: v for k, v in OmegaConf.to_container(cfg, resolve=True).items() if k != "hydra"}
 
 
-def throughput(name: str, options: dict, evaluation: Evaluation, jobs: list[Job]) -> float:
-    """Rollouts per second once the workers are up (one warm-up job per worker first)."""
+def throughput(
+    name: str, options: dict, evaluation: Evaluation, jobs: list[Job]
+) -> tuple[float, float]:
+    """(rollouts per second, parallel efficiency) once the workers are up (one warm-up job per
+    worker first). Efficiency = the rollouts' own wall time / (workers x elapsed): the share of
+    the elapsed time the workers spent inside rollouts, whatever CPU the machine gave them."""
     plugin = registry.get("executor", name)
     with plugin.factory(build(plugin.schema, options, "executor"), evaluation) as executor:
         executor.map([Job(-1 - i, jobs[0].params, 0) for i in range(executor.workers)])
         start = time.perf_counter()
-        executor.map(jobs)
-        return len(jobs) / (time.perf_counter() - start)
+        outcomes = executor.map(jobs)
+        elapsed = time.perf_counter() - start
+        busy = sum(o.wall_time_s for o in outcomes)
+        return len(jobs) / elapsed, busy / (executor.workers * elapsed)
 
 
 def main() -> None:
@@ -91,15 +100,17 @@ def main() -> None:
         what = f"CPU-bound fake rollout of ~{args.work_s:g} s ({loops} loops)"
     jobs = [Job(i, {"hip_offset": 0.01 * i}, 0) for i in range(args.jobs)]
     print(f"{args.jobs} jobs of a {what}")
-    serial = throughput("serial", {}, evaluation, jobs)
-    print(f"serial: {serial:.2f} rollouts/s", flush=True)
+    print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs")
+    serial, efficiency = throughput("serial", {}, evaluation, jobs)
+    print(f"serial: {serial:.2f} rollouts/s, efficiency {efficiency:.0%}", flush=True)
     parallel = [("process", {"workers": args.workers})]
     if args.ray:
         parallel.append(("ray", {"workers": args.workers}))
     for name, options in parallel:
-        rate = throughput(name, options, evaluation, jobs)
+        rate, efficiency = throughput(name, options, evaluation, jobs)
         print(
-            f"{name} workers={args.workers}: {rate:.2f} rollouts/s, {rate / serial:.2f}x serial",
+            f"{name} workers={args.workers}: {rate:.2f} rollouts/s, {rate / serial:.2f}x serial, "
+            f"efficiency {efficiency:.0%}",
             flush=True,
         )
 

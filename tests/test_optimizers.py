@@ -143,9 +143,6 @@ def test_beats_random_search_at_the_same_budget(name):
     """Median best cost over three seeds on a shifted sphere in the Table S6 box."""
     seeds = range(3)
     budget = 60 if name == "cmaes" else 25
-    extra = {"hyperparameter_refit_every": 4} if name == "skopt_gp" else {}
-    mine = statistics.median(
-        minimise(make(name, seed=s, initial=8, **extra), budget) for s in seeds
-    )
+    mine = statistics.median(minimise(make(name, seed=s, initial=8), budget) for s in seeds)
     baseline = statistics.median(minimise(make("random", seed=s, initial=8), budget) for s in seeds)
     assert mine < 0.5 * baseline
