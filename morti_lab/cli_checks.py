@@ -22,7 +22,9 @@ from morti_lab.registry import did_you_mean
 __all__ = ["ConfigError", "preflight"]
 
 # Flags that stop Hydra before any job runs, or that take the next argument as their value.
-_INFO_FLAGS = {"--help", "-h", "--hydra-help", "--version", "--info", "-i", "--shell-completion", "-sc"}
+_INFO_FLAGS = {
+    "--help", "-h", "--hydra-help", "--version", "--info", "-i", "--shell-completion", "-sc",
+}
 _FLAGS_WITH_VALUE = {"--config-path", "-cp", "--config-name", "-cn", "--config-dir", "-cd",
                      "--experimental-rerun"}
 _MAX_SWEEP_CHECKS = 64
@@ -114,9 +116,9 @@ def _explain(overrides: list[str], error: Exception) -> ConfigError:
             chosen = value if isinstance(value, list) else [value]
             for choice in chosen:
                 if choice not in options:
+                    hint = did_you_mean(str(choice), options)
                     return ConfigError(
-                        key, choice,
-                        f"unknown choice{did_you_mean(str(choice), options)}; available: {', '.join(options)}",
+                        key, choice, f"unknown choice{hint}; available: {', '.join(options)}"
                     )
             continue
         if override.is_add() or override.is_delete():
@@ -129,7 +131,8 @@ def _explain(overrides: list[str], error: Exception) -> ConfigError:
         parent = OmegaConf.select(base, parent_key) if parent_key else base
         if parent is None:
             top = key.split(".")[0]
-            return ConfigError(key, value, f"unknown section {top!r}{did_you_mean(top, list(base))}")
+            hint = did_you_mean(top, list(base))
+            return ConfigError(key, value, f"unknown section {top!r}{hint}")
         if OmegaConf.is_dict(parent) and leaf not in parent:
             known = sorted(str(k) for k in parent)
             return ConfigError(

@@ -5,7 +5,6 @@ FootTile contact sampling. Motor currents become joint torques through k_t·gear
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -151,19 +150,11 @@ class MujocoBackend:
         ``seed`` draws the hip-angle perturbation (``robot.initial.perturbation``, std in deg)."""
         mj, m, d = self._mujoco, self.model, self.data
         mj.mj_resetData(m, d)
-        initial = self.robot.options.initial
-        hips = np.full(4, math.radians(initial.hip))
-        if initial.perturbation > 0:
-            rng = np.random.default_rng(seed)
-            hips += rng.normal(0.0, math.radians(initial.perturbation), 4)
-        knee = math.radians(initial.knee)
+        hips, knee, height = self.robot.initial_pose(seed)
         d.qpos[self._joint_qpos[0:4]] = hips
         d.qpos[self._joint_qpos[4:8]] = knee
         d.qpos[self._joint_qpos[8:12]] = knee
-        lowest = min(self.robot.toe_position(h, knee, knee)[1] for h in hips)
-        radius = self.robot.options.foot.dome_radius
-        hip_height = self.robot.options.body.hip_height
-        d.qpos[_RAIL_Z] = -lowest + radius + initial.drop - hip_height
+        d.qpos[_RAIL_Z] = height
         mj.mj_forward(m, d)
         self._tick = 0
         self._foot_tile.reset(self._touch)

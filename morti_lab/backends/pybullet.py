@@ -256,15 +256,7 @@ class PybulletBackend:
         ``seed`` draws the hip-angle perturbation (``robot.initial.perturbation``, std in deg)."""
         pb, client, body = self._pb, self.client, self.body
         pb.restoreState(self._initial_state, physicsClientId=client)
-        initial = self.robot.options.initial
-        hips = np.full(4, math.radians(initial.hip))
-        if initial.perturbation > 0:
-            rng = np.random.default_rng(seed)
-            hips += rng.normal(0.0, math.radians(initial.perturbation), 4)
-        knee = math.radians(initial.knee)
-        lowest = min(self.robot.toe_position(h, knee, knee)[1] for h in hips)
-        radius = self.robot.options.foot.dome_radius
-        height = -lowest + radius + initial.drop - self.robot.options.body.hip_height
+        hips, knee, height = self.robot.initial_pose(seed)
         pose = [0.0, height, 0.0, *hips.tolist(), *[knee] * 8]
         for joint, angle in zip(self._all_joints, pose, strict=True):
             pb.resetJointState(body, joint, angle, 0.0, physicsClientId=client)

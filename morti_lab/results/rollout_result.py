@@ -12,7 +12,7 @@ from typing import Any
 @dataclass
 class RolloutResult:
     cost: float  # total cost J (S24), or the failure penalty
-    terms: dict[str, float]  # weighted contributions w_j·J_j by term name; sum to cost unless failed
+    terms: dict[str, float]  # weighted w_j·J_j by term name; they sum to cost unless failed
     raw_terms: dict[str, float]  # unweighted J_j
     failed: bool  # fell before the end of entrainment, moved backward, or diverged/crashed
     fell_at_s: float | None  # simulated time of the fall, None without one

@@ -224,6 +224,21 @@ class RobotModel:
         reach = sum(-seg.length * seg.direction[1] for seg in self.segments)
         return reach + self.options.foot.dome_radius
 
+    def initial_pose(self, seed: int) -> tuple[np.ndarray, float, float]:
+        """The standing pose at reset: hip angles (4,), the knee and ankle angle (rad), and the
+        body COM height that puts the lowest toe ``initial.drop`` above the ground. ``seed``
+        draws the hip perturbation (``initial.perturbation``, std in deg)."""
+        initial = self.options.initial
+        hips = np.full(4, math.radians(initial.hip))
+        if initial.perturbation > 0:
+            rng = np.random.default_rng(seed)
+            hips += rng.normal(0.0, math.radians(initial.perturbation), 4)
+        knee = math.radians(initial.knee)
+        lowest = min(self.toe_position(h, knee, knee)[1] for h in hips)
+        height = (-lowest + self.options.foot.dome_radius + initial.drop
+                  - self.options.body.hip_height)
+        return hips, knee, height
+
     def toe_position(self, hip: float, knee: float, ankle: float) -> tuple[float, float]:
         """(x, z) of the dome centre relative to the hip axis, for joint angles in rad."""
         femur, shank, foot = self.segments

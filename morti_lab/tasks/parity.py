@@ -17,7 +17,7 @@ from omegaconf import OmegaConf
 from morti_lab import registry
 from morti_lab.config import RangeError, check_range, to_container
 from morti_lab.results.rollout_result import RolloutResult
-from morti_lab.tasks.rollout import clear_cache, evaluate, load_params_file
+from morti_lab.tasks.rollout import clear_cache, evaluate, rollout_inputs
 from morti_lab.tasks.spec import RunSpec
 
 PARITY_FILE = "parity.csv"
@@ -111,10 +111,7 @@ def write_csv(path: Path, backends: list[str], rows: list[tuple[str, list[float 
 def run_parity(spec: RunSpec, cfg: Any, run_dir: Path) -> None:
     """The default rollout on each backend of ``task.backends``, printed side by side."""
     options: ParityOptions = spec.task.options
-    plain = {k: v for k, v in to_container(cfg).items() if k != "hydra"}
-    params = dict(plain["params"])
-    if options.params_file:
-        params.update(load_params_file(options.params_file))
+    plain, params = rollout_inputs(cfg, options.params_file)
     try:
         results = run_backends(plain, options.backends, params, spec.seed, run_dir)
     finally:

@@ -261,6 +261,15 @@ def load_params_file(path: str | Path) -> dict[str, float]:
     return {str(k): v for k, v in values.items()}
 
 
+def rollout_inputs(cfg: Any, params_file: str | None) -> tuple[dict[str, Any], dict[str, float]]:
+    """The plain-dict config (without ``hydra``) and its parameters, ``params_file`` on top."""
+    plain = {k: v for k, v in to_container(cfg).items() if k != "hydra"}
+    params = dict(plain["params"])
+    if params_file:
+        params.update(load_params_file(params_file))
+    return plain, params
+
+
 def summary_lines(result: RolloutResult) -> list[str]:
     """A short human summary of a rollout."""
     evaluated = result.sim_time_s
@@ -284,10 +293,7 @@ def summary_lines(result: RolloutResult) -> list[str]:
 def run_rollout(spec: RunSpec, cfg: Any, run_dir: Path) -> float:
     """One rollout of the composed config: result.json and trace.csv in the run directory."""
     options: RolloutOptions = spec.task.options
-    plain = {k: v for k, v in to_container(cfg).items() if k != "hydra"}
-    params = dict(plain["params"])
-    if options.params_file:
-        params.update(load_params_file(options.params_file))
+    plain, params = rollout_inputs(cfg, options.params_file)
     try:
         from morti_lab.plots.video import watch
 

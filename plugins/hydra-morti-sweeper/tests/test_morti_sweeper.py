@@ -67,7 +67,7 @@ def test_fixed_overrides_pass_through_and_later_lines_win() -> None:
 def test_optimizer_starts_from_the_morti_lab_preset() -> None:
     section = optimizer_section("skopt_gp", {"n_points": 300})
     assert section.name == "skopt_gp"
-    assert section.options.n_points == 300 and section.options.acq_optimizer == "sampling"
+    assert section.options.n_points == 300 and section.options.hyperparameter_refit_every == 3
 
 
 def run_example(sweep_dir: Path, *overrides: str) -> subprocess.CompletedProcess[str]:
