@@ -68,6 +68,13 @@ class Reflex(ABC):
         forget their memory of that cycle."""
         self._set(leg, False)
 
+    @staticmethod
+    def _slow_phase(legs: LegState, leg: int, rate: list[float], decay: float) -> None:
+        """One more tick of S17's phase deceleration: ``rate[leg]`` becomes δ_decay^b and
+        scales the leg's phase velocity (cut to 0 below 1e-12: no denormal arithmetic)."""
+        rate[leg] = rate[leg] * decay if rate[leg] > 1e-12 else 0.0
+        legs.phase_rate[leg] *= rate[leg]
+
     def _set(self, leg: int, on: bool) -> None:
         """Record the activity of ``leg`` (the array is only written on a change)."""
         if self._on[leg] is not on:

@@ -45,14 +45,12 @@ class LateTouchdown(Reflex):
     def update(self, legs: LegState) -> None:
         phase, contact, start = legs.phase, legs.contact, legs.touchdown_end
         touched, rate, on, margin = self._touched, self._rate, self._on, self._margin
-        decay, phase_rate = self._decay, legs.phase_rate
+        decay, slow_phase = self._decay, self._slow_phase
         for leg in range(4):
             if contact[leg]:
                 touched[leg] = True
             elif not touched[leg] and start[leg] + margin <= phase[leg] < math.pi:
-                # δ_decay^b, cut to 0 below 1e-12 (no denormal arithmetic while a leg waits)
-                rate[leg] = rate[leg] * decay if rate[leg] > 1e-12 else 0.0
-                phase_rate[leg] *= rate[leg]
+                slow_phase(legs, leg, rate, decay)
                 if not on[leg]:
                     self._set(leg, True)
                 continue

@@ -52,9 +52,7 @@ class LateToeOff(Reflex):
                     lifted[leg] = True
                 elif not lifted[leg] and phase[leg] >= toe_off[leg] + margin:
                     if self._decelerate:
-                        # δ_decay^b, cut to 0 below 1e-12 (no denormal arithmetic)
-                        rate[leg] = rate[leg] * self._decay if rate[leg] > 1e-12 else 0.0
-                        legs.phase_rate[leg] *= rate[leg]
+                        self._slow_phase(legs, leg, rate, self._decay)
                     if not on[leg]:
                         self._set(leg, True)
                     continue
