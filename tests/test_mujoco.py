@@ -32,7 +32,10 @@ def hold_posture(backend: MujocoBackend, command: Command, ticks: int) -> None:
 @pytest.mark.parametrize("name", registry.names("backend"))
 def test_every_backend_resets_and_steps_without_nan(name):
     plugin = registry.get("backend", name)
-    backend = plugin.factory(plugin.schema(), build_morti(MortiOptions()), 0)
+    try:
+        backend = plugin.factory(plugin.schema(), build_morti(MortiOptions()), 0)
+    except ImportError as error:  # an optional simulator (the pybullet extra) is absent
+        pytest.skip(f"backend {name!r} needs a simulator that is not installed: {error}")
     try:
         assert isinstance(backend, Backend)
         obs = backend.reset(0)

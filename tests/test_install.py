@@ -1,0 +1,48 @@
+"""A plain (non-editable) ``pip install .`` ships the Hydra configs: the installed package
+composes the default run from its own copy of ``conf/``, away from the source tree."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+CHECK = """
+import pathlib, morti_lab, morti_lab.conf
+from hydra import compose, initialize_config_module
+from morti_lab.tasks.spec import validate_run
+with initialize_config_module("morti_lab.conf", version_base="1.3"):
+    spec = validate_run(compose("config", overrides=["gait=bound"]))
+print(pathlib.Path(morti_lab.conf.__file__).parent)
+print(spec.task.name, spec.gait.name, spec.backend.name)
+"""
+
+
+@pytest.mark.slow
+def test_a_plain_install_finds_its_configs(tmp_path: Path) -> None:
+    source, target = tmp_path / "source", tmp_path / "site"
+    source.mkdir()
+    for name in ("pyproject.toml", "README.md"):
+        shutil.copy(ROOT / name, source / name)
+    for name in ("conf", "morti_lab"):
+        shutil.copytree(ROOT / name, source / name, ignore=shutil.ignore_patterns("__pycache__"))
+    subprocess.run(
+        [sys.executable, "-m", "pip", "install", "--quiet", "--no-deps", "--target", str(target),
+         str(source)],
+        check=True, capture_output=True, text=True,
+    )
+    assert (target / "morti_lab" / "conf" / "gait" / "trot.yaml").is_file()
+    env = {**os.environ, "PYTHONPATH": str(target)}
+    result = subprocess.run(
+        [sys.executable, "-c", CHECK], cwd=tmp_path, env=env, capture_output=True, text=True,
+    )
+    assert result.returncode == 0, result.stderr
+    conf_dir, chosen = result.stdout.strip().splitlines()[-2:]
+    assert Path(conf_dir).is_relative_to(target)
+    assert chosen == "campaign bound mujoco"
