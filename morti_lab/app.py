@@ -6,7 +6,6 @@ validated, so a bad key, value or plugin name ends the run with one line and exi
 
 from __future__ import annotations
 
-import logging
 import os
 import sys
 from pathlib import Path
@@ -21,7 +20,6 @@ from morti_lab.cli_checks import ConfigError, preflight
 from morti_lab.tasks.spec import validate_run
 
 CONFIG_MODULE = "morti_lab.conf"
-log = logging.getLogger("morti_lab")
 
 
 def run_task(cfg: DictConfig, run_dir: Path) -> Any:
@@ -37,10 +35,7 @@ def _hydra_entry(cfg: DictConfig) -> Any:
     try:
         return run_task(cfg, run_dir)
     except ConfigError as error:
-        if os.environ.get("HYDRA_FULL_ERROR") == "1":
-            raise
-        print(f"morti-lab: error: {error}", file=sys.stderr)
-        sys.exit(2)
+        _exit_with(error)
 
 
 def main() -> None:
@@ -50,11 +45,16 @@ def main() -> None:
     try:
         preflight(CONFIG_MODULE, args)
     except ConfigError as error:
-        if os.environ.get("HYDRA_FULL_ERROR") == "1":
-            raise
-        print(f"morti-lab: error: {error}", file=sys.stderr)
-        sys.exit(2)
+        _exit_with(error)
     _hydra_entry()
+
+
+def _exit_with(error: ConfigError) -> None:
+    """One line on stderr and exit status 2 (the traceback with ``HYDRA_FULL_ERROR=1``)."""
+    if os.environ.get("HYDRA_FULL_ERROR") == "1":
+        raise error
+    print(f"morti-lab: error: {error}", file=sys.stderr)
+    sys.exit(2)
 
 
 if __name__ == "__main__":
