@@ -7,6 +7,7 @@ own composition errors are turned into the same one-line form: key, value, what 
 
 from __future__ import annotations
 
+import sys
 from typing import Any
 
 from hydra import compose, initialize_config_module
@@ -43,6 +44,28 @@ def preflight(config_module: str, argv: list[str]) -> None:
     with initialize_config_module(config_module=config_module, version_base="1.3"):
         for variant in _variants(parsed):
             _check(variant)
+        if "-m" in argv or "--multirun" in argv:
+            warning = identical_seeds_warning(overrides, parsed)
+            if warning:
+                print(f"morti-lab: warning: {warning}", file=sys.stderr)
+
+
+def identical_seeds_warning(overrides: list[str], parsed: list[Any]) -> str | None:
+    """A warning when a rollout sweep varies ``seed`` (on the command line or in a preset's
+    ``hydra.sweeper.params``) while the run's other overrides switch no random input on."""
+    from morti_lab.tasks.spec import random_inputs, validate_run
+
+    plain = [o.input_line for o in parsed if not o.is_sweep_override()]
+    swept = {o.key_or_group for o in parsed if o.is_sweep_override()}
+    cfg = compose(config_name="config", overrides=plain, return_hydra_config=True)
+    preset = OmegaConf.select(cfg, "hydra.sweeper.params", default=None) or {}
+    if "seed" not in swept and "seed" not in preset:
+        return None
+    spec = validate_run({k: v for k, v in cfg.items() if k != "hydra"})
+    if spec.task.name != "rollout" or random_inputs(spec):
+        return None
+    return ("seed is swept but no random input is on (robot.initial.perturbation, "
+            "robot.foot.pressure_noise, a random perturbation): the jobs will be identical")
 
 
 def _overrides(argv: list[str]) -> tuple[list[str], bool]:

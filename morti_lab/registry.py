@@ -1,6 +1,7 @@
 """One registry for every component kind (robot, backend, gait, reflex, cost term, optimizer,
-executor, task). Built-ins register on import; third-party distributions register through the
-``morti_lab.plugins`` entry-point group. Unknown names raise with the sorted list of known ones.
+executor, task, perturbation). Built-ins register on import; third-party distributions register
+through the ``morti_lab.plugins`` entry-point group. Unknown names raise with the sorted list of
+known ones.
 """
 
 from __future__ import annotations
@@ -12,7 +13,10 @@ from dataclasses import dataclass, field
 from importlib.metadata import entry_points
 from typing import Any
 
-KINDS = ("robot", "backend", "gait", "reflex", "cost_term", "optimizer", "executor", "task")
+KINDS = (
+    "robot", "backend", "gait", "reflex", "cost_term", "optimizer", "executor", "task",
+    "perturbation",
+)
 ENTRY_POINT_GROUP = "morti_lab.plugins"
 
 # Modules whose import registers the built-in plugins. Each keeps heavy imports (simulators,
@@ -26,6 +30,7 @@ BUILTIN_MODULES = (
     "morti_lab.optimizers",
     "morti_lab.executors",
     "morti_lab.tasks",
+    "morti_lab.perturbations",
 )
 
 

@@ -40,6 +40,7 @@ foot:
   pressure_gain: 2.0  # kPa/N, FootTile pressure rise per newton of normal force
   contact_threshold: 100.0  # kPa, contact above this pressure (S1)
   pressure_time_constant: 0.01  # s, first-order lag of the dome pressure behind the normal force
+  pressure_noise: 0.0  # kPa, std of seeded Gaussian noise on each pressure sample (0: exact)
 initial:
   hip: 0.0  # deg, hip angle of every leg at reset
   knee: 5.0  # deg, knee flexion of every leg at reset

@@ -4,3 +4,4 @@ sweep: ???  # the multirun's sweep directory (the folder with summary.csv and th
 tolerance: 0.05  # a campaign has converged once its best is within this share of its final best
 band: minmax  # seeds' spread around the median line: minmax or quartiles (25-75 %)
 repeat_keys: [seed]  # overrides that repeat a choice rather than define it (drawn as its band)
+push_trace: true  # ablation sweeps: re-run one push with and without reflexes and draw its trace

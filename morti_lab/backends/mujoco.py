@@ -12,7 +12,7 @@ import numpy as np
 
 from morti_lab import registry
 from morti_lab.backends.base import Command, Observation
-from morti_lab.backends.foottile import FootTile
+from morti_lab.backends.foottile import ContactFaults, FootTile
 from morti_lab.config import RangeError, check_choice, check_range
 from morti_lab.robots.mjcf import PhysicsSettings, morti_mjcf
 from morti_lab.robots.morti import RobotModel
@@ -88,6 +88,8 @@ class MujocoBackend:
         self.control_dt = options.timestep * options.control_substeps
         self._substeps = options.control_substeps
         self._contact_every = options.contact_substeps // options.control_substeps
+        self.contact_dt = options.timestep * options.contact_substeps
+        """Seconds between two FootTile contact samples."""
         self._max_speed_sq = options.max_speed**2
         self._index_model()
         self._make_buffers()
@@ -115,6 +117,7 @@ class MujocoBackend:
         if [qpos("rail_x"), qpos("rail_z"), qpos("pitch")] != list(range(3)):
             raise RuntimeError("unexpected rail joint order in the generated MJCF")
         self._pitch_dof = dof("pitch")
+        self._torso = mj.mj_name2id(m, mj.mjtObj.mjOBJ_BODY, "torso")
         act = mj.mjtObj.mjOBJ_ACTUATOR
         hip_ids = [mj.mj_name2id(m, act, f"{leg}_hip_motor") for leg in self.robot.legs]
         knee_ids = [mj.mj_name2id(m, act, f"{leg}_knee_motor") for leg in self.robot.legs]
@@ -158,6 +161,7 @@ class MujocoBackend:
         mj.mj_forward(m, d)
         self._tick = 0
         self._foot_tile.reset(self._touch)
+        self._foot_tile.reseed(seed)
         obs = self.observation
         obs.diverged = False
         self._torques[:] = 0.0
@@ -205,6 +209,15 @@ class MujocoBackend:
         obs = self.observation
         self._foot_tile.sample(obs.foot_pressure, obs.contact)
 
+    def set_body_force(self, force: float) -> None:
+        """A horizontal force (N, +x forward) on the body's COM from now on (MuJoCo's
+        ``xfrc_applied``; a reset clears it)."""
+        self.data.xfrc_applied[self._torso, 0] = force
+
+    def set_contact_faults(self, faults: ContactFaults | None) -> None:
+        """FootTile contact faults from the next reset on (None: none)."""
+        self._foot_tile.faults = faults
+
     def applied_controls(self) -> np.ndarray:
         """A copy of the simulator's control vector (motor currents) of the last step."""
         return self.data.ctrl.copy()
@@ -228,4 +241,7 @@ def make_mujoco(options: MujocoOptions, robot: RobotModel, seed: int = 0) -> Any
     return MujocoBackend(options, robot, seed)
 
 
-registry.register("backend", "mujoco", make_mujoco, schema=MujocoOptions)
+FEATURES = ("body_force", "terrain", "contact_faults")
+"""What the perturbations may ask of this backend (morti_lab.perturbations)."""
+
+registry.register("backend", "mujoco", make_mujoco, schema=MujocoOptions, features=FEATURES)

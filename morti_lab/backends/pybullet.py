@@ -18,7 +18,7 @@ import numpy as np
 
 from morti_lab import registry
 from morti_lab.backends.base import Command, Observation
-from morti_lab.backends.foottile import FootTile
+from morti_lab.backends.foottile import ContactFaults, FootTile
 from morti_lab.config import RangeError, check_choice, check_range
 from morti_lab.robots.morti import RobotModel
 from morti_lab.robots.urdf import morti_urdf
@@ -136,6 +136,8 @@ class PybulletBackend:
         self.control_dt = options.timestep * options.control_substeps
         self._substeps = options.control_substeps
         self._contact_every = options.contact_substeps // options.control_substeps
+        self.contact_dt = options.timestep * options.contact_substeps
+        """Seconds between two FootTile contact samples."""
         self._max_speed_sq = options.max_speed**2
         self.client = pybullet.connect(pybullet.DIRECT)
         try:
@@ -158,13 +160,44 @@ class PybulletBackend:
             deterministicOverlappingPairs=1, physicsClientId=client,
         )
         self.body = self._load_urdf()
-        plane = pb.createCollisionShape(pb.GEOM_PLANE, physicsClientId=client)
-        self.floor = pb.createMultiBody(0.0, plane, physicsClientId=client)
-        pb.changeDynamics(self.floor, -1, lateralFriction=FLOOR_FRICTION, physicsClientId=client)
+        self.floor = self._build_floor()
         self._index_joints()
         self._set_dynamics()
         self._gear_rotors()
         self._initial_state = pb.saveState(physicsClientId=client)
+
+    def _build_floor(self) -> int:
+        """The plane at z = 0, or one static box per piece of ``robot.world``, as one body
+        (a link per piece). Bullet multiplies the two bodies' friction coefficients, so a
+        piece's own coefficient is divided by the robot's."""
+        pb, client, world = self._pb, self.client, self.robot.world
+        if world.flat:
+            plane = pb.createCollisionShape(pb.GEOM_PLANE, physicsClientId=client)
+            floor = pb.createMultiBody(0.0, plane, physicsClientId=client)
+            pb.changeDynamics(floor, -1, lateralFriction=FLOOR_FRICTION, physicsClientId=client)
+            return floor
+        bottom, foot = world.bottom, self.robot.options.foot.friction
+        shapes, positions = [], []
+        for piece in world.pieces:
+            half = [0.5 * (piece.end - piece.start), 1.0, 0.5 * (piece.height - bottom)]
+            shapes.append(pb.createCollisionShape(pb.GEOM_BOX, halfExtents=half,
+                                                  physicsClientId=client))
+            positions.append([0.5 * (piece.start + piece.end), 0.0,
+                              0.5 * (piece.height + bottom)])
+        n = len(shapes)
+        floor = pb.createMultiBody(
+            0.0, -1, basePosition=[0.0, 0.0, 0.0], linkMasses=[0.0] * n,
+            linkCollisionShapeIndices=shapes, linkVisualShapeIndices=[-1] * n,
+            linkPositions=positions, linkOrientations=[[0.0, 0.0, 0.0, 1.0]] * n,
+            linkInertialFramePositions=[[0.0, 0.0, 0.0]] * n,
+            linkInertialFrameOrientations=[[0.0, 0.0, 0.0, 1.0]] * n,
+            linkParentIndices=[0] * n, linkJointTypes=[pb.JOINT_FIXED] * n,
+            linkJointAxis=[[0.0, 0.0, 1.0]] * n, physicsClientId=client,
+        )
+        for link, piece in enumerate(world.pieces):
+            friction = FLOOR_FRICTION if piece.friction is None else piece.friction / foot
+            pb.changeDynamics(floor, link, lateralFriction=friction, physicsClientId=client)
+        return floor
 
     def _load_urdf(self) -> int:
         pb = self._pb
@@ -263,6 +296,7 @@ class PybulletBackend:
         self._states = pb.getJointStates(body, self._all_joints, physicsClientId=client)
         self._physics_steps = 0
         self._tick = 0
+        self.set_body_force(0.0)
         self._currents[:] = 0.0
         self._set_motor_torques()
         obs = self.observation
@@ -271,8 +305,28 @@ class PybulletBackend:
         self._read_state()
         self._normal_force[:] = 0.0
         self._foot_tile.reset(self._normal_force)
+        self._foot_tile.reseed(seed)
         self._foot_tile.sample(obs.foot_pressure, obs.contact)
         return obs
+
+    def set_body_force(self, force: float) -> None:
+        """A horizontal force (N, +x forward) on the body from now on: a force on the rail's
+        x joint every physics step (the torso's COM is on the rail; a reset clears it)."""
+        self._body_force = float(force)
+        if force:
+            self._physics_step = self._pushed_physics_step  # type: ignore[method-assign]
+        else:
+            self.__dict__.pop("_physics_step", None)
+
+    def set_contact_faults(self, faults: ContactFaults | None) -> None:
+        """FootTile contact faults from the next reset on (None: none)."""
+        self._foot_tile.faults = faults
+
+    def _pushed_physics_step(self) -> None:
+        """A physics step with the body force of :meth:`set_body_force` on the rail."""
+        self._pb.setJointMotorControl2(self.body, self._rail_joints[0], self._pb.TORQUE_CONTROL,
+                                       force=self._body_force, physicsClientId=self.client)
+        PybulletBackend._physics_step(self)
 
     def set_joints(self, positions: dict[str, float]) -> Observation:
         """Place the named joints (URDF names, m or rad) at rest, e.g. ``rail_z`` to lift the
@@ -380,4 +434,7 @@ def make_pybullet(options: PybulletOptions, robot: RobotModel, seed: int = 0) ->
     return PybulletBackend(options, robot, seed)
 
 
-registry.register("backend", "pybullet", make_pybullet, schema=PybulletOptions)
+FEATURES = ("body_force", "terrain", "contact_faults")
+"""What the perturbations may ask of this backend (morti_lab.perturbations)."""
+
+registry.register("backend", "pybullet", make_pybullet, schema=PybulletOptions, features=FEATURES)

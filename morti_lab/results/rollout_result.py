@@ -24,6 +24,7 @@ class RolloutResult:
     wall_time_s: float  # wall-clock seconds
     failure_reason: str | None = None  # why it failed, for a person
     extra: dict[str, Any] = field(default_factory=dict)  # backend-specific facts
+    recovery: dict[str, Any] = field(default_factory=dict)  # how it coped with perturbations
 
     def to_json(self, path: Path) -> None:
         path.write_text(json.dumps(_finite(asdict(self)), indent=2) + "\n")

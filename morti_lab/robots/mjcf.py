@@ -45,7 +45,7 @@ class PhysicsSettings:
 
 
 def morti_mjcf(robot: RobotModel, physics: PhysicsSettings | None = None) -> str:
-    """The MJCF string of Morti on the rail, with a flat floor."""
+    """The MJCF string of Morti on the rail, on the floor of ``robot.world``."""
     physics = physics or PhysicsSettings()
     body = robot.options.body
     legs = "\n".join(_leg_xml(robot, i) for i in range(4))
@@ -70,7 +70,7 @@ def morti_mjcf(robot: RobotModel, physics: PhysicsSettings | None = None) -> str
     <tendon solreflimit="{_join(physics.limit_solref)}"/>
   </default>
   <worldbody>
-    <geom name="floor" type="plane" size="0 0 0.1" {FLOOR_BITS}/>
+{_floor_xml(robot)}
     <body name="torso" pos="0 0 0">
       <joint name="rail_x" type="slide" axis="1 0 0" damping="0"/>
       <joint name="rail_z" type="slide" axis="0 0 1" damping="0"/>
@@ -106,13 +106,41 @@ def colliders(robot: RobotModel) -> list[str]:
 def _contact_pairs_xml(robot: RobotModel, physics: PhysicsSettings) -> str:
     """One ``<pair>`` per collider with the floor, with the parameters the geoms would mix to
     (both sides share the defaults): the same contacts as the broadphase gives, without it."""
-    sliding = robot.options.foot.friction
-    friction = _join((sliding, sliding, TORSIONAL_FRICTION, ROLLING_FRICTION, ROLLING_FRICTION))
-    return "\n".join(
-        f'    <pair geom1="floor" geom2="{geom}" condim="3" friction="{friction}" '
-        f'solref="{_join(physics.contact_solref)}" solimp="{_join(physics.contact_solimp)}"/>'
-        for geom in colliders(robot)
-    )
+    lines = []
+    for floor, sliding in floor_geoms(robot):
+        friction = _join((sliding, sliding, TORSIONAL_FRICTION, ROLLING_FRICTION,
+                          ROLLING_FRICTION))
+        lines += [
+            f'    <pair geom1="{floor}" geom2="{geom}" condim="3" friction="{friction}" '
+            f'solref="{_join(physics.contact_solref)}" solimp="{_join(physics.contact_solimp)}"/>'
+            for geom in colliders(robot)
+        ]
+    return "\n".join(lines)
+
+
+def floor_geoms(robot: RobotModel) -> list[tuple[str, float]]:
+    """(geom name, dome friction) of the floor: ``floor`` (the plane) on flat ground, else one
+    box ``floor_<i>`` per piece of ``robot.world``."""
+    default = robot.options.foot.friction
+    if robot.world.flat:
+        return [("floor", default)]
+    return [(f"floor_{i}", default if piece.friction is None else piece.friction)
+            for i, piece in enumerate(robot.world.pieces)]
+
+
+def _floor_xml(robot: RobotModel) -> str:
+    """The plane at z = 0, or a box per floor piece (top at its height)."""
+    world = robot.world
+    if world.flat:
+        return f'    <geom name="floor" type="plane" size="0 0 0.1" {FLOOR_BITS}/>'
+    bottom = world.bottom
+    boxes = []
+    for i, piece in enumerate(world.pieces):
+        half = (0.5 * (piece.end - piece.start), 1.0, 0.5 * (piece.height - bottom))
+        centre = (0.5 * (piece.start + piece.end), 0.0, 0.5 * (piece.height + bottom))
+        boxes.append(f'    <geom name="floor_{i}" type="box" size="{_join(half)}" '
+                     f'pos="{_join(centre)}" rgba="0.6 0.6 0.6 1" {FLOOR_BITS}/>')
+    return "\n".join(boxes)
 
 
 def _leg_xml(robot: RobotModel, index: int) -> str:

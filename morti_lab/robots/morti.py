@@ -12,6 +12,7 @@ import numpy as np
 
 from morti_lab import LEGS, registry
 from morti_lab.config import RangeError, check_range
+from morti_lab.robots.world import FLAT, World
 
 
 @dataclass(frozen=True)
@@ -118,12 +119,14 @@ class FootConfig:
     pressure_gain: float = 2.0  # kPa/N, FootTile pressure rise per newton of normal force
     contact_threshold: float = 100.0  # kPa, contact when the pressure is above this (S1)
     pressure_time_constant: float = 0.01  # s, first-order lag of the dome's pressure response
+    pressure_noise: float = 0.0  # kPa, std of seeded Gaussian noise on each pressure sample
 
     def __post_init__(self) -> None:
         check_range(self, "dome_radius", 1e-4, 0.05)
         check_range(self, "friction", 0.0, 5.0)
         check_range(self, "pressure_gain", 1e-6, None)
         check_range(self, "pressure_time_constant", 0.0, 1.0)
+        check_range(self, "pressure_noise", 0.0, 10.0)
         if self.contact_threshold <= self.idle_pressure:
             raise RangeError("contact_threshold", self.contact_threshold,
                              f"must be above idle_pressure ({self.idle_pressure} kPa)")
@@ -183,6 +186,8 @@ class RobotModel:
     segments: tuple[Segment, Segment, Segment]
     hip_positions: np.ndarray
     """(4, 3) hip positions in the body frame (x forward, y left, z up), legs in LEGS order."""
+    world: World = FLAT
+    """The floor (flat unless a perturbation adds steps or friction patches)."""
 
     @property
     def legs(self) -> tuple[str, ...]:

@@ -16,7 +16,7 @@ import pandas as pd
 
 from morti_lab import registry
 from morti_lab.config import RangeError, check_choice, check_range
-from morti_lab.results import summary
+from morti_lab.results import ablation, summary
 
 ROLLOUTS_FILE = "rollouts.csv"
 COMPARISON_FILE = "comparison.csv"
@@ -37,6 +37,7 @@ class CompareOptions:
     tolerance: float = 0.05  # converged once the best is within this share of the final best
     band: str = "minmax"  # seeds' spread around the median: minmax or quartiles (25-75 %)
     repeat_keys: tuple[str, ...] = ("seed",)  # overrides that repeat a choice (drawn as its band)
+    push_trace: bool = True  # ablation sweeps: re-run a push with and without reflexes, draw it
 
     def __post_init__(self) -> None:
         check_range(self, "tolerance", 0.0, 1.0)
@@ -191,6 +192,67 @@ def run_compare(spec: Any, cfg: Any, run_dir: Path) -> None:
     if any(choice.campaign_curves for choice in choices):
         for path in plot_best_cost(choices, options.band, sweep):
             print(f"wrote {path}")
+    if ablation.is_ablation(rows):
+        report_ablation(rows, sweep, options.push_trace)
+
+
+ABLATION_FILE = "ablation.csv"
+ABLATION_JOBS_FILE = "ablation_jobs.csv"
+
+
+def report_ablation(rows: list[summary.JobRow], sweep: Path, push_trace: bool) -> None:
+    """A reflex-ablation sweep: mean ± sd and fall rate per reflex set and perturbation, the
+    findings, ablation.csv, ablation_jobs.csv, the strip/box figure and the push traces."""
+    from morti_lab.plots.ablation import plot_ablation, plot_push_traces
+
+    frame = ablation.job_frame(rows)
+    table = ablation.ablation_table(frame)
+    print()
+    print("reflex ablation (mean ± sd over seeds; distance lost against the undisturbed job "
+          "at the same seed)")
+    with pd.option_context("display.width", 250, "display.max_columns", 40):
+        print(ablation.printable(table).to_string(index=False))
+    for line in ablation.findings(table):
+        print(line)
+    table.to_csv(sweep / ABLATION_FILE, index=False)
+    frame.to_csv(sweep / ABLATION_JOBS_FILE, index=False)
+    paths = plot_ablation(frame, sweep).paths
+    traces = push_traces(rows) if push_trace else {}
+    if len(traces) == 2:
+        paths += plot_push_traces(traces, sweep).paths
+    for path in paths:
+        print(f"wrote {path}")
+
+
+def push_traces(rows: list[summary.JobRow]) -> dict[str, Any]:
+    """The traces of the push job with the lowest seed, with every reflex and with none,
+    re-run from the jobs' own configs (``.hydra/config.yaml``); empty when either is missing."""
+    from omegaconf import OmegaConf
+
+    from morti_lab.config import build
+    from morti_lab.cpg.params import CpgParams
+    from morti_lab.tasks.rollout import (
+        clear_cache, make_controller, rollout_inputs, setup_for, simulate,
+    )
+
+    pushed = [r for r in rows if ablation.perturbation_of(r) == "push"
+              and (r.job_dir / ".hydra" / "config.yaml").exists()]
+    traces: dict[str, Any] = {}
+    for reflexes, label in (("all", "every reflex"), ("none", "no reflexes")):
+        candidates = sorted((r for r in pushed if r.overrides.get("reflexes") == reflexes),
+                            key=lambda r: str(r.overrides.get("seed", "")))
+        if not candidates:
+            return {}
+        cfg = OmegaConf.load(candidates[0].job_dir / ".hydra" / "config.yaml")
+        plain, params = rollout_inputs(cfg, None)
+        try:
+            setup = setup_for(plain, plain["seed"])
+            cpg = build(CpgParams, params, "params")
+            traces[label] = simulate(setup, make_controller(setup, cpg), plain["seed"],
+                                     cpg.frequency)[0]
+        finally:
+            clear_cache()
+    return traces
 
 
 def _curve(row: summary.JobRow) -> np.ndarray | None:

@@ -5,6 +5,7 @@ with the failure rules of S4. :func:`evaluate` never raises for a failed rollout
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import time
@@ -17,10 +18,12 @@ from omegaconf import OmegaConf
 from morti_lab import registry
 from morti_lab.config import build, check_range, to_container
 from morti_lab.costs import evaluate_cost, rollout_metrics
+from morti_lab.costs.recovery import recovery_metrics
 from morti_lab.cpg.params import CpgParams
 from morti_lab.results.recorder import Recorder
 from morti_lab.results.rollout_result import RolloutResult
 from morti_lab.results.trace import REFLEXES, Trace
+from morti_lab.robots.world import build_world
 from morti_lab.tasks.spec import RunSpec, validate_run
 
 RESULT_FILE = "result.json"
@@ -71,6 +74,8 @@ class RolloutSetup:
     recorder: Recorder
     timing: RolloutTiming
     observers: list[Any] = field(default_factory=list)  # called every tick (video, viewer)
+    perturbations: list[Any] = field(default_factory=list)  # morti_lab.perturbations instances
+    world_seed: int | None = None  # the seed the floor was drawn with (seeded terrain only)
 
     @property
     def ticks(self) -> int:
@@ -99,12 +104,16 @@ def motor_constants(robot: Any) -> Any:
     )
 
 
-def setup_for(cfg: dict[str, Any]) -> RolloutSetup:
-    """The cached setup of ``cfg`` (keyed on everything but ``params``), built on first use."""
+def setup_for(cfg: dict[str, Any], seed: int | None = None) -> RolloutSetup:
+    """The cached setup of ``cfg`` (keyed on everything but ``params``), built on first use;
+    rebuilt for a rollout ``seed`` other than its floor's where the floor is seeded (rough)."""
     key = json.dumps({k: v for k, v in cfg.items() if k != "params"}, sort_keys=True, default=str)
     found = _SETUPS.get(key)
+    if found is not None and found.world_seed not in (None, seed) and seed is not None:
+        _SETUPS.pop(key).backend.close()
+        found = None
     if found is None:
-        found = _build_setup(cfg)
+        found = _build_setup(cfg, seed)
         if len(_SETUPS) >= _CACHE_SIZE:
             stale = _SETUPS.pop(next(iter(_SETUPS)))
             stale.backend.close()
@@ -118,12 +127,22 @@ def clear_cache() -> None:
         _SETUPS.popitem()[1].backend.close()
 
 
-def _build_setup(cfg: dict[str, Any]) -> RolloutSetup:
+def _build_setup(cfg: dict[str, Any], seed: int | None = None) -> RolloutSetup:
     spec = validate_run(cfg)
+    seed = spec.seed if seed is None else seed
+    perturbations = [section.create() for section in spec.perturbations.values()]
     robot = spec.robot.create()
+    features = [feature for p in perturbations for feature in p.terrain(seed)]
+    if features:
+        robot = dataclasses.replace(robot, world=build_world(features))
     backend = spec.backend.create(robot, spec.seed)
+    for perturbation in perturbations:
+        perturbation.attach(backend, backend.contact_dt)
     timing = RolloutTiming.from_task(dict(cfg.get("task") or {}))
-    setup = RolloutSetup(spec, robot, backend, motor_constants(robot), Recorder(1), timing)
+    setup = RolloutSetup(spec, robot, backend, motor_constants(robot), Recorder(1), timing,
+                         perturbations=perturbations)
+    if any(p.seeded_terrain for p in perturbations):
+        setup.world_seed = seed
     setup.recorder = Recorder(setup.ticks + 1, REFLEXES)
     return setup
 
@@ -138,31 +157,62 @@ def make_controller(setup: RolloutSetup, params: CpgParams) -> Any:
 def simulate(setup: RolloutSetup, controller: Any, seed: int, frequency: float
              ) -> tuple[Trace, bool]:
     """Run the rollout from standing still; the trace and whether the physics diverged.
-    ``frequency`` (the commanded CPG frequency, Hz) goes into the trace's meta."""
+    ``frequency`` (the commanded CPG frequency, Hz) goes into the trace's meta. Perturbations
+    act between runs of plain ticks (no per-tick work without them) and each adds its column
+    ``perturbation_<name>`` to the trace."""
     backend, recorder = setup.backend, setup.recorder
-    stop_at_fall, min_height, max_pitch = fall_limits(setup)
     recorder.clear()
     obs = backend.reset(seed)
     controller.reset(seed, initial_phases(setup))
-    step, record, observers = backend.step, recorder.record, tuple(setup.observers)
-    diverged = False
-    for _ in range(setup.ticks):
-        obs = step(controller(obs))
-        if obs.diverged:
-            diverged = True
-            break
-        record(obs, controller)
-        for observe in observers:
-            observe()
-        if stop_at_fall and (obs.body_z < min_height or abs(obs.body_pitch) > max_pitch):
-            break
+    done, diverged = 0, False
+    for at, actions in [*schedule(setup, seed), (setup.ticks, [])]:
+        if at > done:
+            ran, diverged, stopped = _run_ticks(setup, controller, obs, at - done)
+            done += ran
+            if diverged or stopped:
+                break
+        for action in actions:
+            action(backend)
     meta = {
         "control_dt": backend.control_dt,
         "entrainment_s": setup.timing.entrainment_s,
         "evaluation_s": setup.timing.evaluation_s,
         "frequency": frequency,
     }
-    return recorder.trace(meta), diverged
+    trace = recorder.trace(meta)
+    for perturbation in setup.perturbations:
+        trace.columns[f"perturbation_{perturbation.name}"] = perturbation.activity(
+            trace, seed, setup.robot)
+    return trace, diverged
+
+
+def _run_ticks(setup: RolloutSetup, controller: Any, obs: Any, ticks: int
+               ) -> tuple[int, bool, bool]:
+    """Up to ``ticks`` control ticks: (ticks run, diverged, stopped at a fall)."""
+    stop_at_fall, min_height, max_pitch = fall_limits(setup)
+    step, record, observers = setup.backend.step, setup.recorder.record, tuple(setup.observers)
+    for ran in range(1, ticks + 1):
+        obs = step(controller(obs))
+        if obs.diverged:
+            return ran, True, False
+        record(obs, controller)
+        for observe in observers:
+            observe()
+        if stop_at_fall and (obs.body_z < min_height or abs(obs.body_pitch) > max_pitch):
+            return ran, False, True
+    return ticks, False, False
+
+
+def schedule(setup: RolloutSetup, seed: int) -> list[tuple[int, list[Any]]]:
+    """The perturbations' timed actions at ``seed`` by control tick, in tick order."""
+    dt = setup.backend.control_dt
+    by_tick: dict[int, list[Any]] = {}
+    for perturbation in setup.perturbations:
+        for time_s, action in perturbation.events(seed):
+            tick = int(round(time_s / dt))
+            if tick < setup.ticks:
+                by_tick.setdefault(tick, []).append(action)
+    return sorted(by_tick.items())
 
 
 def fall_limits(setup: RolloutSetup) -> tuple[bool, float, float]:
@@ -186,7 +236,7 @@ def evaluate(cfg: dict[str, Any], params: dict[str, float], seed: int,
     failure penalty and ``failure_reason``. With ``run_dir``, result.json and trace.csv go there.
     """
     start = time.perf_counter()
-    setup = setup_for(cfg)
+    setup = setup_for(cfg, seed)
     merged = {**dict(cfg.get("params") or {}), **params}
     trace: Trace | None = None
     try:
@@ -228,6 +278,8 @@ def score(setup: RolloutSetup, trace: Trace, cpg: CpgParams, diverged: bool,
         wall_time_s=0.0,
         failure_reason=breakdown.failure_reason,
         extra={"backend": setup.spec.backend.name, "speed_m_s": speed},
+        recovery=recovery_metrics(trace, setup.spec.gait.phase_offsets, cpg.frequency,
+                                  breakdown.fell_at_s),
     )
 
 

@@ -6,7 +6,7 @@ Hydra job). Components get their own validated options; nothing downstream reads
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 from omegaconf import DictConfig
@@ -31,6 +31,8 @@ TOP_LEVEL_KEYS = (
     "task", "params", "gait", "reflexes", "robot", "backend", "control", "cost",
     "optimizer", "executor", "seed",
 )
+OPTIONAL_KEYS = ("perturbations",)
+"""Top-level sections a config may leave out (``perturbations``: none)."""
 
 
 @dataclass(frozen=True)
@@ -59,35 +61,64 @@ class RunSpec:
     optimizer: Section
     executor: Section
     seed: int
+    perturbations: dict[str, Section] = field(default_factory=dict)
+    """Perturbations by name (the ``perturbations`` group's order), with validated options."""
 
 
 def validate_run(cfg: DictConfig | dict[str, Any]) -> RunSpec:
     """Check a composed run config; raise :class:`ConfigError` on the first problem."""
     values = cfg
     for key in values:
-        if key not in TOP_LEVEL_KEYS and key != "hydra":
+        if key not in (*TOP_LEVEL_KEYS, *OPTIONAL_KEYS) and key != "hydra":
+            allowed = (*TOP_LEVEL_KEYS, *OPTIONAL_KEYS)
             raise ConfigError(
                 key, to_container(values[key]),
-                f"unknown top-level key{did_you_mean(key, TOP_LEVEL_KEYS)}; "
-                f"allowed: {', '.join(TOP_LEVEL_KEYS)}",
+                f"unknown top-level key{did_you_mean(key, allowed)}; "
+                f"allowed: {', '.join(allowed)}",
             )
     for key in TOP_LEVEL_KEYS:
         if key not in values:
             raise ConfigError(key, None, "missing section")
     task = Section(*build_plugin_config("task", values["task"], "task"))
+    backend = Section(*build_plugin_config("backend", values["backend"], "backend"))
     return RunSpec(
         task=task,
         params=build(CpgParams, values["params"], "params"),
         gait=build(GaitConfig, values["gait"], "gait"),
         reflexes=_reflexes(values["reflexes"]),
         robot=Section(*build_plugin_config("robot", values["robot"], "robot")),
-        backend=Section(*build_plugin_config("backend", values["backend"], "backend")),
+        backend=backend,
         control=build(ControlConfig, values["control"], "control"),
         cost=_cost(values["cost"]),
         optimizer=Section(*build_plugin_config("optimizer", values["optimizer"], "optimizer")),
         executor=Section(*build_plugin_config("executor", values["executor"], "executor")),
         seed=coerce(int, to_container(values["seed"]), "seed"),
+        perturbations=_perturbations(values.get("perturbations"), backend),
     )
+
+
+def _perturbations(node: Any, backend: Section) -> dict[str, Section]:
+    """``perturbations`` maps perturbation names to their options; each must be one the
+    backend can apply (its plugin's ``features``)."""
+    values = to_container(node) or {}
+    if not isinstance(values, dict):
+        known = ", ".join(registry.names("perturbation"))
+        raise ConfigError("perturbations", values,
+                          f"must map perturbation names to their options: {known}")
+    chosen: dict[str, Section] = {}
+    features = tuple(backend.plugin.extra.get("features", ()))
+    for name, options in values.items():
+        found = plugin("perturbation", name, f"perturbations.{name}")
+        section = Section(found, build(found.schema, options, f"perturbations.{name}"))
+        needs = section.create().needs
+        if needs not in features:
+            raise ConfigError(
+                f"perturbations.{name}", "on",
+                f"backend {backend.name!r} cannot apply it (needs {needs}; the backend has: "
+                f"{', '.join(features) or 'none'})",
+            )
+        chosen[name] = section
+    return chosen
 
 
 def _reflexes(node: Any) -> dict[str, Section]:
@@ -124,3 +155,17 @@ def _cost(node: Any) -> CostSpec:
         found = plugin("cost_term", name, f"cost.terms.{name}")
         terms[name] = Section(found, build(found.schema, options, f"cost.terms.{name}"))
     return CostSpec(terms=terms, failure_penalty=penalty, failure=failure)
+
+
+def random_inputs(spec: RunSpec) -> list[str]:
+    """The config keys of the rollout's random inputs that are switched on (the seed drives
+    them): the initial hip perturbation, FootTile pressure noise, random perturbations."""
+    found = []
+    robot = spec.robot.options
+    if getattr(getattr(robot, "initial", None), "perturbation", 0.0) > 0:
+        found.append("robot.initial.perturbation")
+    if getattr(getattr(robot, "foot", None), "pressure_noise", 0.0) > 0:
+        found.append("robot.foot.pressure_noise")
+    found += [f"perturbations.{name}" for name, section in spec.perturbations.items()
+              if section.create().random]
+    return found

@@ -1,0 +1,5 @@
+# A patch of low friction across the robot's path.
+friction:
+  coefficient: 0.2  # sliding friction of the domes on the patch (elsewhere robot.foot.friction)
+  start_x: 3.0  # m, where the patch begins
+  end_x: 4.0  # m, where it ends
