@@ -57,7 +57,7 @@ def compose_with_hydra(overrides: list[str]):
     ("experiment", "task", "swept"),
     [
         ("paper_campaign", "campaign", {"seed"}),
-        ("reflex_ablation", "rollout", {"reflexes", "seed"}),
+        ("reflex_ablation", "rollout", {"reflexes", "perturbations", "seed"}),
         ("optimizer_comparison", "campaign", {"optimizer", "seed"}),
     ],
 )

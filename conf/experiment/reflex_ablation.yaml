@@ -12,7 +12,7 @@ defaults:
 
 robot:
   initial:
-    perturbation: 1.0  # deg, std of the seeded hip-angle perturbation at reset
+    perturbation: 2.0  # deg, std of the seeded hip-angle perturbation at reset
   foot:
     pressure_noise: 0.2  # kPa, std of the seeded FootTile pressure noise per sample
 
@@ -26,4 +26,4 @@ hydra:
     params:
       reflexes: all,none,no_ltd,no_etd,no_eto,no_lto  # which reflexes are enabled
       perturbations: none,push,step,friction,sensor_dropout  # what disturbs the rollout
-      seed: range(10)  # initial conditions and sensor noise of each rollout
+      seed: 0,1,2,3,4,5,6,7,8,9  # initial conditions and sensor noise of each rollout

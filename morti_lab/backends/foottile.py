@@ -42,7 +42,7 @@ class ContactFaults:
         """Turn this sample's ``contact`` (in place) faulty where the draw says so."""
         index = self._index
         self._index += 1
-        time = index * self.sample_dt
+        time = round(index * self.sample_dt, 9)
         if not self.start_s <= time < self.end_s:
             return
         faulty = self._rng.random(4) < self.probability

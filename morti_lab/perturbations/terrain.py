@@ -16,8 +16,8 @@ from morti_lab.robots.world import X_MAX, FrictionPatch, HeightStep
 
 ROUGH_STREAM = 4
 """Child stream of the rollout seed for the levels of rough ground."""
-MIN_START_X = 0.5
-"""m: terrain starts at least this far ahead of the robot's start (x = 0)."""
+MIN_START_X = 0.4
+"""m: terrain starts at least this far ahead of the robot's start (x = 0), beyond its front feet."""
 
 
 @dataclass(frozen=True)

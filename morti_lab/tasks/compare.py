@@ -232,7 +232,11 @@ def push_traces(rows: list[summary.JobRow]) -> dict[str, Any]:
     from morti_lab.config import build
     from morti_lab.cpg.params import CpgParams
     from morti_lab.tasks.rollout import (
-        clear_cache, make_controller, rollout_inputs, setup_for, simulate,
+        clear_cache,
+        make_controller,
+        rollout_inputs,
+        setup_for,
+        simulate,
     )
 
     pushed = [r for r in rows if ablation.perturbation_of(r) == "push"

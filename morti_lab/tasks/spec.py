@@ -98,8 +98,9 @@ def validate_run(cfg: DictConfig | dict[str, Any]) -> RunSpec:
 
 
 def _perturbations(node: Any, backend: Section) -> dict[str, Section]:
-    """``perturbations`` maps perturbation names to their options; each must be one the
-    backend can apply (its plugin's ``features``)."""
+    """``perturbations`` maps perturbation names to their options with an ``enabled`` flag
+    (absent or false: off, options still checked); each enabled one must be one the backend can
+    apply (its plugin's ``features``)."""
     values = to_container(node) or {}
     if not isinstance(values, dict):
         known = ", ".join(registry.names("perturbation"))
@@ -107,9 +108,13 @@ def _perturbations(node: Any, backend: Section) -> dict[str, Section]:
                           f"must map perturbation names to their options: {known}")
     chosen: dict[str, Section] = {}
     features = tuple(backend.plugin.extra.get("features", ()))
-    for name, options in values.items():
+    for name, node in values.items():
         found = plugin("perturbation", name, f"perturbations.{name}")
+        options = dict(node or {})
+        enabled = coerce(bool, options.pop("enabled", False), f"perturbations.{name}.enabled")
         section = Section(found, build(found.schema, options, f"perturbations.{name}"))
+        if not enabled:
+            continue
         needs = section.create().needs
         if needs not in features:
             raise ConfigError(
