@@ -58,8 +58,9 @@ def plot_ablation(frame: pd.DataFrame, out_dir: Path) -> Plotted:
     last = np.atleast_1d(axes)[-1]
     last.set_xticks(range(len(perturbations)), perturbations)
     np.atleast_1d(axes)[0].legend(fontsize="x-small", ncol=len(reflexes), title="reflexes",
-                                  title_fontsize="x-small")
-    np.atleast_1d(axes)[0].set_title("Reflex ablation: seeds as points (x: fell)")
+                                  title_fontsize="x-small", loc="lower center",
+                                  bbox_to_anchor=(0.5, 1.02))
+    fig.suptitle("Reflex ablation: seeds as points (x: fell)")
     return Plotted(save_figure(fig, out_dir, STRIP_STEM), {"perturbations": perturbations,
                                                            "reflexes": reflexes})
 

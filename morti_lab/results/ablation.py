@@ -91,6 +91,7 @@ def ablation_table(frame: pd.DataFrame) -> pd.DataFrame:
 def printable(table: pd.DataFrame) -> pd.DataFrame:
     """The table with ``mean ± sd`` cells."""
     shown = table[["reflexes", "perturbation", "jobs", "fall_rate"]].copy()
+    shown["relocked"] = [f"{share:.0%}" for share in table["relocked_share"]]
     for column, _ in FIGURES:
         shown[column] = [
             f"{m:.3g} ± {s:.2g}" if math.isfinite(m) and math.isfinite(s)
@@ -101,33 +102,36 @@ def printable(table: pd.DataFrame) -> pd.DataFrame:
 
 
 def findings(table: pd.DataFrame) -> list[str]:
-    """Per perturbation: the reflex whose removal costs most (fall rate first, then distance
-    lost, against the full set), and how the set without reflexes fares."""
+    """Per perturbation: fall rate and distance of every reflex set, and the left-out reflex
+    whose removal changes the outcome most against the full set (fall rate first, then
+    distance; the sign says whether removing it hurts or helps)."""
     lines = []
     for perturbation in _ordered(table["perturbation"].unique(), PERTURBATION_ORDER):
         rows = table[table["perturbation"] == perturbation].set_index("reflexes")
         if "all" not in rows.index:
             continue
         full = rows.loc["all"]
-        left_out = [r for r in rows.index if r.startswith("no_")]
-        if not left_out:
-            continue
-
-        def harm(name: str, full: pd.Series = full, rows: pd.DataFrame = rows) -> tuple:
+        parts = [f"every reflex {full['fall_rate']:.0%} falls, {full['distance_m_mean']:.2f} m"]
+        left_out = [r for r in rows.index if str(r).startswith("no_")]
+        for name in left_out:
             other = rows.loc[name]
-            return (other["fall_rate"] - full["fall_rate"],
-                    _nan0(other["distance_lost_m_mean"]) - _nan0(full["distance_lost_m_mean"]),
-                    full["distance_m_mean"] - other["distance_m_mean"])
-
-        worst = max(left_out, key=harm)
-        fall, lost, shorter = harm(worst)
-        line = (f"{perturbation}: leaving out {worst[3:]} costs most "
-                f"(fall rate {rows.loc[worst, 'fall_rate']:.0%} vs {full['fall_rate']:.0%}, "
-                f"distance {rows.loc[worst, 'distance_m_mean']:.2f} vs "
-                f"{full['distance_m_mean']:.2f} m)")
+            parts.append(f"without {name[3:]} {other['fall_rate']:.0%}, "
+                         f"{other['distance_m_mean']:.2f} m")
         if "none" in rows.index:
-            line += (f"; no reflexes: fall rate {rows.loc['none', 'fall_rate']:.0%}, "
-                     f"distance {rows.loc['none', 'distance_m_mean']:.2f} m")
+            none = rows.loc["none"]
+            parts.append(f"no reflexes {none['fall_rate']:.0%}, {none['distance_m_mean']:.2f} m")
+        line = f"{perturbation}: " + "; ".join(parts)
+        if left_out:
+            def effect(name: str, full: pd.Series = full, rows: pd.DataFrame = rows) -> tuple:
+                other = rows.loc[name]
+                return (abs(other["fall_rate"] - full["fall_rate"]),
+                        abs(_nan0(other["distance_m_mean"] - full["distance_m_mean"])))
+
+            top = max(left_out, key=effect)
+            other = rows.loc[top]
+            line += (f". Largest effect: leaving out {top[3:]} (fall rate "
+                     f"{100 * (other['fall_rate'] - full['fall_rate']):+.0f} points, distance "
+                     f"{other['distance_m_mean'] - full['distance_m_mean']:+.2f} m)")
         lines.append(line)
     return lines
 
