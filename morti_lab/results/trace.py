@@ -3,7 +3,8 @@
 Column names (angles in degrees, phases in radians, torques in N m, positions in m):
 ``t``, ``x``, ``z``, ``pitch`` and, for each leg in ``FL, FR, HL, HR``: ``phase_<leg>``,
 ``contact_<leg>``, ``hip_des_<leg>``, ``hip_<leg>``, ``knee_des_<leg>``, ``knee_<leg>``,
-``hip_torque_<leg>``, ``knee_torque_<leg>``, ``reflex_<name>_<leg>`` (0/1 activity).
+``hip_torque_<leg>``, ``knee_torque_<leg>``, ``reflex_<name>_<leg>`` (0/1 activity), and one
+``perturbation_<name>`` per perturbation of the rollout (non-zero while it acts).
 """
 
 from __future__ import annotations
