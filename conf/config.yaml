@@ -10,6 +10,7 @@ defaults:
   - cost: paper  # weighted cost terms (Table S3) and the failure penalty
   - optimizer: skopt_gp  # how the campaign proposes parameters
   - executor: process  # how rollouts are run: serial, process, ray
+  - calibration: morti  # robot keys task=calibrate may fit, with ranges and reasons
   - _self_
   - experiment: null  # a preset of conf/experiment/ (`-m experiment=reflex_ablation`)
   - override hydra/help: morti  # `morti-lab --help`: groups, choices and examples

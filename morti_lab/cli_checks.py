@@ -36,13 +36,14 @@ def preflight(config_module: str, argv: list[str]) -> None:
     if skip:
         return
     parser = OverridesParser.create()
+    searchpath = [o for o in overrides if o.startswith("hydra.searchpath=")]
     try:
         parsed = parser.parse_overrides([o for o in overrides if not _is_hydra(o)])
     except HydraException as error:
         raise ConfigError("command line", " ".join(overrides), _first_line(error)) from None
     with initialize_config_module(config_module=config_module, version_base="1.3"):
         for variant in _variants(parsed):
-            _check(variant)
+            _check([*searchpath, *variant])
 
 
 def _overrides(argv: list[str]) -> tuple[list[str], bool]:

@@ -13,7 +13,7 @@ from hydra import compose, initialize_config_module
 from omegaconf import OmegaConf
 
 from morti_lab import LEGS, registry
-from morti_lab.config import ConfigError, Section, build
+from morti_lab.config import ConfigError, RangeError, Section, build
 from morti_lab.costs import (
     FailureRules,
     evaluate_cost,
@@ -111,12 +111,35 @@ def test_feedback_names_a_missing_reflex_column():
 # --- S19 distance ------------------------------------------------------------------------------
 
 
-def test_distance_is_the_inverse_of_the_evaluated_travel():
+def test_distance_reads_the_body_position_from_the_rollout_start():
+    """S19 "we use body position": x at the window's end from where the rollout started."""
+    trace = make_trace(speed=0.27)
+    window = evaluated(trace)
+    position = window["x"][-1] - trace["x"][0]
+    assert window.meta["x_start"] == trace["x"][0]
+    assert position == pytest.approx(5.4, abs=0.01)
+    assert term("distance", window) == pytest.approx(1.0 / position)
+    assert 9.0 * term("distance", window) == pytest.approx(1.67, abs=0.01)
+
+
+def test_distance_reads_an_x_start_recorded_apart_from_the_rows():
+    trace = make_trace(speed=0.27)
+    trace.meta["x_start"] = -0.6  # the body stood 0.6 m behind the first recorded row
+    window = evaluated(trace)
+    assert term("distance", window) == pytest.approx(1.0 / (window["x"][-1] + 0.6))
+
+
+def test_distance_origin_window_reads_the_travel_inside_the_window():
     window = evaluated(make_trace(speed=0.54))
     travelled = window["x"][-1] - window["x"][0]
     assert travelled == pytest.approx(5.4, abs=0.01)
-    assert term("distance", window) == pytest.approx(1.0 / travelled)
-    assert 9.0 * term("distance", window) == pytest.approx(1.67, abs=0.01)
+    assert term("distance", window, origin="window") == pytest.approx(1.0 / travelled)
+    assert term("distance", window) == pytest.approx(1.0 / (2 * travelled), rel=0.01)
+
+
+def test_distance_origin_must_be_start_or_window():
+    with pytest.raises(RangeError, match="origin.*start, window"):
+        term("distance", evaluated(make_trace()), origin="end")
 
 
 def test_distance_is_infinite_without_forward_travel():
@@ -211,7 +234,7 @@ def test_total_is_the_weighted_sum_of_the_terms():
         assert result.terms[name] == pytest.approx(cost.terms[name].options.weight * raw)
     assert result.cost == pytest.approx(sum(result.terms.values()))
     assert result.terms["feedback"] == pytest.approx(6.0 * 0.03, abs=1e-3)
-    assert result.terms["distance"] == pytest.approx(9.0 / 5.4, abs=0.01)
+    assert result.terms["distance"] == pytest.approx(9.0 / (0.54 * 20.0), abs=0.01)
     assert result.evaluated_s == pytest.approx((ENTRAINMENT, 20.0))
 
 
@@ -281,7 +304,7 @@ def test_the_backward_threshold_is_an_option():
     slow = make_trace(speed=0.009)  # 0.09 m over the evaluated 10 s
     result = evaluate_cost(slow, paper_cost(min_distance_m=0.0), FREQUENCY, ENTRAINMENT)
     assert not result.failed
-    assert result.terms["distance"] == pytest.approx(9.0 / 0.09, rel=1e-3)
+    assert result.terms["distance"] == pytest.approx(9.0 / 0.18, rel=1e-3)  # x_body at 20 s
 
 
 def test_a_fall_after_entrainment_is_evaluated_up_to_the_fall():
@@ -294,7 +317,7 @@ def test_a_fall_after_entrainment_is_evaluated_up_to_the_fall():
     assert not result.failed and result.failure_reason is None
     assert result.fell_at_s == pytest.approx(15.0)
     assert result.evaluated_s == pytest.approx((ENTRAINMENT, 15.0))
-    assert result.raw_terms["distance"] == pytest.approx(1.0 / (0.54 * 5.0), rel=1e-3)
+    assert result.raw_terms["distance"] == pytest.approx(1.0 / (0.54 * 15.0), rel=1e-3)
     assert result.terms["distance"] > upright.terms["distance"]
     assert result.terms["pitch"] == pytest.approx(upright.terms["pitch"], rel=1e-3)
 

@@ -45,6 +45,7 @@ def test_columns_follow_the_documented_order():
         "failed",
         "fell_at_s",
         "distance_m",
+        "x_body_m",
         "normalized_torque",
         "reflex_ltd",
         "reflex_etd",

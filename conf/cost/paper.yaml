@@ -9,7 +9,8 @@ terms:
     weight: 6.0  # w_feedback: neuroelastic activity (S18)
     reflexes: [eto, etd, lto, ltd]  # reflexes whose activity counts (trace reflex_<name>_<leg>)
   distance:
-    weight: 9.0  # w_distance: 1/x (S19)
+    weight: 9.0  # w_distance: 1/x_body (S19)
+    origin: start  # x_body from where the rollout started (S19, "body position") or from the evaluated window's start (window)
   periodicity:
     weight: 2.0  # w_periodicity (S21-S23)
     max_harmonic: 2  # pitch oscillating up to this many times per stride counts as periodic

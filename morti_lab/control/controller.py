@@ -78,6 +78,7 @@ class ControlConfig:
     control_hz: float = 500.0  # CPG and control loop rate, Hz
     coupling_gain: float = 2.0  # α_dyn (S2, Table S5): coupling strength of the network, 1/s
     knee_transition: float = 12.0  # β (S9-S12): knee sigmoids' time constant T = W/(2β)
+    knee_lead: float = 0.25  # share of the knee window W from its ends to the sigmoids' centres
     smoothing: SmoothingRates = SmoothingRates()  # conversion rates α_m of S13 (Table S5)
     initial: InitialParams = InitialParams()  # parameter values at reset (standing still)
     hip_pid: PidGains = PidGains(kp=15.0, ki=0.0, kd=0.8)  # hip position loop (S14)
@@ -89,6 +90,7 @@ class ControlConfig:
         check_range(self, "coupling_gain", 0.0, 100.0)
         if not 2.0 <= self.knee_transition <= 100.0:
             raise RangeError("knee_transition", self.knee_transition, "must lie in [2, 100]")
+        check_range(self, "knee_lead", 0.05, 0.25)
 
     @property
     def dt(self) -> float:
@@ -141,7 +143,9 @@ class Controller:
         self._network = PhaseNetwork(gait.coupling_matrix(), control.coupling_gain)
         # CpgParams gives one value per leg pair (front, hind): the legs of a pair share these.
         front_warp, hind_warp = Warp(0.5), Warp(0.5)
-        front_knee, hind_knee = (KneeTiming(0.0, 0.0, control.knee_transition) for _ in range(2))
+        front_knee, hind_knee = (
+            KneeTiming(0.0, 0.0, control.knee_transition, control.knee_lead) for _ in range(2)
+        )
         self._warps = [front_warp, front_warp, hind_warp, hind_warp]
         self._knee = [front_knee, front_knee, hind_knee, hind_knee]
         self._hip_pid = JointPid(
@@ -303,11 +307,11 @@ class Controller:
             for first in PAIRS:
                 self._warps[first].set(duty_factor[first])
         if "knee_phase_shift" in changed or "overswing" in changed:
-            beta = self.control.knee_transition
+            beta, lead = self.control.knee_transition, self.control.knee_lead
             shifts, overswings = value["knee_phase_shift"], value["overswing"]
             for first in PAIRS:
                 timing, shift, overswing = self._knee[first], shifts[first], overswings[first]
-                timing.set(shift, overswing, beta)
+                timing.set(shift, overswing, beta, lead)
                 start, end = (TWO_PI, overswing) if overswing > 0.0 else (TWO_PI + overswing, 0.0)
                 early, late = min(timing.onset, math.pi), max(timing.onset, math.pi)
                 for leg in (first, first + 1):

@@ -16,7 +16,8 @@ window (s). :class:`CostBreakdown` has ``cost, terms, raw_terms, failed, fell_at
 failure_reason, evaluated_s``::
 
     rollout_metrics(trace: Trace, *, entrainment_s: float, end_s: float | None = None)
-        -> {"distance_m": float, "normalized_torque": float, "reflex_activity": {name: percent}}
+        -> {"distance_m": float, "x_body_m": float, "normalized_torque": float,
+            "reflex_activity": {name: percent}}
 
 over [entrainment_s, end_s); pass ``CostBreakdown.evaluated_s[1]`` (or ``fell_at_s``) as
 ``end_s`` to stop at a fall. The formulas are documented in docs/cost.md.

@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from morti_lab.costs.signals import row_durations, time_average
-from morti_lab.costs.terms import distance_travelled, recorded_reflexes
+from morti_lab.costs.terms import body_position, distance_travelled, recorded_reflexes
 
 if TYPE_CHECKING:
     from morti_lab.results.trace import Trace
@@ -18,13 +18,16 @@ if TYPE_CHECKING:
 
 def rollout_metrics(trace: Trace, *, entrainment_s: float, end_s: float | None = None
                     ) -> dict[str, Any]:
-    """``distance_m``, ``normalized_torque`` and ``reflex_activity`` of [entrainment_s, end_s).
+    """``distance_m`` (x moved inside the window), ``x_body_m`` (S19's body position at the
+    window's end, from the rollout's start), ``normalized_torque`` and ``reflex_activity`` of
+    [entrainment_s, end_s).
 
     ``end_s`` None means the end of the trace (pass a fall time to stop there).
     """
     window = trace.window(entrainment_s, end_s)
     return {
         "distance_m": distance_travelled(window),
+        "x_body_m": body_position(window),
         "normalized_torque": normalized_torque(window),
         "reflex_activity": reflex_activity(window),
     }

@@ -55,19 +55,30 @@ def feedback(options: FeedbackOptions, window: Trace, *, frequency: float) -> fl
     return float(np.mean(time_average(active, durations)))
 
 
+DISTANCE_ORIGINS = ("start", "window")
+
+
 @dataclass(frozen=True)
 class DistanceOptions:
     weight: float = 9.0  # w_distance (Table S3)
+    origin: str = "start"  # x_body from where the rollout started (S19) or the window's start
 
     def __post_init__(self) -> None:
         check_range(self, "weight", 0.0)
+        if self.origin not in DISTANCE_ORIGINS:
+            raise RangeError("origin", self.origin, f"must be one of {', '.join(DISTANCE_ORIGINS)}")
 
 
 @registry.register("cost_term", "distance", schema=DistanceOptions)
 def distance(options: DistanceOptions, window: Trace, *, frequency: float) -> float:
-    """S19: J = 1/x_body, x_body the body x travelled over the window (m); inf when x ≤ 0."""
-    travelled = distance_travelled(window)
-    return 1.0 / travelled if travelled > 0.0 else math.inf
+    """S19: J = 1/x_body (1/m); inf when x_body ≤ 0.
+
+    ``origin: start`` (the paper's "we use body position"): x_body is the body x at the window's
+    end measured from where the rollout started (:func:`body_position`); ``origin: window``: the
+    x travelled inside the window (:func:`distance_travelled`).
+    """
+    x = body_position(window) if options.origin == "start" else distance_travelled(window)
+    return 1.0 / x if x > 0.0 else math.inf
 
 
 @dataclass(frozen=True)
@@ -160,6 +171,15 @@ def pitch(options: PitchOptions, window: Trace, *, frequency: float) -> float:
     angle = np.deg2rad(np.asarray(window["pitch"], dtype=float))
     strides = stride_slices(window["t"], frequency) or [slice(0, len(angle))]
     return float(np.mean([np.ptp(angle[rows]) for rows in strides]))
+
+
+def body_position(window: Trace) -> float:
+    """x_body of S19: body x at the last row of ``window`` minus the rollout's start x (m).
+
+    The start is ``window.meta["x_start"]`` (set by the rollout, kept by :meth:`Trace.window`).
+    """
+    x = np.asarray(window["x"], dtype=float)
+    return float(x[-1] - window.meta["x_start"]) if len(x) else 0.0
 
 
 def distance_travelled(window: Trace) -> float:

@@ -46,21 +46,23 @@ class KneeTiming:
 
     ``onset`` φ_kneeShift = π + δ_φ,knee·π (S7 mapped through S3); ``touchdown`` = 2π + δ_overSwing;
     ``window`` W = touchdown − onset (S8); ``time_constant`` T = W/(2β) (S12); the flexion
-    sigmoid is centred ``lead`` = W/4 after the onset (S10), the extension sigmoid at
-    ``extension_centre`` = touchdown − W/4 (S11).
+    sigmoid is centred ``lead`` = λ·W after the onset (S10), the extension sigmoid at
+    ``extension_centre`` = touchdown − λ·W (S11), λ = ``lead_share`` (docs/cpg.md).
     """
 
     __slots__ = ("onset", "touchdown", "window", "time_constant", "lead", "extension_centre")
 
-    def __init__(self, knee_phase_shift: float, overswing: float, beta: float) -> None:
-        self.set(knee_phase_shift, overswing, beta)
+    def __init__(self, knee_phase_shift: float, overswing: float, beta: float,
+                 lead_share: float = 0.25) -> None:
+        self.set(knee_phase_shift, overswing, beta, lead_share)
 
-    def set(self, knee_phase_shift: float, overswing: float, beta: float) -> None:
+    def set(self, knee_phase_shift: float, overswing: float, beta: float,
+            lead_share: float = 0.25) -> None:
         onset = self.onset = TOE_OFF + knee_phase_shift * math.pi
         touchdown = self.touchdown = TWO_PI + overswing
         window = self.window = touchdown - onset
         self.time_constant = window / (2.0 * beta)
-        lead = self.lead = 0.25 * window
+        lead = self.lead = lead_share * window
         self.extension_centre = touchdown - lead
 
 

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 
 from morti_lab.config import RangeError
@@ -45,30 +45,33 @@ class SearchSpace:
 
     @classmethod
     def from_config(cls, space: Mapping[str, Sequence[float]], field: str = "space") -> SearchSpace:
-        """Validate ``space`` (``name -> [low, high]``); ``field`` names it in errors."""
+        """Validate ``space`` (``name -> [low, high]`` over CPG parameters); ``field`` names it
+        in errors."""
+        return cls.from_bounds(space, field, _check_cpg_bounds, "CPG parameter")
+
+    @classmethod
+    def from_bounds(
+        cls,
+        space: Mapping[str, Sequence[float]],
+        field: str,
+        check: Callable[[str, float, float], None],
+        what: str,
+    ) -> SearchSpace:
+        """Validate ``space`` (``name -> [low, high]``): ``check(name, low, high)`` raises
+        :class:`RangeError` for a name or bound it refuses; ``what`` says what a name is."""
         if not space:
-            raise RangeError(field, dict(space), "must name at least one CPG parameter to optimise")
-        known = [f.name for f in dataclasses.fields(CpgParams)]
+            raise RangeError(field, dict(space), f"must name at least one {what} to vary")
         dimensions = []
         for name, bounds in space.items():
-            if name not in known:
-                raise RangeError(
-                    f"{field}.{name}",
-                    list(bounds),
-                    f"not a CPG parameter; known: {', '.join(known)}",
-                )
             if len(bounds) != 2:
                 raise RangeError(f"{field}.{name}", list(bounds), "must be [low, high]")
             low, high = float(bounds[0]), float(bounds[1])
             if not low < high:
                 raise RangeError(f"{field}.{name}", [low, high], "needs low < high")
-            for bound in (low, high):
-                try:
-                    CpgParams(**{name: bound})
-                except RangeError as error:
-                    raise RangeError(
-                        f"{field}.{name}", [low, high], f"bound outside params: {error.allowed}"
-                    ) from None
+            try:
+                check(name, low, high)
+            except RangeError as error:
+                raise RangeError(f"{field}.{name}", [low, high], error.allowed) from None
             dimensions.append(Dimension(name, low, high))
         return cls(tuple(dimensions))
 
@@ -97,3 +100,14 @@ class SearchSpace:
 
     def contains(self, point: Mapping[str, float]) -> bool:
         return all(d.contains(float(point[d.name])) for d in self.dimensions)
+
+
+def _check_cpg_bounds(name: str, low: float, high: float) -> None:
+    known = [f.name for f in dataclasses.fields(CpgParams)]
+    if name not in known:
+        raise RangeError(name, [low, high], f"not a CPG parameter; known: {', '.join(known)}")
+    for bound in (low, high):
+        try:
+            CpgParams(**{name: bound})
+        except RangeError as error:
+            raise RangeError(name, [low, high], f"bound outside params: {error.allowed}") from None

@@ -33,7 +33,7 @@ def journal_columns(
     params: Sequence[str], terms: Sequence[str], reflexes: Sequence[str]
 ) -> list[str]:
     """Column names in file order: index, the parameters, cost, ``term_<name>`` (weighted),
-    failed, fell_at_s, distance_m, normalized_torque, ``reflex_<name>`` (% of the cycle),
+    failed, fell_at_s, distance_m, x_body_m, normalized_torque, ``reflex_<name>`` (% of the cycle),
     wall_time_s, worker, failure_reason."""
     return [
         "index",
@@ -43,6 +43,7 @@ def journal_columns(
         "failed",
         "fell_at_s",
         "distance_m",
+        "x_body_m",
         "normalized_torque",
         *(f"reflex_{r}" for r in reflexes),
         "wall_time_s",
@@ -156,6 +157,7 @@ def outcome_row(
         failed=result.failed,
         fell_at_s=result.fell_at_s,
         distance_m=result.distance_m,
+        x_body_m=result.x_body_m,
         normalized_torque=result.normalized_torque,
         wall_time_s=wall_time_s,
         worker=worker,

@@ -15,9 +15,11 @@ BAR_WIDTH = 24
 
 class Progress:
     def __init__(
-        self, total: int, done: int = 0, stream: TextIO | None = None, interval_s: float = 10.0
+        self, total: int, done: int = 0, stream: TextIO | None = None, interval_s: float = 10.0,
+        label: str = "campaign",
     ) -> None:
         self.total = total
+        self.label = label
         self.start_done = done
         self.stream = stream or sys.stderr
         self.interval_s = interval_s
@@ -45,7 +47,7 @@ class Progress:
         bar = "#" * filled + "-" * (BAR_WIDTH - filled)
         best_text = "-" if best is None else f"{best:.4g}"
         return (
-            f"campaign {done:>{len(str(self.total))}}/{self.total} [{bar}] best {best_text}  "
+            f"{self.label} {done:>{len(str(self.total))}}/{self.total} [{bar}] best {best_text}  "
             f"failed {failed}  left {self._left(done, now)}"
         )
 

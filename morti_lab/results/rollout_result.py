@@ -16,29 +16,30 @@ class RolloutResult:
     raw_terms: dict[str, float]  # unweighted J_j
     failed: bool  # fell before the end of entrainment, moved backward, or diverged/crashed
     fell_at_s: float | None  # simulated time of the fall, None without one
-    distance_m: float  # body x travelled over the evaluated window
+    distance_m: float  # body x travelled inside the evaluated window
     normalized_torque: float  # eq. 1 over the evaluated window (never in the cost)
     reflex_activity: dict[str, float]  # percent of the step cycle each reflex was active
     params: dict[str, float]  # the CPG parameters of the rollout
     sim_time_s: float  # simulated seconds
     wall_time_s: float  # wall-clock seconds
     failure_reason: str | None = None  # why it failed, for a person
+    x_body_m: float = math.nan  # x_body of S19: body x at the window's end from the start, m
     extra: dict[str, Any] = field(default_factory=dict)  # backend-specific facts
 
     def to_json(self, path: Path) -> None:
-        path.write_text(json.dumps(_finite(asdict(self)), indent=2) + "\n")
+        path.write_text(json.dumps(json_safe(asdict(self)), indent=2) + "\n")
 
     @classmethod
     def from_json(cls, path: Path) -> RolloutResult:
         return cls(**json.loads(path.read_text()))
 
 
-def _finite(value: Any) -> Any:
+def json_safe(value: Any) -> Any:
     """JSON has no NaN/inf: write them as null."""
     if isinstance(value, float) and not math.isfinite(value):
         return None
     if isinstance(value, dict):
-        return {k: _finite(v) for k, v in value.items()}
+        return {k: json_safe(v) for k, v in value.items()}
     if isinstance(value, list | tuple):
-        return [_finite(v) for v in value]
+        return [json_safe(v) for v in value]
     return value

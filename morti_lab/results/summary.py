@@ -25,7 +25,7 @@ RESULT_FILES = ("campaign.json", "result.json")
 NOT_HEADLINE = frozenset({"params", "best_params", "raw_terms", "extra"})
 """Result fields too wide or too wordy for one row of a table."""
 FIRST_FIGURES = (
-    "best_cost", "cost", "failed", "distance_m", "normalized_torque", "fell_at_s",
+    "best_cost", "cost", "failed", "distance_m", "x_body_m", "normalized_torque", "fell_at_s",
     "n_rollouts", "rollouts", "wall_time_s", "job_wall_time_s",
 )
 """Figures shown first, in this order; the others follow in file order."""

@@ -36,7 +36,12 @@ class Trace:
 
     columns: dict[str, np.ndarray]
     meta: dict[str, float] = field(default_factory=dict)
-    """Rollout facts the cost needs: ``control_dt``, ``entrainment_s``, ``frequency``, ..."""
+    """Rollout facts the cost needs: ``control_dt``, ``entrainment_s``, ``frequency``,
+    ``x_start`` (body x where the rollout started; the first row's x when not recorded), ..."""
+
+    def __post_init__(self) -> None:
+        if "x_start" not in self.meta and len(self.columns.get("x", ())):
+            self.meta["x_start"] = float(self.columns["x"][0])
 
     def __len__(self) -> int:
         return len(self.columns["t"])

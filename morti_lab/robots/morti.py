@@ -6,7 +6,9 @@ joint limits and the FootTile contact model. Simulators generate their model fil
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -143,9 +145,36 @@ class InitialPose:
         check_range(self, "perturbation", 0.0, 10.0)
 
 
+TABLE_S1_KEYS = (
+    "body.length", "body.width", "springs.knee_stiffness", "springs.knee_cam_radius",
+    "springs.biarticular_stiffness", "motors.hip_gear", "motors.knee_gear",
+    "motors.hip_max_torque", "motors.knee_max_torque", "foot.dome_radius",
+    "foot.contact_threshold",
+)
+"""``robot.*`` keys whose values Table S1 gives: a calibration never frees them."""
+
+
+def _total_mass(robot: dict[str, Any]) -> float:
+    leg = robot["leg"]
+    return float(robot["body"]["mass"] + 4 * (leg["femur_mass"] + leg["shank_mass"]
+                                              + leg["foot_mass"]))
+
+
+def _leg_length(robot: dict[str, Any]) -> float:
+    leg = robot["leg"]
+    return float(leg["femur_length"] + leg["shank_length"] + leg["foot_length"])
+
+
 @dataclass(frozen=True)
 class MortiOptions:
     """The ``robot`` section for Morti: every length, mass, spring, motor and limit."""
+
+    given: ClassVar[tuple[str, ...]] = TABLE_S1_KEYS
+    """Keys of Table S1 (fixed for a calibration)."""
+    totals: ClassVar[dict[str, Callable[[dict[str, Any]], float]]] = {
+        "mass": _total_mass, "leg_length": _leg_length,
+    }
+    """Table S1's totals (3.6 kg, 408 mm) as functions of the plain ``robot`` section."""
 
     body: BodyConfig = field(default_factory=BodyConfig)  # carbon-fibre body
     leg: LegConfig = field(default_factory=LegConfig)  # one biarticular leg (all four equal)

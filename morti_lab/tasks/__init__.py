@@ -2,6 +2,7 @@
 
 from morti_lab.tasks import (  # noqa: F401
     bench,
+    calibrate,
     campaign,
     compare,
     cpg,

@@ -71,10 +71,15 @@ class CampaignOptions:
 @registry.register("task", "campaign", schema=CampaignOptions)
 def run_campaign(spec: RunSpec, cfg: Any, run_dir: Path) -> float:
     """Optimise the CPG parameters of ``task.space``; returns the best cost."""
+    return run_search(Campaign, spec, cfg, run_dir)
+
+
+def run_search(kind: type[Campaign], spec: RunSpec, cfg: Any, run_dir: Path) -> float:
+    """Run (or, with ``task.resume``, continue) a search of class ``kind`` in ``run_dir``."""
     plain = _plain(cfg)
     resume = spec.task.options.resume
     if resume:
-        run_dir, spec, plain = _resumed(Path(resume), plain)
+        run_dir, spec, plain = _resumed(Path(resume), plain, spec.task.name)
     elif (run_dir / JOURNAL_FILE).exists():
         raise ConfigError(
             "hydra.run.dir",
@@ -86,7 +91,7 @@ def run_campaign(spec: RunSpec, cfg: Any, run_dir: Path) -> float:
     try:
         if not resume:
             (run_dir / CONFIG_FILE).write_text(yaml.safe_dump(plain, sort_keys=False))
-        return Campaign(spec, plain, run_dir).run()
+        return kind(spec, plain, run_dir).run()
     finally:
         logging.getLogger("morti_lab").removeHandler(handler)
         handler.close()
@@ -100,13 +105,17 @@ class Campaign:
         self.options: CampaignOptions = spec.task.options
         self.plain = plain
         self.run_dir = run_dir
-        self.space = SearchSpace.from_config(self.options.space)
+        self.space = self._space()
         try:
             load_evaluator(self.options.evaluator)
         except ValueError as error:
             raise ConfigError("task.evaluator", self.options.evaluator, str(error)) from None
         columns = journal_columns(self.space.names, list(spec.cost.terms), registry.names("reflex"))
         self.journal = Journal(run_dir / JOURNAL_FILE, columns)
+
+    def _space(self) -> SearchSpace:
+        """What the optimiser searches: the CPG parameters of ``task.space``."""
+        return SearchSpace.from_config(self.options.space)
 
     def run(self) -> float:
         started = time.perf_counter()
@@ -116,7 +125,8 @@ class Campaign:
             optimizer = self._optimizer(resumed)
             if resumed < self.options.rollouts:
                 log.info(
-                    "campaign in %s: %d of %d rollouts done",
+                    "%s in %s: %d of %d rollouts done",
+                    self.spec.task.name,
                     self.run_dir,
                     resumed,
                     self.options.rollouts,
@@ -155,7 +165,7 @@ class Campaign:
     def _loop(self, optimizer: Optimizer, executor: Executor) -> None:
         """Keep ``workers`` rollouts in flight; journal each as it finishes, then tell it."""
         budget = self.options.rollouts
-        progress = Progress(budget, len(self.journal))
+        progress = Progress(budget, len(self.journal), label=self.spec.task.name)
         key = 0
         while len(self.journal) < budget:
             free = min(executor.workers, budget - len(self.journal)) - executor.pending
@@ -206,6 +216,12 @@ class Campaign:
             "wall_time_s": wall_s,
             "optimizer_overhead_s": optimizer.overhead_s,
         }
+        self._write_results(best, summary)
+        return float(best["cost"])
+
+    def _write_results(self, best: dict[str, Any], summary: dict[str, Any]) -> None:
+        """campaign.json and best_params.yaml, and how to replay the best rollout."""
+        best_params = summary["best_params"]
         (self.run_dir / SUMMARY_FILE).write_text(json.dumps(summary, indent=2) + "\n")
         all_params = {**dict(self.plain["params"]), **best_params}
         (self.run_dir / BEST_PARAMS_FILE).write_text(yaml.safe_dump(all_params, sort_keys=False))
@@ -219,7 +235,6 @@ class Campaign:
             f"best cost {best['cost']:.4g} (rollout {best['index']}); replay it with: "
             f"morti-lab task=rollout task.params_file={self.run_dir / BEST_PARAMS_FILE}"
         )
-        return float(best["cost"])
 
 
 def _plain(cfg: Any) -> dict[str, Any]:
@@ -228,7 +243,8 @@ def _plain(cfg: Any) -> dict[str, Any]:
     return {k: v for k, v in values.items() if k != "hydra"}
 
 
-def _resumed(run_dir: Path, current: dict[str, Any]) -> tuple[Path, RunSpec, dict[str, Any]]:
+def _resumed(run_dir: Path, current: dict[str, Any], task: str = "campaign"
+             ) -> tuple[Path, RunSpec, dict[str, Any]]:
     """The stored config of the campaign in ``run_dir``, with the current ``executor`` section
     (a campaign may continue elsewhere, e.g. on a Ray cluster); everything else is as stored."""
     stored_file = run_dir / CONFIG_FILE
@@ -241,9 +257,9 @@ def _resumed(run_dir: Path, current: dict[str, Any]) -> tuple[Path, RunSpec, dic
     stored = yaml.safe_load(stored_file.read_text())
     stored["executor"] = current["executor"]
     spec = validate_run(OmegaConf.create(stored))
-    if spec.task.name != "campaign":
+    if spec.task.name != task:
         raise ConfigError(
-            "task.resume", str(run_dir), f"holds a task={spec.task.name} run, not a campaign"
+            "task.resume", str(run_dir), f"holds a task={spec.task.name} run, not task={task}"
         )
     return run_dir, spec, stored
 

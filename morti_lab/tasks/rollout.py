@@ -143,6 +143,7 @@ def simulate(setup: RolloutSetup, controller: Any, seed: int, frequency: float
     stop_at_fall, min_height, max_pitch = fall_limits(setup)
     recorder.clear()
     obs = backend.reset(seed)
+    x_start = obs.body_x
     controller.reset(seed, initial_phases(setup))
     step, record, observers = backend.step, recorder.record, tuple(setup.observers)
     diverged = False
@@ -161,6 +162,7 @@ def simulate(setup: RolloutSetup, controller: Any, seed: int, frequency: float
         "entrainment_s": setup.timing.entrainment_s,
         "evaluation_s": setup.timing.evaluation_s,
         "frequency": frequency,
+        "x_start": x_start,
     }
     return recorder.trace(meta), diverged
 
@@ -185,6 +187,16 @@ def evaluate(cfg: dict[str, Any], params: dict[str, float], seed: int,
     has them, else 10 s + 10 s. Exceptions and diverging physics give a failed result with the
     failure penalty and ``failure_reason``. With ``run_dir``, result.json and trace.csv go there.
     """
+    result, trace = evaluate_with_trace(cfg, params, seed)
+    if run_dir is not None:
+        write_run(run_dir, result, trace if _writes_trace(cfg) else None)
+    return result
+
+
+def evaluate_with_trace(cfg: dict[str, Any], params: dict[str, float], seed: int
+                        ) -> tuple[RolloutResult, Trace | None]:
+    """:func:`evaluate` without writing: the result and the recorded trace (None when the
+    rollout failed before recording)."""
     start = time.perf_counter()
     setup = setup_for(cfg)
     merged = {**dict(cfg.get("params") or {}), **params}
@@ -197,9 +209,7 @@ def evaluate(cfg: dict[str, Any], params: dict[str, float], seed: int,
         result = failed_result(setup, merged, f"{type(error).__name__}: {error}")
     result.wall_time_s = time.perf_counter() - start
     result.extra["realtime_factor"] = result.sim_time_s / max(result.wall_time_s, 1e-9)
-    if run_dir is not None:
-        write_run(run_dir, result, trace if _writes_trace(cfg) else None)
-    return result
+    return result, trace
 
 
 def score(setup: RolloutSetup, trace: Trace, cpg: CpgParams, diverged: bool,
@@ -221,13 +231,15 @@ def score(setup: RolloutSetup, trace: Trace, cpg: CpgParams, diverged: bool,
         failed=breakdown.failed,
         fell_at_s=breakdown.fell_at_s,
         distance_m=distance,
+        x_body_m=float(metrics["x_body_m"]),
         normalized_torque=float(metrics["normalized_torque"]),
         reflex_activity=dict(metrics["reflex_activity"]),
         params=dict(params),
         sim_time_s=sim_time,
         wall_time_s=0.0,
         failure_reason=breakdown.failure_reason,
-        extra={"backend": setup.spec.backend.name, "speed_m_s": speed},
+        extra={"backend": setup.spec.backend.name, "speed_m_s": speed,
+               "entrainment_s": entrainment},
     )
 
 
@@ -276,7 +288,8 @@ def summary_lines(result: RolloutResult) -> list[str]:
     lines = [
         f"cost {result.cost:.4g}" + (f"  FAILED: {result.failure_reason}" if result.failed else ""),
         "terms " + "  ".join(f"{k} {v:.3g}" for k, v in result.terms.items()),
-        f"distance {result.distance_m:.3f} m (evaluated window)",
+        f"distance {result.distance_m:.3f} m in the evaluated window; "
+        f"x_body {result.x_body_m:.3f} m from the start (S19)",
         "fell " + ("no" if result.fell_at_s is None else f"at {result.fell_at_s:.2f} s"),
         "reflex activity % " + "  ".join(f"{k} {v:.1f}" for k, v in result.reflex_activity.items()),
         f"normalised torque {result.normalized_torque:.3g} N m s/m",

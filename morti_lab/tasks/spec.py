@@ -1,5 +1,8 @@
 """The validated run: every section of a composed config checked against its schema.
 
+A task's options may define ``check_run(run: dict)``: cross-checks against the other sections
+(raising :class:`ConfigError`), called once every section is valid.
+
 :func:`validate_run` is called before any work (by the command-line front end and again by each
 Hydra job). Components get their own validated options; nothing downstream reads raw YAML.
 """
@@ -12,6 +15,7 @@ from typing import Any
 from omegaconf import DictConfig
 
 from morti_lab import registry
+from morti_lab.calibration.spec import CalibrationConfig
 from morti_lab.config import (
     ConfigError,
     Section,
@@ -27,10 +31,13 @@ from morti_lab.cpg.gaits import GaitConfig
 from morti_lab.cpg.params import CpgParams
 from morti_lab.registry import did_you_mean
 
-TOP_LEVEL_KEYS = (
+REQUIRED_KEYS = (
     "task", "params", "gait", "reflexes", "robot", "backend", "control", "cost",
     "optimizer", "executor", "seed",
 )
+OPTIONAL_KEYS = ("calibration",)
+"""Sections a run may lack (configs stored before they existed)."""
+TOP_LEVEL_KEYS = REQUIRED_KEYS + OPTIONAL_KEYS
 
 
 @dataclass(frozen=True)
@@ -59,6 +66,8 @@ class RunSpec:
     optimizer: Section
     executor: Section
     seed: int
+    calibration: CalibrationConfig = CalibrationConfig()
+    """Free robot keys of ``task=calibrate`` (``calibration`` group)."""
 
 
 def validate_run(cfg: DictConfig | dict[str, Any]) -> RunSpec:
@@ -71,11 +80,11 @@ def validate_run(cfg: DictConfig | dict[str, Any]) -> RunSpec:
                 f"unknown top-level key{did_you_mean(key, TOP_LEVEL_KEYS)}; "
                 f"allowed: {', '.join(TOP_LEVEL_KEYS)}",
             )
-    for key in TOP_LEVEL_KEYS:
+    for key in REQUIRED_KEYS:
         if key not in values:
             raise ConfigError(key, None, "missing section")
     task = Section(*build_plugin_config("task", values["task"], "task"))
-    return RunSpec(
+    spec = RunSpec(
         task=task,
         params=build(CpgParams, values["params"], "params"),
         gait=build(GaitConfig, values["gait"], "gait"),
@@ -87,7 +96,12 @@ def validate_run(cfg: DictConfig | dict[str, Any]) -> RunSpec:
         optimizer=Section(*build_plugin_config("optimizer", values["optimizer"], "optimizer")),
         executor=Section(*build_plugin_config("executor", values["executor"], "executor")),
         seed=coerce(int, to_container(values["seed"]), "seed"),
+        calibration=CalibrationConfig.from_config(to_container(values.get("calibration"))),
     )
+    check_run = getattr(task.options, "check_run", None)
+    if check_run is not None:
+        check_run({key: to_container(values[key]) for key in values if key != "hydra"})
+    return spec
 
 
 def _reflexes(node: Any) -> dict[str, Section]:

@@ -1,0 +1,1 @@
+"""System identification: fit the robot keys the paper does not give to a target rollout."""

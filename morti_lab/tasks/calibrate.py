@@ -1,0 +1,204 @@
+"""``task=calibrate``: system identification of the robot keys the paper does not give.
+
+The free ``robot.*`` keys of the ``calibration`` group are searched like a campaign searches
+the CPG (optimiser, executor, journal, resume, progress), at fixed CPG parameters (``params``,
+or ``task.params_file``), each rollout scored by its distance to the target
+(:mod:`morti_lab.calibration.target`). Writes calibration.json and a complete robot config,
+``<run dir>/conf/robot/calibrated.yaml``, selected by
+``morti-lab hydra.searchpath=[file://<run dir>/conf] robot=calibrated``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from morti_lab import registry
+from morti_lab.calibration.spec import CalibrationConfig, apply_free, check_against, value_at
+from morti_lab.calibration.target import Target, achieved_features, load_target
+from morti_lab.config import RangeError, check_range, to_container
+from morti_lab.optimizers.space import SearchSpace
+from morti_lab.results.rollout_result import RolloutResult, json_safe
+from morti_lab.results.trace import Trace
+from morti_lab.tasks.campaign import Campaign, run_search
+from morti_lab.tasks.rollout import (
+    evaluate_with_trace,
+    failed_result,
+    load_params_file,
+    setup_for,
+)
+from morti_lab.tasks.spec import RunSpec
+
+RESULT_FILE = "calibration.json"
+ROBOT_FILE = Path("conf") / "robot" / "calibrated.yaml"
+EVALUATOR = "morti_lab.tasks.calibrate:evaluate"
+
+
+@dataclass(frozen=True)
+class CalibrateOptions:
+    target: str = "paper"  # "paper" (the paper's simulated optimum) or a rollout's run directory
+    weights: dict[str, float] = field(default_factory=dict)  # feature -> weight in the error
+    params_file: str | None = None  # a best_params.yaml for the fixed CPG parameters
+    rollouts: int = 60  # budget: rollouts in all, the random ones included
+    initial_random: int = 12  # random rollouts before the optimiser's model is used
+    evaluator: str = EVALUATOR  # module:function run for each rollout
+    rollout_timeout_s: float | None = 300.0  # wall-clock limit of one rollout, s
+    resume: str | None = None  # run directory of a stopped calibration to continue
+    entrainment_s: float = 10.0  # s, each rollout's entrainment, not evaluated
+    evaluation_s: float = 10.0  # s, each rollout's evaluated window
+    stop_at_fall: bool = True  # end a rollout's simulation at a fall
+
+    def __post_init__(self) -> None:
+        check_range(self, "rollouts", 1)
+        check_range(self, "initial_random", 1, self.rollouts)
+        check_range(self, "rollout_timeout_s", 0.001)
+        check_range(self, "entrainment_s", 0.0, 600.0)
+        check_range(self, "evaluation_s", 0.01, 600.0)
+        try:
+            load_target(self.target, self.weights, self.entrainment_s)
+        except ValueError as error:
+            raise RangeError("target", self.target, str(error)) from None
+        if self.params_file is not None:
+            try:
+                load_params_file(self.params_file)
+            except (OSError, ValueError) as error:
+                raise RangeError("params_file", self.params_file, str(error)) from None
+
+    def check_run(self, run: dict[str, Any]) -> None:
+        """Cross-checks with the rest of the run: the free keys exist and may be free."""
+        check_against(CalibrationConfig.from_config(run.get("calibration")), run)
+
+
+@registry.register("task", "calibrate", schema=CalibrateOptions)
+def run_calibrate(spec: RunSpec, cfg: Any, run_dir: Path) -> float:
+    """Fit the free keys of ``calibration`` to ``task.target``; returns the best error."""
+    options: CalibrateOptions = spec.task.options
+    if options.params_file and not options.resume:
+        plain = to_container(cfg)
+        plain["params"] = {**plain["params"], **load_params_file(options.params_file)}
+        plain["task"]["params_file"] = None
+        cfg = plain
+    return run_search(Calibration, spec, cfg, run_dir)
+
+
+class Calibration(Campaign):
+    """A campaign over the free robot keys, scored against a target."""
+
+    def _space(self) -> SearchSpace:
+        calibration = CalibrationConfig.from_config(self.plain.get("calibration"))
+        check_against(calibration, self.plain)
+        return SearchSpace.from_bounds(calibration.space, "calibration.free", _any, "robot key")
+
+    def _write_results(self, best: dict[str, Any], summary: dict[str, Any]) -> None:
+        point = summary["best_params"]
+        result, trace, run = calibration_rollout(self.plain, point, self.spec.seed)
+        target = target_of(self.plain["task"])
+        report = calibration_report(target, result, trace, run, self.plain, point)
+        report.update({k: v for k, v in summary.items() if k != "best_params"})
+        report["best_error"] = report.pop("best_cost")
+        (self.run_dir / RESULT_FILE).write_text(json.dumps(json_safe(report), indent=2) + "\n")
+        robot_file = self.run_dir / ROBOT_FILE
+        robot_file.parent.mkdir(parents=True, exist_ok=True)
+        header = (f"# Morti calibrated against target {target.source} "
+                  f"(error {report['replayed_error']:.4g}); see {RESULT_FILE}\n")
+        robot_file.write_text(header + yaml.safe_dump(run["robot"], sort_keys=False))
+        for line in report_lines(report):
+            print(line)
+        print(f"robot config: {robot_file}; use it with: morti-lab "
+              f"hydra.searchpath=[file://{(self.run_dir / 'conf').resolve()}] robot=calibrated")
+
+
+def evaluate(cfg: dict[str, Any], params: dict[str, float], seed: int,
+             run_dir: Any = None) -> RolloutResult:
+    """One calibration rollout of the free values ``params`` (the executor's evaluator)."""
+    return calibration_rollout(cfg, params, seed)[0]
+
+
+def calibration_rollout(cfg: dict[str, Any], params: dict[str, float], seed: int
+                        ) -> tuple[RolloutResult, Trace | None, dict[str, Any]]:
+    """The result (``cost`` = the target error, or the failure penalty when the rollout fails
+    or lacks a feature), its trace and the run config with the free values applied."""
+    calibration = CalibrationConfig.from_config(cfg.get("calibration"))
+    task = cfg["task"]
+    penalty = float(cfg["cost"].get("failure_penalty", 100.0))
+    try:
+        run = apply_free(calibration, cfg, params)
+    except ValueError as error:
+        result = failed_result(setup_for(cfg), dict(cfg["params"]), str(error))
+        return replace(result, params=dict(params)), None, cfg
+    result, trace = evaluate_with_trace(run, {}, seed)
+    result = replace(result, params=dict(params))
+    if result.failed:
+        return replace(result, cost=penalty), trace, run
+    achieved = achieved_features(result, trace, float(task["entrainment_s"]))
+    target = target_of(task)
+    errors = target.errors(achieved)
+    error = target.error(achieved)
+    if not math.isfinite(error):
+        missing = ", ".join(f for f, e in errors.items() if not math.isfinite(e))
+        return replace(result, cost=penalty, failed=True,
+                       failure_reason=f"the rollout has no finite {missing}"), trace, run
+    return replace(result, cost=error, extra={**result.extra, "target_errors": errors}), trace, run
+
+
+_TARGETS: dict[str, Target] = {}
+
+
+def target_of(task: dict[str, Any]) -> Target:
+    """The task's target, loaded once per process."""
+    weights = dict(task.get("weights") or {})
+    key = json.dumps([task["target"], weights, task["entrainment_s"]], sort_keys=True)
+    if key not in _TARGETS:
+        _TARGETS[key] = load_target(str(task["target"]), weights, float(task["entrainment_s"]))
+    return _TARGETS[key]
+
+
+def calibration_report(target: Target, result: RolloutResult, trace: Trace | None,
+                       run: dict[str, Any], start: dict[str, Any], point: dict[str, float]
+                       ) -> dict[str, Any]:
+    """calibration.json's content: each target feature, the fitted and absorbing values."""
+    achieved = achieved_features(result, trace, float(start["task"]["entrainment_s"]))
+    errors = target.errors(achieved)
+    calibration = CalibrationConfig.from_config(start.get("calibration"))
+    changed = [*point, *calibration.totals.values()]
+    return {
+        "target": target.source,
+        "replayed_error": result.cost,
+        "replayed_failed": result.failed,
+        "features": {
+            feature: {
+                "wanted": wanted,
+                "achieved": achieved.get(feature),
+                "tolerance": target.tolerance(feature),
+                "error": errors[feature],
+                "met": errors[feature] <= 1.0,
+            }
+            for feature, wanted in target.wanted.items()
+        },
+        "fitted": {key: {"value": float(value_at(run, key)), "was": float(value_at(start, key))}
+                   for key in changed},
+        "best_params": point,
+    }
+
+
+def report_lines(report: dict[str, Any]) -> list[str]:
+    """A short human summary of calibration.json."""
+    met = sum(f["met"] for f in report["features"].values())
+    lines = [f"calibration against {report['target']}: error {report['replayed_error']:.4g}, "
+             f"{met} of {len(report['features'])} target features met"]
+    for name, f in report["features"].items():
+        achieved = "n/a" if f["achieved"] is None else f"{f['achieved']:.4g}"
+        lines.append(f"  {name}: {achieved} (wanted {f['wanted']:.4g} ± {f['tolerance']:.3g})"
+                     f"{'' if f['met'] else '  NOT MET'}")
+    for key, fitted in report["fitted"].items():
+        lines.append(f"  {key} = {fitted['value']:.6g} (was {fitted['was']:.6g})")
+    return lines
+
+
+def _any(name: str, low: float, high: float) -> None:
+    """Free keys are checked against the run by :func:`check_against`."""
