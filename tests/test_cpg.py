@@ -118,13 +118,15 @@ def test_hip_extremes_are_offset_plus_minus_amplitude_forward_at_touchdown() -> 
     assert hip_angle(math.pi, 0.1, 0.2) == pytest.approx(-0.1)  # back at toe-off
 
 
+@pytest.mark.parametrize("lead", [0.125, 0.25])
 @pytest.mark.parametrize(
     ("shift", "overswing"), [(0.1, 0.13), (-0.2, 0.0), (0.5, -0.3), (0.0, 0.5)]
 )
 def test_knee_flexion_starts_at_knee_shift_and_ends_by_shifted_touchdown(
-    shift: float, overswing: float
+    shift: float, overswing: float, lead: float
 ) -> None:
-    timing = KneeTiming(shift, overswing, beta=12.0)
+    beta = 12.0
+    timing = KneeTiming(shift, overswing, beta, lead)
     amplitude, offset = 30.0, 5.0
     onset = math.pi * (1.0 + shift)  # S7 in the warped phase
     assert timing.onset == pytest.approx(onset)
@@ -132,14 +134,17 @@ def test_knee_flexion_starts_at_knee_shift_and_ends_by_shifted_touchdown(
     def knee(warped: float) -> float:
         return knee_angle(warped % TWO_PI, timing.onset, timing, amplitude, offset)
 
-    tolerance = 0.01 * amplitude
+    # The sigmoids' centres lie lead·W inside the window: σ(−2β·lead) of the amplitude is
+    # flexed at the onset and still flexed at 2π + δ_overSwing (5 % for 1/8, 0.25 % for 1/4).
+    edge = amplitude / (1.0 + math.exp(2.0 * beta * lead))
+    assert knee(onset) - offset == pytest.approx(edge, rel=0.01)
+    assert knee(TWO_PI + overswing) - offset == pytest.approx(edge, rel=0.01)
     before = np.linspace(max(overswing, 0.0) + 1e-6, onset - 1e-6, 200)
-    assert max(knee(w) for w in before) - offset < tolerance  # extended until the onset
-    assert knee(onset + 0.1 * timing.window) - offset > tolerance  # flexing right after it
+    assert max(knee(w) for w in before) - offset <= edge * 1.01  # extended until the onset
+    assert knee(onset + 0.1 * timing.window) - offset > 2 * edge  # flexing right after it
     middle = onset + 0.5 * timing.window
-    assert knee(middle) == pytest.approx(offset + amplitude, abs=tolerance)  # full flexion
-    assert knee(TWO_PI + overswing) - offset < tolerance  # extended again by 2π + δ_overSwing
-    assert knee(TWO_PI + overswing - 0.1 * timing.window) - offset > tolerance
+    assert knee(middle) == pytest.approx(offset + amplitude, abs=0.01 * amplitude)
+    assert knee(TWO_PI + overswing - 0.1 * timing.window) - offset > 2 * edge
 
 
 def test_controller_knee_flexes_only_between_knee_shift_and_shifted_touchdown() -> None:
@@ -147,12 +152,14 @@ def test_controller_knee_flexes_only_between_knee_shift_and_shifted_touchdown() 
     controller = make(params)
     controller.reset(initial_phases=gait_phases(controller.gait))
     trace = run_open_loop(controller, 2.0)
-    timing = KneeTiming(0.2, 0.1, SETTLED.knee_transition)
+    lead, beta = SETTLED.knee_lead, SETTLED.knee_transition
+    timing = KneeTiming(0.2, 0.1, beta, lead)
     knee = np.degrees(trace.knee_des[:, 0])
     warped = np.array([warp_phase(p, Warp(0.56)) for p in trace.phase[:, 0]])
-    flexing = warped[knee > params.knee_offset + 0.3]  # 1 % of the amplitude
+    edge = params.knee_amplitude / (1.0 + math.exp(2.0 * beta * lead))  # flexed at the ends
+    flexing = warped[knee > params.knee_offset + 1.1 * edge]
     assert flexing.size
-    assert np.all((flexing >= timing.onset) | (flexing < 0.1))
+    assert np.all((flexing >= timing.onset) | (flexing <= 0.1))
     assert flexing[flexing >= math.pi].min() < timing.onset + 0.1 * timing.window
     assert knee.max() == pytest.approx(params.knee_offset + params.knee_amplitude, abs=0.3)
 

@@ -168,6 +168,22 @@ def test_terms_and_torque_figures_leave_out_failed_rollouts(tmp_path):
     assert (tmp_path / "fig6_normalized_torque.png").is_file()
 
 
+def test_feedback_figure_compares_the_first_and_last_30_rollouts(tmp_path):
+    rollouts = make_rollouts(n=70)
+    plotted = campaign_plots.feedback(rollouts, tmp_path)
+    ok = rollouts[~rollouts["failed"]]
+    first = ok[ok["index"] < 30]["term_feedback"].median()
+    last = ok[ok["index"] >= 40]["term_feedback"].median()
+    assert plotted.series["first_median"] == pytest.approx(first)
+    assert plotted.series["last_median"] == pytest.approx(last)
+    assert plotted.series["last_median"] < plotted.series["first_median"]  # decays by design
+    np.testing.assert_array_equal(plotted.series["index"], ok["index"].to_numpy())
+    assert (tmp_path / "feedback_over_rollouts.png").stat().st_size > 1000
+    summary = campaign_plots.summary(rollouts)
+    assert summary["feedback_first_30"] == pytest.approx(first)
+    assert summary["failed_in_first_15"] == 3  # rows 1, 4 and 5 of make_rollouts
+
+
 @pytest.mark.parametrize("written", [["true", "false"], ["True", "False"], [1, 0], [True, False]])
 def test_failed_column_is_read_in_any_spelling(written):
     frame = pd.DataFrame({"failed": written})
@@ -264,7 +280,7 @@ def test_report_of_a_campaign_adds_its_best_rollout_and_table(tmp_path):
     text = (tmp_path / "report.md").read_text()
     links = linked_files(text)
     for stem in ("fig5a_reward", "fig5b_reward_terms", "fig6_normalized_torque",
-                 "fig4a_cpg_trajectories", "fig4b_reflex_activity", "figS3_footfall"):
+                 "feedback_over_rollouts", "fig4a_cpg_trajectories", "fig4b_reflex_activity", "figS3_footfall"):
         assert f"{stem}.png" in links and f"{stem}.pdf" in links
     assert "table_s6.md" in links
     assert all((tmp_path / link).exists() for link in links)

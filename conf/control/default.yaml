@@ -2,7 +2,7 @@
 control_hz: 500.0  # CPG and control loop rate, Hz
 coupling_gain: 2.0  # α_dyn (S2, Table S5): coupling strength of the oscillator network, 1/s
 knee_transition: 12.0  # β (S9-S12): knee flexion/extension sigmoids' time constant T = W/(2β)
-knee_lead: 0.25  # share of the knee window from its onset to the flexion sigmoid's centre (and from the extension sigmoid's centre to touchdown)
+knee_lead: 0.125  # share of the knee window W from its onset to the flexion sigmoid's centre, and from the extension sigmoid's centre to touchdown (docs/cpg.md)
 smoothing:  # conversion rates α_m of S13 (Table S5), 1/s: a step reaches 95 % after 3/α s
   hip_offset: 4.0  # α_hipOffset
   hip_amplitude: 4.0  # α_hipAmplitude

@@ -4,17 +4,17 @@ body:
   length: 0.35  # m, shoulder-hip distance (Table S1)
   width: 0.12  # m, shoulder-shoulder distance (Table S1)
   thickness: 0.03  # m, height of the body's collision box
-  mass: 2.4  # kg, body with motors, electronics and rail carriage (3.6 kg total, Table S1)
-  pitch_inertia: 0.04  # kg m^2, body inertia about the pitch axis through its COM
+  mass: 2.68  # kg, body with motors, electronics and rail carriage: 3.6 kg less the legs (Table S1)
+  pitch_inertia: 0.03  # kg m^2, body inertia about the pitch axis through its COM (calibrated)
   hip_height: 0.0  # m, hip axes above the body's COM
 leg:
   femur_length: 0.13  # m, hip to knee (the three segments sum to 408 mm, Table S1)
   shank_length: 0.15  # m, knee to ankle
   foot_length: 0.128  # m, ankle to the FootTile dome's centre
-  femur_mass: 0.15  # kg, femur with knee pulley and cam
+  femur_mass: 0.08  # kg, femur with knee pulley and cam (calibrated)
   shank_mass: 0.10  # kg, shank with the parallel mechanism's rod
   foot_mass: 0.05  # kg, foot segment with the FootTile sensor
-  femur_angle: 20.0  # deg, femur forward of vertical at zero angles (toe then below the hip)
+  femur_angle: 12.91  # deg, femur forward of vertical at zero angles, toe then below the hip (calibrated)
   knee_max: 100.0  # deg, knee flexion limit; the extension hard stop is at 0
   ankle_max: 100.0  # deg, ankle flexion limit relative to the shank
   ankle_stop: 0.0  # deg, hard stop: least foot flexion relative to the parallel mechanism
@@ -35,11 +35,11 @@ motors:
   joint_damping: 0.02  # N m s/rad, viscous friction of every leg joint
 foot:
   dome_radius: 0.005  # m, FootTile dome radius (10 mm diameter, Table S1)
-  friction: 0.9  # sliding friction coefficient of the dome on the treadmill belt
+  friction: 1.0  # sliding friction coefficient of the dome on the treadmill belt (calibrated)
   idle_pressure: 98.7  # kPa, FootTile reading without contact (98.5-99 kPa, S1)
   pressure_gain: 2.0  # kPa/N, FootTile pressure rise per newton of normal force
   contact_threshold: 100.0  # kPa, contact above this pressure (S1)
-  pressure_time_constant: 0.01  # s, first-order lag of the dome pressure behind the normal force
+  pressure_time_constant: 0.00971  # s, first-order lag of the dome pressure behind the normal force (calibrated)
 initial:
   hip: 0.0  # deg, hip angle of every leg at reset
   knee: 5.0  # deg, knee flexion of every leg at reset

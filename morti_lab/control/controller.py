@@ -78,7 +78,7 @@ class ControlConfig:
     control_hz: float = 500.0  # CPG and control loop rate, Hz
     coupling_gain: float = 2.0  # α_dyn (S2, Table S5): coupling strength of the network, 1/s
     knee_transition: float = 12.0  # β (S9-S12): knee sigmoids' time constant T = W/(2β)
-    knee_lead: float = 0.25  # share of the knee window W from its ends to the sigmoids' centres
+    knee_lead: float = 0.125  # share of the knee window W from its ends to the sigmoids' centres
     smoothing: SmoothingRates = SmoothingRates()  # conversion rates α_m of S13 (Table S5)
     initial: InitialParams = InitialParams()  # parameter values at reset (standing still)
     hip_pid: PidGains = PidGains(kp=15.0, ki=0.0, kd=0.8)  # hip position loop (S14)

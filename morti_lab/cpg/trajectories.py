@@ -53,11 +53,11 @@ class KneeTiming:
     __slots__ = ("onset", "touchdown", "window", "time_constant", "lead", "extension_centre")
 
     def __init__(self, knee_phase_shift: float, overswing: float, beta: float,
-                 lead_share: float = 0.25) -> None:
+                 lead_share: float) -> None:
         self.set(knee_phase_shift, overswing, beta, lead_share)
 
     def set(self, knee_phase_shift: float, overswing: float, beta: float,
-            lead_share: float = 0.25) -> None:
+            lead_share: float) -> None:
         onset = self.onset = TOE_OFF + knee_phase_shift * math.pi
         touchdown = self.touchdown = TWO_PI + overswing
         window = self.window = touchdown - onset

@@ -138,6 +138,53 @@ def normalized_torque(rollouts: pd.DataFrame, out_dir: Path, trend_window: int =
     return Plotted(save_figure(fig, out_dir, "fig6_normalized_torque"), series)
 
 
+def feedback(rollouts: pd.DataFrame, out_dir: Path, window: int = 30) -> Plotted:
+    """The weighted feedback term w·J_feedback (S18) of the rollouts that did not fail, against
+    the rollout index, with the median of the first and of the last ``window`` rollouts and the
+    paper's 0.13 at its simulated optimum: whether the neuroelastic activity falls."""
+    ok = succeeded(rollouts)
+    column = term_columns(rollouts).get("feedback")
+    if column is None:
+        raise ValueError("the journal has no feedback term column (term_feedback)")
+    ok = ok.dropna(subset=[column])
+    index = ok["index"].to_numpy()
+    values = ok[column].to_numpy(dtype=float)
+    first, last = feedback_medians(rollouts, window)
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(7.0, 3.6))
+    ax.plot(index, values, "o", color="tab:blue", markersize=3, label="rollout")
+    spans = ((rollouts["index"].min(), window, first, "first"),
+             (rollouts["index"].max() - window + 1, window, last, "last"))
+    for start, width, level, which in spans:
+        if level is not None:
+            ax.hlines(level, start, start + width - 1, color="tab:orange", linewidth=2)
+            ax.annotate(f"median of the {which} {width}: {level:.2f}", (start, level),
+                        textcoords="offset points", xytext=(0, 6), fontsize="small")
+    ax.axhline(PAPER_TERMS_AT_OPTIMUM["feedback"], color="tab:red", linestyle="--",
+               linewidth=0.8, label="paper's simulated optimum (0.13)")
+    ax.set_xlabel("rollout")
+    ax.set_ylabel("weighted feedback term")
+    ax.legend(fontsize="small")
+    ax.set_title("Neuroelastic activity over the optimisation")
+    series = {"index": index, "feedback": values, "first_median": first, "last_median": last}
+    return Plotted(save_figure(fig, out_dir, "feedback_over_rollouts"), series)
+
+
+def feedback_medians(rollouts: pd.DataFrame, window: int = 30
+                     ) -> tuple[float | None, float | None]:
+    """Median weighted feedback of the first and of the last ``window`` journal rows (the
+    failed rows, which have none, are left out)."""
+    column = term_columns(rollouts).get("feedback")
+    if column is None:
+        return None, None
+    ordered = rollouts.sort_values("index")
+    values = [
+        part[~failed_mask(part)][column].to_numpy(dtype=float)
+        for part in (ordered.head(window), ordered.tail(window))
+    ]
+    return _stat(np.median, values[0]), _stat(np.median, values[1])
+
+
 def table_s6(best: dict[str, float], ranges: dict[str, tuple[float, float]] | None = None) -> str:
     """Table S6 in Markdown: ``best`` parameters beside the paper's simulation and hardware
     results and optimisation ranges (and this run's ranges where ``ranges`` gives them)."""
@@ -177,6 +224,9 @@ def summary(rollouts: pd.DataFrame) -> dict[str, float | int | None]:
         "torque_best": None if best is None else float(best["normalized_torque"]),
         "torque_mean": _stat(np.mean, torque), "torque_std": _stat(np.std, torque),
         "torque_median": _stat(np.median, torque),
+        "failed_in_first_15": int(failed_mask(rollouts.sort_values("index").head(15)).sum()),
+        "feedback_first_30": feedback_medians(rollouts)[0],
+        "feedback_last_30": feedback_medians(rollouts)[1],
     }
 
 

@@ -21,8 +21,8 @@ class BodyConfig:
     length: float = 0.35  # m, shoulder-hip distance (Table S1)
     width: float = 0.12  # m, shoulder-shoulder distance (Table S1)
     thickness: float = 0.03  # m, height of the body's collision box
-    mass: float = 2.4  # kg, body with motors, electronics and rail carriage
-    pitch_inertia: float = 0.04  # kg m^2, body inertia about the pitch axis through its COM
+    mass: float = 2.68  # kg, body with motors, electronics and rail carriage
+    pitch_inertia: float = 0.03  # kg m^2, body inertia about the pitch axis through its COM
     hip_height: float = 0.0  # m, hip axes above the body's COM
 
     def __post_init__(self) -> None:
@@ -35,10 +35,10 @@ class LegConfig:
     femur_length: float = 0.13  # m, hip to knee
     shank_length: float = 0.15  # m, knee to ankle
     foot_length: float = 0.128  # m, ankle to the FootTile dome's centre
-    femur_mass: float = 0.15  # kg
+    femur_mass: float = 0.08  # kg
     shank_mass: float = 0.10  # kg
     foot_mass: float = 0.05  # kg
-    femur_angle: float = 20.0  # deg, femur forward of vertical at zero hip and knee angles
+    femur_angle: float = 12.91  # deg, femur forward of vertical at zero hip and knee angles
     knee_max: float = 100.0  # deg, knee flexion limit (the extension stop is at 0)
     ankle_max: float = 100.0  # deg, ankle flexion limit relative to the shank
     ankle_stop: float = 0.0  # deg, least foot flexion relative to the parallel mechanism
@@ -115,11 +115,11 @@ class MotorConfig:
 @dataclass(frozen=True)
 class FootConfig:
     dome_radius: float = 0.005  # m, FootTile dome radius (10 mm diameter, Table S1)
-    friction: float = 0.9  # sliding friction coefficient, Vytaflex dome on the treadmill belt
+    friction: float = 1.0  # sliding friction coefficient, Vytaflex dome on the treadmill belt
     idle_pressure: float = 98.7  # kPa, FootTile reading without contact (98.5-99 kPa, S1)
     pressure_gain: float = 2.0  # kPa/N, FootTile pressure rise per newton of normal force
     contact_threshold: float = 100.0  # kPa, contact when the pressure is above this (S1)
-    pressure_time_constant: float = 0.01  # s, first-order lag of the dome's pressure response
+    pressure_time_constant: float = 0.00971  # s, first-order lag of the dome's pressure response
 
     def __post_init__(self) -> None:
         check_range(self, "dome_radius", 1e-4, 0.05)

@@ -40,7 +40,8 @@ PAPER_CAMPAIGN = {
     "rollouts": "150", "failed": "16 (11%)", "best_cost": "2.59 (rollout 109)",
     "worst_cost": "5.62", "mean_cost": "3.49 ± 0.66", "median_cost": "3.34",
     "torque_first": "2.52", "torque_last": "1.02", "torque_mean": "1.7 ± 0.5",
-    "torque_median": "1.55",
+    "torque_median": "1.55", "failed_first": "9", "feedback_first": "–",
+    "feedback_last": "0.13 at the optimum",
 }
 """The figures the paper's Results quote for its simulated campaign."""
 
@@ -140,6 +141,8 @@ def campaign_figures(campaign_dir: Path, options: ReportOptions) -> list[ReportS
                            plots.reward_terms(rollouts, campaign_dir).paths, campaign_dir)
     lines += _figure_lines("Fig. 6: normalised torque per rollout",
                            plots.normalized_torque(rollouts, campaign_dir).paths, campaign_dir)
+    lines += _figure_lines("Weighted feedback term per rollout, first and last 30 (medians)",
+                           plots.feedback(rollouts, campaign_dir).paths, campaign_dir)
     best = plots.best_row(rollouts)
     params = best_params(campaign_dir, rollouts, config)
     if best is None:
@@ -310,9 +313,13 @@ def _campaign_summary(summary: dict[str, Any]) -> list[str]:
         ("Normalised torque, mean",
          f"{_fmt(summary['torque_mean'])} ± {_fmt(summary['torque_std'])}"),
         ("Normalised torque, median", _fmt(summary["torque_median"])),
+        ("Failed among the first 15", str(summary["failed_in_first_15"])),
+        ("Weighted feedback, median of the first 30", _fmt(summary["feedback_first_30"])),
+        ("Weighted feedback, median of the last 30", _fmt(summary["feedback_last_30"])),
     ]
     keys = ("rollouts", "failed", "best_cost", "worst_cost", "mean_cost", "median_cost",
-            "torque_first", "torque_last", "torque_mean", "torque_median")
+            "torque_first", "torque_last", "torque_mean", "torque_median", "failed_first",
+            "feedback_first", "feedback_last")
     lines = ["| Figure | This run | Paper (simulation) |", "|---|---|---|"]
     lines += [f"| {label} | {value} | {PAPER_CAMPAIGN[key]} |"
               for (label, value), key in zip(rows, keys, strict=True)]
