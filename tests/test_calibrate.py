@@ -33,8 +33,13 @@ def composed(*overrides: str) -> dict:
 
 
 def morti_lab(tmp_path: Path, *args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "morti_lab.app", *args], capture_output=True,
-                          text=True, timeout=300, cwd=tmp_path)
+    return subprocess.run(
+        [sys.executable, "-m", "morti_lab.app", *args],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=tmp_path,
+    )
 
 
 def write_calibration(root: Path, free: dict, totals: dict | None = None) -> Path:
@@ -72,8 +77,9 @@ def test_free_values_keep_table_s1_totals():
 def test_a_length_change_is_taken_up_by_the_absorbing_key():
     run = composed()
     free = {"robot.leg.femur_length": {"range": [0.1, 0.16], "why": "test"}}
-    calibration = CalibrationConfig.from_config({"free": free,
-                                                 "totals": {"leg_length": "robot.leg.foot_length"}})
+    calibration = CalibrationConfig.from_config(
+        {"free": free, "totals": {"leg_length": "robot.leg.foot_length"}}
+    )
     leg = apply_free(calibration, run, {"robot.leg.femur_length": 0.14})["robot"]["leg"]
     assert leg["femur_length"] + leg["shank_length"] + leg["foot_length"] == pytest.approx(0.408)
 
@@ -89,22 +95,43 @@ def test_an_absorbing_key_out_of_its_range_makes_the_point_infeasible():
 @pytest.mark.parametrize(
     ("free", "totals", "message"),
     [
-        ({"robot.leg.femur_angel": {"range": [10, 20], "why": "x"}}, {},
-         "calibration.free.robot.leg.femur_angel=robot.leg.femur_angel: robot.leg has no key "
-         "'femur_angel' (did you mean 'femur_angle'?)"),
-        ({"robot.body.length": {"range": [0.3, 0.4], "why": "x"}}, {},
-         "given by Table S1: it is never free"),
-        ({"robot.body.mass": {"range": [2, 3], "why": "x"}}, {"mass": "robot.body.mass"},
-         "absorbs a total: it cannot also be free"),
-        ({"robot.leg.femur_angle": {"range": [10, 20], "why": "x"}}, {"height": "robot.body.mass"},
-         "calibration.totals.height=robot.body.mass: unknown total; the robot has: mass, "
-         "leg_length"),
-        ({"control.hip_pid.kp": {"range": [10, 20], "why": "x"}}, {},
-         "must be a key of robot or backend"),
-        ({"robot.leg.femur_angle": {"range": [20, 10], "why": "x"}}, {},
-         "calibration.free.robot.leg.femur_angle.range"),
-        ({"robot.leg.femur_angle": {"range": [10, 20]}}, {},
-         "give a one-line reason the key is free"),
+        (
+            {"robot.leg.femur_angel": {"range": [10, 20], "why": "x"}},
+            {},
+            "calibration.free.robot.leg.femur_angel=robot.leg.femur_angel: robot.leg has no key "
+            "'femur_angel' (did you mean 'femur_angle'?)",
+        ),
+        (
+            {"robot.body.length": {"range": [0.3, 0.4], "why": "x"}},
+            {},
+            "given by Table S1: it is never free",
+        ),
+        (
+            {"robot.body.mass": {"range": [2, 3], "why": "x"}},
+            {"mass": "robot.body.mass"},
+            "absorbs a total: it cannot also be free",
+        ),
+        (
+            {"robot.leg.femur_angle": {"range": [10, 20], "why": "x"}},
+            {"height": "robot.body.mass"},
+            "calibration.totals.height=robot.body.mass: unknown total; the robot has: mass, "
+            "leg_length",
+        ),
+        (
+            {"control.hip_pid.kp": {"range": [10, 20], "why": "x"}},
+            {},
+            "must be a key of robot or backend",
+        ),
+        (
+            {"robot.leg.femur_angle": {"range": [20, 10], "why": "x"}},
+            {},
+            "calibration.free.robot.leg.femur_angle.range",
+        ),
+        (
+            {"robot.leg.femur_angle": {"range": [10, 20]}},
+            {},
+            "give a one-line reason the key is free",
+        ),
         ({}, {}, "calibration.free={}: name at least one robot.* key"),
     ],
 )
@@ -112,8 +139,15 @@ def test_bad_free_keys_fail_before_any_rollout(tmp_path, free, totals, message):
     conf = write_calibration(tmp_path, free, totals)
     run_dir = tmp_path / "run"
     with pytest.raises(ConfigError) as caught:
-        preflight("morti_lab.conf", [f"hydra.searchpath=[file://{conf}]", "task=calibrate",
-                                     "calibration=test", f"hydra.run.dir={run_dir}"])
+        preflight(
+            "morti_lab.conf",
+            [
+                f"hydra.searchpath=[file://{conf}]",
+                "task=calibrate",
+                "calibration=test",
+                f"hydra.run.dir={run_dir}",
+            ],
+        )
     assert message in str(caught.value)
     assert "\n" not in str(caught.value)
     assert not run_dir.exists()
@@ -139,9 +173,20 @@ def test_the_report_says_which_features_are_met(tmp_path):
     run = composed()
     target = load_target("paper")
     terms = {**PAPER_TERMS, "pitch": 1.3}
-    result = RolloutResult(cost=1.0, terms=terms, raw_terms={}, failed=False, fell_at_s=None,
-                           distance_m=3.0, normalized_torque=1.0, reflex_activity={},
-                           params={}, sim_time_s=20.0, wall_time_s=1.0, x_body_m=5.4)
+    result = RolloutResult(
+        cost=1.0,
+        terms=terms,
+        raw_terms={},
+        failed=False,
+        fell_at_s=None,
+        distance_m=3.0,
+        normalized_torque=1.0,
+        reflex_activity={},
+        params={},
+        sim_time_s=20.0,
+        wall_time_s=1.0,
+        x_body_m=5.4,
+    )
     point = {"robot.leg.femur_angle": 17.0}
     fitted = apply_free(CalibrationConfig.from_config(run["calibration"]), run, point)
     report = calibration_report(target, result, None, fitted, run, point)
@@ -158,16 +203,23 @@ def test_the_report_says_which_features_are_met(tmp_path):
         (lambda d: d / "missing", "no such run directory (or 'paper')"),
         (lambda d: d, "not a rollout run directory (no result.json)"),
         (lambda d: (d / "result.json").write_text("{not json") and d, "not readable JSON"),
-        (lambda d: (d / "result.json").write_text('{"failed": true, "terms": {}}') and d,
-         "the recorded rollout failed; it is no target"),
-        (lambda d: (d / "result.json").write_text('{"failed": false, "terms": {"pitch": null}}')
-         and d, "no finite value for term_pitch"),
+        (
+            lambda d: (d / "result.json").write_text('{"failed": true, "terms": {}}') and d,
+            "the recorded rollout failed; it is no target",
+        ),
+        (
+            lambda d: (
+                (d / "result.json").write_text('{"failed": false, "terms": {"pitch": null}}') and d
+            ),
+            "no finite value for term_pitch",
+        ),
     ],
 )
 def test_bad_targets_fail_with_one_line_before_any_rollout(tmp_path, make, message):
     target = make(tmp_path)
-    result = morti_lab(tmp_path, "task=calibrate", f"task.target={target}",
-                       f"hydra.run.dir={tmp_path / 'run'}")
+    result = morti_lab(
+        tmp_path, "task=calibrate", f"task.target={target}", f"hydra.run.dir={tmp_path / 'run'}"
+    )
     assert result.returncode == 2
     assert len(result.stderr.strip().splitlines()) == 1, result.stderr
     assert message in result.stderr and "task.target=" in result.stderr
@@ -178,8 +230,14 @@ def test_bad_targets_fail_with_one_line_before_any_rollout(tmp_path, make, messa
 def test_a_target_recorded_on_pybullet_loads_with_its_trace_features(tmp_path):
     pytest.importorskip("pybullet")
     recorded = tmp_path / "pybullet"
-    done = morti_lab(tmp_path, "task=rollout", "backend=pybullet", "task.entrainment_s=2",
-                     "task.evaluation_s=2", f"hydra.run.dir={recorded}")
+    done = morti_lab(
+        tmp_path,
+        "task=rollout",
+        "backend=pybullet",
+        "task.entrainment_s=2",
+        "task.evaluation_s=2",
+        f"hydra.run.dir={recorded}",
+    )
     assert done.returncode == 0, done.stderr
     target = load_target(str(recorded), entrainment_s=2.0)
     result = json.loads((recorded / "result.json").read_text())
@@ -198,15 +256,30 @@ def test_calibration_recovers_a_parameter_from_a_synthetic_target(tmp_path):
     [12°, 22°] only, finds it back from the trace features and terms."""
     truth = 17.5
     recorded = tmp_path / "target"
-    done = morti_lab(tmp_path, "task=rollout", *SHORT, f"robot.leg.femur_angle={truth}",
-                     f"hydra.run.dir={recorded}")
+    done = morti_lab(
+        tmp_path,
+        "task=rollout",
+        *SHORT,
+        f"robot.leg.femur_angle={truth}",
+        f"hydra.run.dir={recorded}",
+    )
     assert done.returncode == 0, done.stderr
-    conf = write_calibration(tmp_path, {"robot.leg.femur_angle": {"range": [12.0, 22.0],
-                                                                  "why": "the test's unknown"}})
+    conf = write_calibration(
+        tmp_path, {"robot.leg.femur_angle": {"range": [12.0, 22.0], "why": "the test's unknown"}}
+    )
     run_dir = tmp_path / "calibration"
-    done = morti_lab(tmp_path, f"hydra.searchpath=[file://{conf}]", "task=calibrate",
-                     "calibration=test", f"task.target={recorded}", *SHORT, "task.rollouts=14",
-                     "task.initial_random=5", "executor=serial", f"hydra.run.dir={run_dir}")
+    done = morti_lab(
+        tmp_path,
+        f"hydra.searchpath=[file://{conf}]",
+        "task=calibrate",
+        "calibration=test",
+        f"task.target={recorded}",
+        *SHORT,
+        "task.rollouts=14",
+        "task.initial_random=5",
+        "executor=serial",
+        f"hydra.run.dir={run_dir}",
+    )
     assert done.returncode == 0, done.stderr
     report = json.loads((run_dir / "calibration.json").read_text())
     fitted = report["fitted"]["robot.leg.femur_angle"]["value"]
@@ -218,8 +291,14 @@ def test_calibration_recovers_a_parameter_from_a_synthetic_target(tmp_path):
     # The fitted robot is a Hydra choice through the run's own search path, and replays the
     # calibration's best rollout.
     replay = tmp_path / "replay"
-    done = morti_lab(tmp_path, f"hydra.searchpath=[file://{run_dir / 'conf'}]", "robot=calibrated",
-                     "task=rollout", *SHORT, f"hydra.run.dir={replay}")
+    done = morti_lab(
+        tmp_path,
+        f"hydra.searchpath=[file://{run_dir / 'conf'}]",
+        "robot=calibrated",
+        "task=rollout",
+        *SHORT,
+        f"hydra.run.dir={replay}",
+    )
     assert done.returncode == 0, done.stderr
     replayed = json.loads((replay / "result.json").read_text())
     assert replayed["x_body_m"] == pytest.approx(report["features"]["x_body_m"]["achieved"])

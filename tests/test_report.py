@@ -280,7 +280,8 @@ def test_report_of_a_campaign_adds_its_best_rollout_and_table(tmp_path):
     text = (tmp_path / "report.md").read_text()
     links = linked_files(text)
     for stem in ("fig5a_reward", "fig5b_reward_terms", "fig6_normalized_torque",
-                 "feedback_over_rollouts", "fig4a_cpg_trajectories", "fig4b_reflex_activity", "figS3_footfall"):
+                 "feedback_over_rollouts", "fig4a_cpg_trajectories", "fig4b_reflex_activity",
+                 "figS3_footfall"):
         assert f"{stem}.png" in links and f"{stem}.pdf" in links
     assert "table_s6.md" in links
     assert all((tmp_path / link).exists() for link in links)

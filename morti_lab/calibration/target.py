@@ -28,15 +28,26 @@ from morti_lab.results.trace import Trace
 RESULT_FILE = "result.json"
 TRACE_FILE = "trace.csv"
 
-PAPER_TERMS = {"distance": 1.67, "pitch": 0.80, "feedback": 0.13, "contact": 0.03,
-               "periodicity": 0.0}
+PAPER_TERMS = {
+    "distance": 1.67,
+    "pitch": 0.80,
+    "feedback": 0.13,
+    "contact": 0.03,
+    "periodicity": 0.0,
+}
 """Weighted terms of the paper's simulated optimum (Results; they sum to 2.63 against 2.59)."""
 
 RELATIVE_TOLERANCE = 0.25
 """Share of a wanted value within which a feature is met (with the absolute floors below)."""
 
-ABSOLUTE_TOLERANCE = {"term": 0.1, "x_body_m": 0.25, "reflex": 1.0, "mean_height_m": 0.005,
-                      "mean_pitch_deg": 1.0, "duty": 0.03}
+ABSOLUTE_TOLERANCE = {
+    "term": 0.1,
+    "x_body_m": 0.25,
+    "reflex": 1.0,
+    "mean_height_m": 0.005,
+    "mean_pitch_deg": 1.0,
+    "duty": 0.03,
+}
 """Least tolerance per kind of feature, in its units (weighted term, m, %, m, deg, share)."""
 
 
@@ -49,8 +60,11 @@ class Target:
     weights: dict[str, float]  # feature -> weight in the error (default 1)
 
     def tolerance(self, feature: str) -> float:
-        kind = feature.split("_", 1)[0] if feature.startswith(("term_", "reflex_", "duty_")) \
+        kind = (
+            feature.split("_", 1)[0]
+            if feature.startswith(("term_", "reflex_", "duty_"))
             else feature
+        )
         return max(RELATIVE_TOLERANCE * abs(self.wanted[feature]), ABSOLUTE_TOLERANCE[kind])
 
     def errors(self, achieved: dict[str, float]) -> dict[str, float]:
@@ -69,8 +83,9 @@ class Target:
         return float(sum(self.weights[f] * e for f, e in errors.items()) / total)
 
 
-def load_target(source: str, weights: dict[str, float] | None = None,
-                entrainment_s: float = 10.0) -> Target:
+def load_target(
+    source: str, weights: dict[str, float] | None = None, entrainment_s: float = 10.0
+) -> Target:
     """The target ``paper`` or that of a run directory (its trace features measured after
     ``entrainment_s`` unless its result.json records its own); :class:`ValueError` with one
     line that names the file when it cannot be used."""
@@ -81,13 +96,16 @@ def load_target(source: str, weights: dict[str, float] | None = None,
     weights = dict(weights or {})
     unknown = sorted(set(weights) - set(wanted))
     if unknown:
-        raise ValueError(f"weights name features the target lacks: {', '.join(unknown)}; "
-                         f"target features: {', '.join(wanted)}")
+        raise ValueError(
+            f"weights name features the target lacks: {', '.join(unknown)}; "
+            f"target features: {', '.join(wanted)}"
+        )
     return Target(source, wanted, {f: float(weights.get(f, 1.0)) for f in wanted})
 
 
-def achieved_features(result: RolloutResult, trace: Trace | None, entrainment_s: float
-                      ) -> dict[str, float]:
+def achieved_features(
+    result: RolloutResult, trace: Trace | None, entrainment_s: float
+) -> dict[str, float]:
     """Every feature a target may want, measured on one rollout."""
     features = {f"term_{k}": v for k, v in result.terms.items()}
     features["x_body_m"] = result.x_body_m
@@ -135,8 +153,9 @@ def _recorded(run_dir: Path, entrainment_s: float) -> dict[str, float]:
         except Exception as error:  # pandas raises many kinds for a damaged file
             raise ValueError(f"{trace_file}: not a readable trace ({error})") from None
         extra = result.get("extra") if isinstance(result.get("extra"), dict) else {}
-        wanted.update(trace_features(trace.window(float(extra.get("entrainment_s",
-                                                                   entrainment_s)))))
+        wanted.update(
+            trace_features(trace.window(float(extra.get("entrainment_s", entrainment_s))))
+        )
     bad = [k for k, v in wanted.items() if not isinstance(v, int | float) or not math.isfinite(v)]
     if bad:
         raise ValueError(f"{result_file}: no finite value for {', '.join(bad)}")

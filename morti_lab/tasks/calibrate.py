@@ -104,23 +104,29 @@ class Calibration(Campaign):
         (self.run_dir / RESULT_FILE).write_text(json.dumps(json_safe(report), indent=2) + "\n")
         robot_file = self.run_dir / ROBOT_FILE
         robot_file.parent.mkdir(parents=True, exist_ok=True)
-        header = (f"# Morti calibrated against target {target.source} "
-                  f"(error {report['replayed_error']:.4g}); see {RESULT_FILE}\n")
+        header = (
+            f"# Morti calibrated against target {target.source} "
+            f"(error {report['replayed_error']:.4g}); see {RESULT_FILE}\n"
+        )
         robot_file.write_text(header + yaml.safe_dump(run["robot"], sort_keys=False))
         for line in report_lines(report):
             print(line)
-        print(f"robot config: {robot_file}; use it with: morti-lab "
-              f"hydra.searchpath=[file://{(self.run_dir / 'conf').resolve()}] robot=calibrated")
+        print(
+            f"robot config: {robot_file}; use it with: morti-lab "
+            f"hydra.searchpath=[file://{(self.run_dir / 'conf').resolve()}] robot=calibrated"
+        )
 
 
-def evaluate(cfg: dict[str, Any], params: dict[str, float], seed: int,
-             run_dir: Any = None) -> RolloutResult:
+def evaluate(
+    cfg: dict[str, Any], params: dict[str, float], seed: int, run_dir: Any = None
+) -> RolloutResult:
     """One calibration rollout of the free values ``params`` (the executor's evaluator)."""
     return calibration_rollout(cfg, params, seed)[0]
 
 
-def calibration_rollout(cfg: dict[str, Any], params: dict[str, float], seed: int
-                        ) -> tuple[RolloutResult, Trace | None, dict[str, Any]]:
+def calibration_rollout(
+    cfg: dict[str, Any], params: dict[str, float], seed: int
+) -> tuple[RolloutResult, Trace | None, dict[str, Any]]:
     """The result (``cost`` = the target error, or the failure penalty when the rollout fails
     or lacks a feature), its trace and the run config with the free values applied."""
     calibration = CalibrationConfig.from_config(cfg.get("calibration"))
@@ -141,8 +147,16 @@ def calibration_rollout(cfg: dict[str, Any], params: dict[str, float], seed: int
     error = target.error(achieved)
     if not math.isfinite(error):
         missing = ", ".join(f for f, e in errors.items() if not math.isfinite(e))
-        return replace(result, cost=penalty, failed=True,
-                       failure_reason=f"the rollout has no finite {missing}"), trace, run
+        return (
+            replace(
+                result,
+                cost=penalty,
+                failed=True,
+                failure_reason=f"the rollout has no finite {missing}",
+            ),
+            trace,
+            run,
+        )
     return replace(result, cost=error, extra={**result.extra, "target_errors": errors}), trace, run
 
 
@@ -158,9 +172,14 @@ def target_of(task: dict[str, Any]) -> Target:
     return _TARGETS[key]
 
 
-def calibration_report(target: Target, result: RolloutResult, trace: Trace | None,
-                       run: dict[str, Any], start: dict[str, Any], point: dict[str, float]
-                       ) -> dict[str, Any]:
+def calibration_report(
+    target: Target,
+    result: RolloutResult,
+    trace: Trace | None,
+    run: dict[str, Any],
+    start: dict[str, Any],
+    point: dict[str, float],
+) -> dict[str, Any]:
     """calibration.json's content: each target feature, the fitted and absorbing values."""
     achieved = achieved_features(result, trace, float(start["task"]["entrainment_s"]))
     errors = target.errors(achieved)
@@ -180,8 +199,10 @@ def calibration_report(target: Target, result: RolloutResult, trace: Trace | Non
             }
             for feature, wanted in target.wanted.items()
         },
-        "fitted": {key: {"value": float(value_at(run, key)), "was": float(value_at(start, key))}
-                   for key in changed},
+        "fitted": {
+            key: {"value": float(value_at(run, key)), "was": float(value_at(start, key))}
+            for key in changed
+        },
         "best_params": point,
     }
 
@@ -189,12 +210,16 @@ def calibration_report(target: Target, result: RolloutResult, trace: Trace | Non
 def report_lines(report: dict[str, Any]) -> list[str]:
     """A short human summary of calibration.json."""
     met = sum(f["met"] for f in report["features"].values())
-    lines = [f"calibration against {report['target']}: error {report['replayed_error']:.4g}, "
-             f"{met} of {len(report['features'])} target features met"]
+    lines = [
+        f"calibration against {report['target']}: error {report['replayed_error']:.4g}, "
+        f"{met} of {len(report['features'])} target features met"
+    ]
     for name, f in report["features"].items():
         achieved = "n/a" if f["achieved"] is None else f"{f['achieved']:.4g}"
-        lines.append(f"  {name}: {achieved} (wanted {f['wanted']:.4g} ± {f['tolerance']:.3g})"
-                     f"{'' if f['met'] else '  NOT MET'}")
+        lines.append(
+            f"  {name}: {achieved} (wanted {f['wanted']:.4g} ± {f['tolerance']:.3g})"
+            f"{'' if f['met'] else '  NOT MET'}"
+        )
     for key, fitted in report["fitted"].items():
         lines.append(f"  {key} = {fitted['value']:.6g} (was {fitted['was']:.6g})")
     return lines
