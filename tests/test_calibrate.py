@@ -302,3 +302,30 @@ def test_calibration_recovers_a_parameter_from_a_synthetic_target(tmp_path):
     assert done.returncode == 0, done.stderr
     replayed = json.loads((replay / "result.json").read_text())
     assert replayed["x_body_m"] == pytest.approx(report["features"]["x_body_m"]["achieved"])
+
+
+@pytest.mark.slow
+def test_a_stopped_calibration_resumes_to_its_budget(tmp_path):
+    run_dir = tmp_path / "calibration"
+    short = ["task.entrainment_s=1", "task.evaluation_s=1", "executor=serial"]
+    done = morti_lab(
+        tmp_path,
+        "task=calibrate",
+        *short,
+        "task.rollouts=4",
+        "task.initial_random=2",
+        f"hydra.run.dir={run_dir}",
+    )
+    assert done.returncode == 0, done.stderr
+    journal = run_dir / "rollouts.csv"
+    lines = journal.read_text().splitlines(keepends=True)
+    first_two = lines[:3]  # the header and two rows, as if stopped after the second rollout
+    journal.write_text("".join(first_two))
+    (run_dir / "calibration.json").unlink()
+    done = morti_lab(tmp_path, "task=calibrate", f"task.resume={run_dir}")
+    assert done.returncode == 0, done.stderr
+    rows = journal.read_text().splitlines()
+    assert len(rows) == 5 and rows[:3] == [line.rstrip("\n") for line in first_two]
+    report = json.loads((run_dir / "calibration.json").read_text())
+    assert report["n_rollouts"] == 4 and report["resumed_rows"] == 2
+    assert "robot.leg.femur_angle" in rows[0]

@@ -78,7 +78,8 @@ def table_rows(results: dict[str, RolloutResult]) -> list[tuple[str, list[float 
     rows: list[tuple[str, list[float | str]]] = [("cost", [r.cost for r in ordered])]
     rows += [(f"term {k}", [r.terms.get(k, math.nan) for r in ordered]) for k in terms]
     rows += [
-        ("distance m", [r.distance_m for r in ordered]),
+        ("distance m (in the window)", [r.distance_m for r in ordered]),
+        ("x_body m (S19, from the start)", [r.x_body_m for r in ordered]),
         ("speed m/s", [r.extra.get("speed_m_s", math.nan) for r in ordered]),
         ("fell at s", [r.fell_at_s if r.fell_at_s is not None else "no" for r in ordered]),
     ]
