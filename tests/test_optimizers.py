@@ -126,6 +126,19 @@ def test_skopt_refits_hyperparameters_only_every_k_updates():
     assert optimizer._opt.models[-1].optimizer == "fmin_l_bfgs_b"
 
 
+def test_skopt_models_log1p_of_the_cost_when_asked():
+    plain, logged = make("skopt_gp", initial=3), make("skopt_gp", initial=3,
+                                                      cost_transform="log1p")
+    points = plain.ask(3)
+    costs = [0.0, 2.5, 100.0]
+    plain.tell(points, costs)
+    logged.tell(points, costs)
+    assert plain._opt.yi == costs
+    assert logged._opt.yi == pytest.approx([math.log1p(c) for c in costs])
+    with pytest.raises(ConfigError, match="optimizer.cost_transform"):
+        make("skopt_gp", cost_transform="log")
+
+
 def test_gp_without_torch_is_a_one_line_error():
     pytest.importorskip("optuna")
     try:

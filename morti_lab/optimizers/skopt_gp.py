@@ -36,6 +36,7 @@ class SkoptGpOptions:
     noise: str | float = "gaussian"  # GP noise: gaussian (learnt) or a fixed variance
     gp_restarts: int = 2  # extra random starts of the GP hyperparameter fit (gp_minimize: 2)
     hyperparameter_refit_every: int = 1  # fit kernel hyperparameters every k-th model update
+    cost_transform: str = "none"  # what the GP models: the cost (none) or log(1 + cost) (log1p)
 
     def __post_init__(self) -> None:
         check_choice(self, "acq_func", ("gp_hedge", "LCB", "EI", "PI"))
@@ -46,6 +47,7 @@ class SkoptGpOptions:
         check_range(self, "kappa", 0.0)
         check_range(self, "gp_restarts", 0)
         check_range(self, "hyperparameter_refit_every", 1)
+        check_choice(self, "cost_transform", ("none", "log1p"))
         if isinstance(self.noise, str):
             check_choice(self, "noise", ("gaussian",))
         else:
@@ -141,6 +143,8 @@ class SkoptGp(Optimizer):
         fit = not self._pending
         if fit:
             self._prepare_fit(self._opt, len(values))
+        if self.options.cost_transform == "log1p":
+            costs = [float(np.log1p(max(c, 0.0))) for c in costs]
         self._opt.tell(values, costs, fit=fit)
         if fit:
             self._after_fit(self._opt)
