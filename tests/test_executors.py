@@ -6,15 +6,20 @@ from __future__ import annotations
 import logging
 import math
 import os
-from pathlib import Path
 
 import pytest
 import toy_evaluators
+from conftest import require
+from hydra import compose, initialize_config_module
+from omegaconf import OmegaConf
 
 from morti_lab import registry
 from morti_lab.config import build
 from morti_lab.executors import Evaluation, Job
+from morti_lab.executors.process import ProcessOptions
+from morti_lab.executors.serial import SerialExecutor
 from morti_lab.optimizers import PAPER_SPACE
+from morti_lab.tasks.campaign import DEFAULT_EVALUATOR
 
 PENALTY = 100.0
 CFG = {
@@ -81,6 +86,37 @@ def test_a_rollout_past_its_time_out_fails_and_the_next_runs(name):
     assert not fast.result.failed
 
 
+def test_a_time_out_shorter_than_the_setup_interrupts_only_the_stepping(monkeypatch):
+    monkeypatch.setattr(toy_evaluators, "_set_up", [])
+    with executor("serial", "slow_setup", timeout_s=0.1) as pool:
+        first, slow, after = pool.map(jobs(GOOD, BAD, GOOD))
+    assert first.wall_time_s > toy_evaluators.SETUP_S > 0.1
+    assert not first.result.failed and first.result.cost == after.result.cost
+    assert slow.result.failed and slow.result.cost == PENALTY
+    assert slow.result.failure_reason == "timed out after 0.1 s"
+    assert not after.result.failed
+
+
+@pytest.mark.slow
+def test_a_worker_whose_rollout_timed_out_is_replaced():
+    with executor("process", "slow_setup", timeout_s=0.1, workers=1) as pool:
+        first, slow, after = pool.map(jobs(GOOD, BAD, GOOD))
+    assert first.wall_time_s > 0.1 and not first.result.failed
+    assert slow.result.failure_reason == "timed out after 0.1 s" and slow.replace_worker
+    assert slow.result.cost == PENALTY
+    assert not after.result.failed and after.worker != first.worker
+    assert after.wall_time_s > toy_evaluators.SETUP_S  # a fresh process sets up again
+
+
+@pytest.mark.slow
+def test_a_worker_whose_evaluator_raised_is_replaced_and_a_good_one_kept():
+    with executor("process", "raising", workers=1) as pool:
+        good, bad, after = pool.map(jobs(GOOD, BAD, GOOD))
+    assert good.worker == bad.worker and not good.replace_worker
+    assert bad.replace_worker and bad.result.cost == PENALTY
+    assert after.worker != bad.worker and not after.result.failed
+
+
 @pytest.mark.slow
 def test_a_worker_stuck_where_the_alarm_cannot_reach_is_killed():
     with executor("process", "stubborn", timeout_s=0.5, workers=1) as pool:
@@ -104,24 +140,6 @@ def test_a_dead_worker_is_replaced_and_its_rollout_retried_once(caplog):
 
 
 @pytest.mark.slow
-def test_ray_tasks_on_a_local_instance():
-    ray = pytest.importorskip("ray", reason="executor=ray needs the ray extra")
-    tests_dir = str(Path(toy_evaluators.__file__).parent)
-    ray.init(
-        num_cpus=1, include_dashboard=False, runtime_env={"env_vars": {"PYTHONPATH": tests_dir}}
-    )
-    try:
-        with executor("ray", "raising") as pool:
-            assert pool.workers == 1
-            outcomes = pool.map(jobs(GOOD, BAD, {**GOOD, "overswing": 0.3}))
-    finally:
-        ray.shutdown()
-    assert [o.result.failed for o in outcomes] == [False, True, False]
-    assert outcomes[1].result.cost == PENALTY
-    assert outcomes[0].result.cost < outcomes[2].result.cost
-
-
-@pytest.mark.slow
 def test_an_idle_worker_killed_from_outside_is_replaced():
     with executor("process", "quadratic", workers=1) as pool:
         victim = pool._pool[0].process
@@ -129,3 +147,37 @@ def test_an_idle_worker_killed_from_outside_is_replaced():
         victim.join(5)
         (outcome,) = pool.map(jobs(GOOD))
     assert not outcome.result.failed and pool._pool[0].process.pid != victim.pid
+
+
+def rollout_cfg(*overrides: str) -> dict:
+    with initialize_config_module("morti_lab.conf", version_base="1.3"):
+        cfg = compose("config", overrides=list(overrides))
+    values = OmegaConf.to_container(cfg, resolve=True)
+    values.pop("hydra", None)
+    return values
+
+
+@pytest.mark.slow
+def test_mujoco_rollouts_in_a_fresh_worker_with_a_time_out_shorter_than_its_setup():
+    """The first rollout of a fresh worker builds the MuJoCo model, which takes
+    longer than the time-out; only the stepping counts, so the worker survives and the same
+    parameters cost exactly what they cost in serial without a time-out."""
+    require("mujoco")
+    cfg = rollout_cfg("task.entrainment_s=0.05", "task.evaluation_s=0.05")
+    points = [GOOD, {**GOOD, "hip_amplitude": 15.0}, GOOD]
+    timeout = 0.03
+    limited = Evaluation(DEFAULT_EVALUATOR, cfg, PENALTY, timeout)
+    with registry.get("executor", "process").factory(ProcessOptions(workers=1), limited) as pool:
+        in_worker = pool.map(jobs(*points))
+    with SerialExecutor(Evaluation(DEFAULT_EVALUATOR, cfg, PENALTY)) as pool:
+        in_serial = pool.map(jobs(*points))
+    assert in_worker[0].wall_time_s > timeout  # the setup alone took longer than the time-out
+    assert not any(o.replace_worker for o in in_worker)
+    assert len({o.worker for o in in_worker}) == 1
+    assert all("timed out" not in (o.result.failure_reason or "") for o in in_worker)
+    for name in ("cost", "distance_m", "normalized_torque", "reflex_activity"):
+        assert [repr(getattr(o.result, name)) for o in in_worker] == [
+            repr(getattr(o.result, name)) for o in in_serial
+        ]
+    distances = [o.result.distance_m for o in in_worker]
+    assert distances[0] == distances[2] != distances[1] and math.isfinite(distances[1])

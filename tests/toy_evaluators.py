@@ -15,11 +15,15 @@ import time
 from pathlib import Path
 from typing import Any
 
+from morti_lab.executors import stepping, times_stepping_only
 from morti_lab.optimizers.benchmark_functions import shifted_sphere
 from morti_lab.optimizers.space import SearchSpace
 from morti_lab.results.rollout_result import RolloutResult
 
 BAD_HIP_OFFSET = 3.0
+SETUP_S = 0.4
+"""How long :func:`slow_setup`'s first call in a process takes outside its stepping."""
+_set_up: list[int] = []
 
 
 def quadratic(
@@ -92,3 +96,18 @@ def stubborn(
         signal.signal(signal.SIGALRM, signal.SIG_IGN)
         time.sleep(600)
     return quadratic(cfg, params, seed, run_dir)
+
+
+@times_stepping_only
+def slow_setup(
+    cfg: dict[str, Any], params: dict[str, float], seed: int, run_dir: Path | None = None
+) -> RolloutResult:
+    """Spends ``SETUP_S`` in its first call in a process before stepping (as the rollout's
+    ``import mujoco`` and model build do); its stepping hangs for the bad points."""
+    if os.getpid() not in _set_up:
+        time.sleep(SETUP_S)
+        _set_up.append(os.getpid())
+    with stepping():
+        if params["hip_offset"] > BAD_HIP_OFFSET:
+            time.sleep(600)
+        return quadratic(cfg, params, seed, run_dir)

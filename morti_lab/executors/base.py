@@ -3,7 +3,9 @@
 A plugin factory is ``factory(options, evaluation: Evaluation) -> Executor``. ``submit(job)``
 queues a rollout, ``next_done()`` blocks until one finishes and returns its :class:`Outcome`;
 at most ``workers`` run at once. Every job ends in exactly one outcome: an exception, a
-non-finite cost or a time-out inside the rollout gives a failed result with the penalty.
+non-finite cost or a time-out inside the rollout gives a failed result with the penalty. An
+outcome whose rollout timed out or whose evaluator raised says ``replace_worker``: the process
+may hold half-built state, and executors with worker processes start a fresh one.
 """
 
 from __future__ import annotations
@@ -11,15 +13,14 @@ from __future__ import annotations
 import importlib
 import math
 import os
-import signal
 import socket
-import threading
 import time
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, replace
 from typing import Any
 
+from morti_lab.executors.timeout import RolloutTimeout, stepping_only, time_limit
 from morti_lab.results.rollout_result import RolloutResult
 
 Evaluator = Callable[..., RolloutResult]
@@ -54,11 +55,7 @@ class Outcome:
     result: RolloutResult
     worker: str
     wall_time_s: float
-
-
-class RolloutTimeout(BaseException):
-    """Raised inside a rollout when it runs past its time-out (not an ``Exception``, so an
-    evaluator's own error handling does not swallow it)."""
+    replace_worker: bool = False  # the rollout timed out or its evaluator raised
 
 
 def load_evaluator(path: str) -> Evaluator:
@@ -107,11 +104,13 @@ def failed_result(
 def run_job(evaluation: Evaluation, job: Job) -> Outcome:
     """Run one rollout in this process; never raises for a rollout failure."""
     start = time.perf_counter()
+    broken = True
     try:
         evaluate = _EVALUATORS.get(evaluation.evaluator) or load_evaluator(evaluation.evaluator)
         _EVALUATORS[evaluation.evaluator] = evaluate
-        with _time_limit(evaluation.timeout_s):
+        with time_limit(evaluation.timeout_s, whole_call=not stepping_only(evaluate)):
             result = evaluate(evaluation.cfg, dict(job.params), job.seed)
+        broken = False
         result = _checked(result, job, evaluation.failure_penalty, time.perf_counter() - start)
     except RolloutTimeout:
         reason = f"timed out after {evaluation.timeout_s:g} s"
@@ -123,7 +122,7 @@ def run_job(evaluation: Evaluation, job: Job) -> Outcome:
         result = failed_result(
             job.params, evaluation.failure_penalty, reason, time.perf_counter() - start
         )
-    return Outcome(job, result, worker_name(), time.perf_counter() - start)
+    return Outcome(job, result, worker_name(), time.perf_counter() - start, broken)
 
 
 def _checked(result: Any, job: Job, penalty: float, wall_time_s: float) -> RolloutResult:
@@ -134,31 +133,6 @@ def _checked(result: Any, job: Job, penalty: float, wall_time_s: float) -> Rollo
         reason = result.failure_reason or f"non-finite cost {result.cost!r}"
         return replace(result, cost=penalty, failed=True, failure_reason=reason)
     return result
-
-
-class _time_limit:
-    """SIGALRM-based limit in the main thread of a POSIX process; elsewhere no limit."""
-
-    def __init__(self, seconds: float | None) -> None:
-        usable = (
-            hasattr(signal, "setitimer") and threading.current_thread() is threading.main_thread()
-        )
-        self.seconds = seconds if usable else None
-        self.previous: Any = None
-
-    def __enter__(self) -> None:
-        if self.seconds:
-            self.previous = signal.signal(signal.SIGALRM, self._expired)
-            signal.setitimer(signal.ITIMER_REAL, self.seconds)
-
-    def __exit__(self, *exc: object) -> None:
-        if self.seconds:
-            signal.setitimer(signal.ITIMER_REAL, 0)
-            signal.signal(signal.SIGALRM, self.previous)
-
-    @staticmethod
-    def _expired(signum: int, frame: Any) -> None:
-        raise RolloutTimeout
 
 
 class Executor(ABC):

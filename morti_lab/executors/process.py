@@ -3,7 +3,8 @@
 Workers are started with ``spawn`` (or ``forkserver``) and live for the whole campaign, so the
 rollout's per-process caches (the built simulator) are reused. A worker that dies mid-rollout
 (``os._exit``, a segfault) is replaced and its job retried once, then recorded as failed; one
-that overruns the time-out by ``HARD_TIMEOUT_GRACE_S`` (stuck in C code) is killed and replaced.
+that overruns the time-out by ``HARD_TIMEOUT_GRACE_S`` (stuck in C code) is killed and replaced,
+and so is one whose rollout timed out or whose evaluator raised (it may hold half-built state).
 """
 
 from __future__ import annotations
@@ -141,6 +142,9 @@ class ProcessExecutor(Executor):
                 return
             self._done.append(outcome)
             worker.job = None
+            if outcome.replace_worker:
+                log.info("job %d left its worker unusable; starting another", outcome.job.key)
+                self._replace(worker)
             return
         limit = self.evaluation.timeout_s
         if limit is not None and time.monotonic() - worker.started > limit + HARD_TIMEOUT_GRACE_S:

@@ -1,9 +1,11 @@
 """``executor=ray``: rollouts as Ray tasks, on a local Ray instance or a cluster (``address``).
 
 Ray is an optional extra (``pip install 'morti-lab[ray]'``), imported when the executor is
-built. A task whose worker process dies is retried once by Ray (``max_retries=1``), then
-recorded as failed; a task that overruns its time-out is cancelled. Every node needs
-morti-lab (and the evaluator's module) installed.
+built. Rollouts run in ``workers`` Ray actors that live for the campaign (each keeps its built
+simulator), like the process executor's workers: an actor that dies is replaced and its job
+retried once, then recorded as failed; one that overruns the time-out by
+``HARD_TIMEOUT_GRACE_S``, or whose rollout timed out or raised outside the rollout, is killed
+and replaced. Every node needs morti-lab (and the evaluator's module) installed.
 """
 
 from __future__ import annotations
@@ -11,7 +13,7 @@ from __future__ import annotations
 import logging
 import time
 from collections import deque
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 from morti_lab import registry
@@ -36,8 +38,28 @@ class RayOptions:
             raise RangeError("cpus_per_rollout", self.cpus_per_rollout, "must be > 0")
 
 
+class _RolloutWorker:
+    """A Ray actor that runs one rollout at a time and keeps its process's caches."""
+
+    def run(self, evaluation: Evaluation, job: Job) -> Outcome:
+        return run_job(evaluation, job)
+
+
+@dataclass
+class _Slot:
+    actor: Any
+    ready: Any  # the actor's ``__ray_ready__`` call: done once its process is up
+    ref: Any = None
+    job: Job | None = None
+    started: float = 0.0
+
+
 class RayExecutor(Executor):
-    """Keeps at most ``workers`` Ray tasks in flight; the rest wait in a local queue."""
+    """``workers`` Ray actors, one rollout each at a time; the rest wait in a local queue.
+
+    Ray's own warnings go to the ``ray`` logger (the campaign's log), not to the terminal, and
+    worker output is not forwarded to the driver; Ray's session directory keeps its raw logs.
+    """
 
     def __init__(self, options: RayOptions, evaluation: Evaluation) -> None:
         try:
@@ -49,18 +71,22 @@ class RayExecutor(Executor):
         self._owns_ray = not ray.is_initialized()
         if self._owns_ray:
             local = {"num_cpus": options.workers} if options.address is None else {}
-            ray.init(
+            context = ray.init(
                 address=options.address,
                 include_dashboard=False,
                 logging_level=logging.WARNING,
+                log_to_driver=False,
                 **local,
             )
+            log.info("Ray's own logs: %s", _session_logs(context))
         cpus = ray.cluster_resources().get("CPU", 1.0)
         self.workers = options.workers or max(1, int(cpus // options.cpus_per_rollout))
-        self._remote = ray.remote(num_cpus=options.cpus_per_rollout, max_retries=1)(run_job)
+        self._actor_class = ray.remote(num_cpus=options.cpus_per_rollout, max_restarts=0)(
+            _RolloutWorker
+        )
         self._evaluation_ref = ray.put(evaluation)
         self._queue: deque[Job] = deque()
-        self._running: dict[Any, tuple[Job, float]] = {}
+        self._slots = [self._new_slot() for _ in range(self.workers)]
 
     def submit(self, job: Job) -> None:
         self._queue.append(job)
@@ -68,60 +94,107 @@ class RayExecutor(Executor):
 
     @property
     def pending(self) -> int:
-        return len(self._queue) + len(self._running)
+        return len(self._queue) + sum(slot.job is not None for slot in self._slots)
 
     def _dispatch(self) -> None:
-        while self._queue and len(self._running) < self.workers:
-            job = self._queue.popleft()
-            self._running[self._remote.remote(self._evaluation_ref, job)] = (job, time.monotonic())
+        for slot in self._slots:
+            if not self._queue:
+                return
+            if slot.job is None:
+                slot.job = self._queue.popleft()
+                slot.ref = slot.actor.run.remote(self._evaluation_ref, slot.job)
+                slot.started = time.monotonic()
 
     def next_done(self) -> Outcome:
         if not self.pending:
             raise RuntimeError("next_done() with no job submitted")
         while True:
             self._dispatch()
-            ready, _ = self._ray.wait(list(self._running), num_returns=1, timeout=self._wait_s())
-            if ready:
-                return self._collect(ready[0])
-            overrun = self._overrun()
-            if overrun is not None:
-                return overrun
+            busy = {slot.ref: slot for slot in self._slots if slot.job is not None}
+            ready, _ = self._ray.wait(list(busy), num_returns=1, timeout=self._wait_s())
+            outcome = self._collect(busy[ready[0]]) if ready else self._overrun()
+            if outcome is not None:
+                return outcome
 
     def _wait_s(self) -> float | None:
         if self.evaluation.timeout_s is None:
             return None
         limit = self.evaluation.timeout_s + HARD_TIMEOUT_GRACE_S
-        first = min(started for _, started in self._running.values())
+        first = min(slot.started for slot in self._slots if slot.job is not None)
         return max(0.0, first + limit - time.monotonic())
 
-    def _collect(self, ref: Any) -> Outcome:
-        job, started = self._running.pop(ref)
+    def _collect(self, slot: _Slot) -> Outcome | None:
+        """The slot's outcome; ``None`` when its actor died and the job was queued again."""
+        job, started = slot.job, slot.started
         try:
-            return self._ray.get(ref)
+            outcome: Outcome = self._ray.get(slot.ref)
+        except self._ray.exceptions.RayActorError as error:
+            self._replace(slot)
+            if job.attempt == 0:
+                log.warning("Ray worker died in job %d; retrying it once", job.key)
+                self._queue.appendleft(replace(job, attempt=1))
+                return None
+            reason = f"Ray worker died twice ({type(error).__name__})"
         except self._ray.exceptions.RayError as error:
-            reason = f"Ray task failed after one retry: {type(error).__name__}"
-            log.warning("job %d: %s", job.key, reason)
-            result = failed_result(job.params, self.evaluation.failure_penalty, reason, 0.0)
-            return Outcome(job, result, "lost", time.monotonic() - started)
+            self._replace(slot)
+            reason = f"Ray task failed: {type(error).__name__}"
+        else:
+            if outcome.replace_worker:
+                log.info("job %d left its Ray worker unusable; starting another", job.key)
+                self._replace(slot)
+            else:
+                slot.job = slot.ref = None
+            return outcome
+        log.warning("job %d: %s", job.key, reason)
+        return self._failed(job, reason, started)
 
     def _overrun(self) -> Outcome | None:
+        """A failed outcome for a job past its time-out and grace; the clock of a job starts
+        once its actor's process is up (starting one on a busy cluster can take a while)."""
         limit = self.evaluation.timeout_s + HARD_TIMEOUT_GRACE_S
-        for ref, (job, started) in list(self._running.items()):
-            if time.monotonic() - started > limit:
-                self._ray.cancel(ref, force=True)
-                del self._running[ref]
-                reason = f"timed out after {self.evaluation.timeout_s:g} s (task cancelled)"
-                result = failed_result(job.params, self.evaluation.failure_penalty, reason, 0.0)
-                return Outcome(job, result, "lost", time.monotonic() - started)
+        for slot in self._slots:
+            if slot.job is None:
+                continue
+            if slot.ready is not None:
+                if not self._ray.wait([slot.ready], timeout=0)[0]:
+                    slot.started = time.monotonic()
+                    continue
+                slot.ready = None
+            if time.monotonic() - slot.started > limit:
+                job, started = slot.job, slot.started
+                log.warning("job %d overran its time-out; killing its Ray worker", job.key)
+                self._replace(slot)
+                reason = f"timed out after {self.evaluation.timeout_s:g} s (worker killed)"
+                return self._failed(job, reason, started)
         return None
 
+    def _failed(self, job: Job, reason: str, started: float) -> Outcome:
+        result = failed_result(job.params, self.evaluation.failure_penalty, reason, 0.0)
+        return Outcome(job, result, "lost", time.monotonic() - started)
+
+    def _new_slot(self) -> _Slot:
+        actor = self._actor_class.remote()
+        return _Slot(actor, actor.__ray_ready__.remote())
+
+    def _replace(self, slot: _Slot) -> None:
+        self._ray.kill(slot.actor, no_restart=True)
+        fresh = self._new_slot()
+        slot.actor, slot.ready, slot.ref, slot.job = fresh.actor, fresh.ready, None, None
+
     def close(self) -> None:
-        for ref in self._running:
-            self._ray.cancel(ref, force=True)
-        self._running.clear()
+        for slot in self._slots:
+            self._ray.kill(slot.actor, no_restart=True)
+        self._slots.clear()
         self._queue.clear()
         if self._owns_ray:
             self._ray.shutdown()
+
+
+def _session_logs(context: Any) -> str:
+    """Where the Ray session ``ray.init`` returned writes the raylet's and workers' logs."""
+    info = getattr(context, "address_info", None) or {}
+    session = info.get("session_dir") if isinstance(info, dict) else None
+    return f"{session}/logs" if session else "the Ray session directory"
 
 
 @registry.register("executor", "ray", schema=RayOptions)

@@ -18,6 +18,7 @@ from morti_lab import registry
 from morti_lab.config import build, check_range, to_container
 from morti_lab.costs import evaluate_cost, rollout_metrics
 from morti_lab.cpg.params import CpgParams
+from morti_lab.executors.timeout import stepping, times_stepping_only
 from morti_lab.results.recorder import Recorder
 from morti_lab.results.rollout_result import RolloutResult
 from morti_lab.results.trace import REFLEXES, Trace
@@ -146,16 +147,17 @@ def simulate(setup: RolloutSetup, controller: Any, seed: int, frequency: float
     controller.reset(seed, initial_phases(setup))
     step, record, observers = backend.step, recorder.record, tuple(setup.observers)
     diverged = False
-    for _ in range(setup.ticks):
-        obs = step(controller(obs))
-        if obs.diverged:
-            diverged = True
-            break
-        record(obs, controller)
-        for observe in observers:
-            observe()
-        if stop_at_fall and (obs.body_z < min_height or abs(obs.body_pitch) > max_pitch):
-            break
+    with stepping():  # the only place a rollout's time-out interrupts
+        for _ in range(setup.ticks):
+            obs = step(controller(obs))
+            if obs.diverged:
+                diverged = True
+                break
+            record(obs, controller)
+            for observe in observers:
+                observe()
+            if stop_at_fall and (obs.body_z < min_height or abs(obs.body_pitch) > max_pitch):
+                break
     meta = {
         "control_dt": backend.control_dt,
         "entrainment_s": setup.timing.entrainment_s,
@@ -177,6 +179,7 @@ def initial_phases(setup: RolloutSetup) -> list[float]:
     return [2.0 * math.pi * offset for offset in setup.spec.gait.phase_offsets]
 
 
+@times_stepping_only
 def evaluate(cfg: dict[str, Any], params: dict[str, float], seed: int,
              run_dir: Path | None = None) -> RolloutResult:
     """One rollout of the plain-dict config ``cfg`` with ``params`` overriding ``cfg["params"]``.
@@ -184,6 +187,7 @@ def evaluate(cfg: dict[str, Any], params: dict[str, float], seed: int,
     The durations come from ``cfg["task"]`` (``entrainment_s``, ``evaluation_s``) where the task
     has them, else 10 s + 10 s. Exceptions and diverging physics give a failed result with the
     failure penalty and ``failure_reason``. With ``run_dir``, result.json and trace.csv go there.
+    A campaign's rollout time-out covers the stepping loop only (not the cached setup).
     """
     start = time.perf_counter()
     setup = setup_for(cfg)

@@ -1,0 +1,31 @@
+"""Shared test helpers: optional dependencies skip locally and fail in CI."""
+
+from __future__ import annotations
+
+import importlib
+import os
+from types import ModuleType
+
+import pytest
+
+
+def in_ci() -> bool:
+    """Whether the suite runs in CI (``CI=true``, as CI services and ``.ci/run`` set it)."""
+    return os.environ.get("CI", "").lower() in ("1", "true", "yes")
+
+
+def missing(reason: str) -> None:
+    """Skip the calling test, or fail it in CI, where every required extra is installed."""
+    if in_ci():
+        pytest.fail(f"{reason} (CI=true: required extras must be installed)", pytrace=False)
+    pytest.skip(reason)
+
+
+def require(module: str, extra: str | None = None) -> ModuleType:
+    """``import module``; a test without it skips locally and fails in CI."""
+    try:
+        return importlib.import_module(module)
+    except ImportError as error:
+        hint = f" (pip install 'morti-lab[{extra}]')" if extra else ""
+        missing(f"{module} is not importable{hint}: {error}")
+        raise  # unreachable: missing() raises
