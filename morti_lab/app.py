@@ -16,7 +16,7 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
 from morti_lab import registry
-from morti_lab.cli_checks import ConfigError, preflight
+from morti_lab.cli_checks import ConfigError, preflight, resume_overrides
 from morti_lab.tasks.spec import validate_run
 
 CONFIG_MODULE = "morti_lab.conf"
@@ -46,6 +46,7 @@ def main() -> None:
         preflight(CONFIG_MODULE, args)
     except ConfigError as error:
         _exit_with(error)
+    sys.argv[1:] = [*args, *resume_overrides(args)]
     _hydra_entry()
 
 

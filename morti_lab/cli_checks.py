@@ -1,12 +1,16 @@
 """Composition-time checks of a command line, before Hydra creates any run directory.
 
 The overrides are composed with Hydra's compose API (a sweep is checked through each of its
-listed values) and the result validated by :func:`morti_lab.tasks.spec.validate_run`. Hydra's
+listed values) and the result validated by :func:`morti_lab.tasks.spec.validate_run`, then by
+the task's own ``preflight`` check where it registered one (a resumed campaign's files). Hydra's
 own composition errors are turned into the same one-line form: key, value, what is allowed.
 """
 
 from __future__ import annotations
 
+import os
+import time
+from pathlib import Path
 from typing import Any
 
 from hydra import compose, initialize_config_module
@@ -19,15 +23,30 @@ from omegaconf.errors import OmegaConfBaseException
 from morti_lab.config import ConfigError
 from morti_lab.registry import did_you_mean
 
-__all__ = ["ConfigError", "preflight"]
+__all__ = ["ConfigError", "preflight", "resume_overrides"]
 
 # Flags that stop Hydra before any job runs, or that take the next argument as their value.
 _INFO_FLAGS = {
-    "--help", "-h", "--hydra-help", "--version", "--info", "-i", "--shell-completion", "-sc",
+    "--help",
+    "-h",
+    "--hydra-help",
+    "--version",
+    "--info",
+    "-i",
+    "--shell-completion",
+    "-sc",
 }
-_FLAGS_WITH_VALUE = {"--config-path", "-cp", "--config-name", "-cn", "--config-dir", "-cd",
-                     "--experimental-rerun"}
+_FLAGS_WITH_VALUE = {
+    "--config-path",
+    "-cp",
+    "--config-name",
+    "-cn",
+    "--config-dir",
+    "-cd",
+    "--experimental-rerun",
+}
 _MAX_SWEEP_CHECKS = 64
+_OUTPUT_DIRS = ("hydra.run.dir", "hydra.sweep.dir")
 
 
 def preflight(config_module: str, argv: list[str]) -> None:
@@ -35,6 +54,9 @@ def preflight(config_module: str, argv: list[str]) -> None:
     overrides, skip = _overrides(argv)
     if skip:
         return
+    for key, value in _assignments(overrides).items():
+        if key in _OUTPUT_DIRS:
+            _check_creatable(key, value)
     parser = OverridesParser.create()
     try:
         parsed = parser.parse_overrides([o for o in overrides if not _is_hydra(o)])
@@ -43,6 +65,36 @@ def preflight(config_module: str, argv: list[str]) -> None:
     with initialize_config_module(config_module=config_module, version_base="1.3"):
         for variant in _variants(parsed):
             _check(variant)
+
+
+def resume_overrides(argv: list[str]) -> list[str]:
+    """Extra overrides for a resume whose ``hydra.run.dir`` is the campaign's own directory:
+    Hydra's files of the resuming command go to ``.hydra/resume-<time>/`` instead of
+    overwriting the ``.hydra/config.yaml`` the campaign started with."""
+    values = _assignments(_overrides(argv)[0])
+    resume, run_dir = values.get("task.resume"), values.get("hydra.run.dir")
+    if not resume or not run_dir or "hydra.output_subdir" in values:
+        return []
+    if Path(resume).resolve() != Path(run_dir).resolve():
+        return []
+    return [f"hydra.output_subdir=.hydra/resume-{time.strftime('%Y%m%d-%H%M%S')}"]
+
+
+def _assignments(overrides: list[str]) -> dict[str, str]:
+    """``key=value`` overrides as a mapping (the last one of a key wins)."""
+    pairs = (o.lstrip("+").split("=", 1) for o in overrides if "=" in o and o[0] != "~")
+    return {key: value for key, value in pairs}
+
+
+def _check_creatable(key: str, value: str) -> None:
+    """Raise :class:`ConfigError` unless the directory ``value`` (up to its first ``${``) is
+    there or can be made: its nearest existing ancestor is a writable directory."""
+    path = Path(value.split("${", 1)[0] or ".").absolute()
+    ancestor = next(p for p in (path, *path.parents) if p.exists())
+    if not ancestor.is_dir():
+        raise ConfigError(key, value, f"cannot be created: {ancestor} is not a directory")
+    if not os.access(ancestor, os.W_OK | os.X_OK):
+        raise ConfigError(key, value, f"cannot be created: {ancestor} is not writable")
 
 
 def _overrides(argv: list[str]) -> tuple[list[str], bool]:
@@ -100,7 +152,10 @@ def _check(overrides: list[str]) -> None:
         cfg = compose(config_name="config", overrides=overrides)
     except (HydraException, OmegaConfBaseException) as error:
         raise _explain(overrides, error) from None
-    validate_run(cfg)
+    spec = validate_run(cfg)
+    check = spec.task.plugin.extra.get("preflight")  # a task's checks of files it will use
+    if check is not None:
+        check(spec)
 
 
 def _explain(overrides: list[str], error: Exception) -> ConfigError:

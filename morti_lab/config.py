@@ -31,6 +31,22 @@ class ConfigError(ValueError):
         super().__init__(f"{key}={_show(value)}: {allowed}")
 
 
+class FileError(ConfigError):
+    """A file of a run directory that a run cannot use or write: ``path: line L, column C:
+    what is wrong``. A :class:`ConfigError`, so it ends the command the same way (one line,
+    exit status 2)."""
+
+    def __init__(
+        self, path: Any, problem: str, line: int | None = None, column: str | None = None
+    ) -> None:
+        where = "".join(
+            [f", line {line}" if line is not None else "", f", column {column}" if column else ""]
+        )
+        self.key, self.value, self.allowed = str(path), None, problem
+        self.path, self.line, self.column = path, line, column
+        ValueError.__init__(self, f"{path}{where}: {problem}")
+
+
 class RangeError(ValueError):
     """Raised by a schema's ``__post_init__`` for one field; :func:`build` adds the key path."""
 

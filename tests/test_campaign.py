@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -17,9 +18,17 @@ import yaml
 from hydra import compose, initialize_config_module
 
 from morti_lab.app import run_task
+from morti_lab.cli_checks import preflight
 from morti_lab.config import ConfigError
-from morti_lab.results.journal import read_rows
-from morti_lab.tasks.campaign import BEST_PARAMS_FILE, CONFIG_FILE, SUMMARY_FILE
+from morti_lab.executors.serial import SerialExecutor
+from morti_lab.results.journal import Journal, read_rows
+from morti_lab.tasks.campaign import (
+    BEST_PARAMS_FILE,
+    CONFIG_FILE,
+    OUTPUT_FILES,
+    SUMMARY_FILE,
+    check_writable,
+)
 from morti_lab.tasks.spec import validate_run
 
 TOY = toy_evaluators.__name__
@@ -248,3 +257,207 @@ def test_a_short_mujoco_campaign_and_the_replay_of_its_best_gait(tmp_path):
     assert json.loads((tmp_path / "replay" / "result.json").read_text())["cost"] == pytest.approx(
         best, rel=1e-9
     )
+
+
+def snapshot(run_dir: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(run_dir)): p.read_bytes() for p in run_dir.rglob("*") if p.is_file()}
+
+
+@pytest.fixture(scope="module")
+def finished(tmp_path_factory) -> Path:
+    """A finished six-rollout campaign (toy evaluator), copied by the tests that damage it."""
+    run_dir = tmp_path_factory.mktemp("finished")
+    campaign(run_dir, "optimizer=random", "task.rollouts=6", "task.initial_random=2")
+    (run_dir / ".hydra").mkdir()
+    shutil.copy(run_dir / CONFIG_FILE, run_dir / ".hydra" / "config.yaml")
+    return run_dir
+
+
+def stored(run_dir: Path) -> dict:
+    return yaml.safe_load((run_dir / CONFIG_FILE).read_text())
+
+
+def truncate_config(run_dir: Path) -> None:
+    text = (run_dir / CONFIG_FILE).read_text()
+    (run_dir / CONFIG_FILE).write_text(text[: text.index("\nparams:")])
+
+
+def set_cell(path: Path, line: int, column: str, value: str) -> None:
+    lines = [line.split(",") for line in path.read_text().splitlines()]
+    lines[line - 1][lines[0].index(column)] = value
+    path.write_text("".join(",".join(cells) + "\n" for cells in lines))
+
+
+def lower_budget(run_dir: Path) -> None:
+    values = stored(run_dir)
+    values["task"]["rollouts"] = 4
+    (run_dir / CONFIG_FILE).write_text(yaml.safe_dump(values, sort_keys=False))
+
+
+DAMAGES = {
+    "non-numeric cost": (
+        lambda d: set_cell(d / "rollouts.csv", 3, "cost", "abc"),
+        r"rollouts.csv, line 3, column cost: 'abc' is not a number",
+    ),
+    "empty journal": (
+        lambda d: (d / "rollouts.csv").write_text(""),
+        r"rollouts.csv: is empty",
+    ),
+    "empty config": (lambda d: (d / CONFIG_FILE).write_text(""), rf"{CONFIG_FILE}: is empty"),
+    "scalar config": (
+        lambda d: (d / CONFIG_FILE).write_text("42\n"),
+        rf"{CONFIG_FILE}: is not a config mapping \(it holds 42\)",
+    ),
+    "bad YAML": (
+        lambda d: (d / CONFIG_FILE).write_text("task: [1,\n  seed: {\n"),
+        rf"{CONFIG_FILE}, line 3, column 1: is not valid YAML",
+    ),
+    "truncated config": (truncate_config, rf"{CONFIG_FILE}: params: missing section"),
+    "deleted config": (
+        lambda d: (d / CONFIG_FILE).unlink(),
+        rf"{CONFIG_FILE}: is missing beside rollouts.csv; .*\.hydra/config.yaml holds the config",
+    ),
+    "budget below the rows": (
+        lower_budget,
+        rf"{CONFIG_FILE}: task.rollouts=4 is below the 6 rollouts already in rollouts.csv",
+    ),
+}
+
+
+@pytest.mark.parametrize("case", list(DAMAGES))
+def test_a_damaged_run_directory_stops_a_resume_before_anything_changes(finished, tmp_path, case):
+    damage, message = DAMAGES[case]
+    run_dir = tmp_path / "run"
+    shutil.copytree(finished, run_dir)
+    damage(run_dir)
+    before = snapshot(run_dir)
+    with pytest.raises(ConfigError, match=message) as checked:
+        preflight("morti_lab.conf", [f"task.resume={run_dir}"])
+    with pytest.raises(ConfigError, match=message) as resumed:
+        run_task(composed(f"task.resume={run_dir}", "executor=serial"), tmp_path / "other")
+    assert str(checked.value) == str(resumed.value) and "\n" not in str(resumed.value)
+    assert str(resumed.value).startswith(str(run_dir))
+    assert snapshot(run_dir) == before and not (tmp_path / "other").exists()
+
+
+def test_a_config_saved_again_with_sorted_keys_resumes(finished, tmp_path):
+    run_dir = tmp_path / "run"
+    shutil.copytree(finished, run_dir)
+    values = stored(run_dir)
+    values["task"]["rollouts"] = 8
+    (run_dir / CONFIG_FILE).write_text(yaml.safe_dump(values, sort_keys=True))
+    run_task(composed(f"task.resume={run_dir}", "executor=serial"), tmp_path / "other")
+    rows = journal_rows(run_dir)
+    assert [r["index"] for r in rows] == list(range(8)) and rows[:6] == journal_rows(finished)
+
+
+def test_an_unwritable_output_file_stops_a_resume_before_the_first_rollout(finished, tmp_path):
+    run_dir = tmp_path / "run"
+    shutil.copytree(finished, run_dir)
+    lower = stored(run_dir)
+    lower["task"]["rollouts"] = 8
+    (run_dir / CONFIG_FILE).write_text(yaml.safe_dump(lower, sort_keys=False))
+    (run_dir / SUMMARY_FILE).unlink()
+    (run_dir / SUMMARY_FILE).mkdir()  # as good as a file that cannot be written
+    before = snapshot(run_dir)
+    message = rf"{SUMMARY_FILE}: cannot be written \(Is a directory\)"
+    with pytest.raises(ConfigError, match=message):
+        preflight("morti_lab.conf", [f"task.resume={run_dir}"])
+    with pytest.raises(ConfigError, match=message):
+        run_task(composed(f"task.resume={run_dir}", "executor=serial"), tmp_path / "other")
+    assert snapshot(run_dir) == before
+
+
+def test_the_writability_check_names_a_file_of_an_unwritable_directory(tmp_path, monkeypatch):
+    monkeypatch.setattr(os, "access", lambda path, mode: Path(path) != tmp_path)
+    with pytest.raises(ConfigError, match=rf"{tmp_path}/rollouts.csv: cannot be created"):
+        check_writable(tmp_path, OUTPUT_FILES)
+
+
+def test_a_concurrent_resume_is_one_line(finished, tmp_path):
+    run_dir = tmp_path / "run"
+    shutil.copytree(finished, run_dir)
+    journal = run_dir / "rollouts.csv"
+    header = journal.read_text().splitlines()[0].split(",")
+    with Journal(journal, header):  # another campaign holds it
+        with pytest.raises(ConfigError, match="rollouts.csv: is being written by another campaign"):
+            run_task(composed(f"task.resume={run_dir}", "executor=serial"), tmp_path / "other")
+
+
+def test_sigterm_during_shutdown_lets_the_campaign_finish(tmp_path, monkeypatch):
+    close = SerialExecutor.close
+
+    def close_then_sigterm(self: SerialExecutor) -> None:
+        os.kill(os.getpid(), signal.SIGTERM)  # lands while the campaign shuts down
+        close(self)
+
+    monkeypatch.setattr(SerialExecutor, "close", close_then_sigterm)
+    best = campaign(tmp_path, "optimizer=random", "task.rollouts=3", "task.initial_random=1")
+    assert json.loads((tmp_path / SUMMARY_FILE).read_text())["best_cost"] == best
+    assert (tmp_path / BEST_PARAMS_FILE).exists()
+
+
+def test_a_stop_counts_the_rows_on_disk_and_a_second_signal_is_held_off(
+    tmp_path, monkeypatch, capsys
+):
+    write = Journal._write
+    close = SerialExecutor.close
+
+    def write_then_stop(self: Journal, cells: list[str]) -> None:
+        write(self, cells)
+        if cells[0] == "2":  # the third row is on disk, the journal has not counted it yet
+            raise KeyboardInterrupt
+
+    def close_then_sigterm(self: SerialExecutor) -> None:
+        os.kill(os.getpid(), signal.SIGTERM)
+        close(self)
+
+    monkeypatch.setattr(Journal, "_write", write_then_stop)
+    monkeypatch.setattr(SerialExecutor, "close", close_then_sigterm)
+    with pytest.raises(SystemExit) as stopped:
+        campaign(tmp_path, "optimizer=random", "task.rollouts=6", "task.initial_random=1")
+    assert stopped.value.code == 130
+    assert len(journal_rows(tmp_path)) == 3
+    assert "campaign stopped: 3 of 6 rollouts" in capsys.readouterr().err
+    assert not (tmp_path / SUMMARY_FILE).exists()
+
+
+@pytest.mark.slow
+def test_a_damaged_resume_on_the_command_line_is_one_line_and_exit_2(finished, tmp_path):
+    run_dir = tmp_path / "run"
+    shutil.copytree(finished, run_dir)
+    set_cell(run_dir / "rollouts.csv", 4, "cost", "abc")
+    before = snapshot(run_dir)
+    process = cli(tmp_path / "other", f"task.resume={run_dir}")
+    out, err = process.communicate(timeout=120)
+    assert process.returncode == 2
+    assert err == (
+        f"morti-lab: error: {run_dir}/rollouts.csv, line 4, column cost: 'abc' is not a number\n"
+    )
+    assert snapshot(run_dir) == before and not (tmp_path / "other").exists()
+
+
+@pytest.mark.slow
+def test_a_run_dir_that_cannot_be_created_is_one_line_and_exit_2(tmp_path):
+    blocker = tmp_path / "a-file"
+    blocker.write_text("")
+    process = cli(blocker / "run", "task=plugins")
+    out, err = process.communicate(timeout=120)
+    assert process.returncode == 2
+    assert err == (
+        f"morti-lab: error: hydra.run.dir={blocker}/run: cannot be created: "
+        f"{blocker} is not a directory\n"
+    )
+
+
+@pytest.mark.slow
+def test_a_resume_into_its_own_run_dir_keeps_the_hydra_config(finished, tmp_path):
+    run_dir = tmp_path / "run"
+    shutil.copytree(finished, run_dir)
+    original = (run_dir / ".hydra" / "config.yaml").read_bytes()
+    process = cli(run_dir, f"task.resume={run_dir}", "executor=serial")
+    out, err = process.communicate(timeout=120)
+    assert process.returncode == 0, err
+    assert (run_dir / ".hydra" / "config.yaml").read_bytes() == original
+    (resumed,) = (run_dir / ".hydra").glob("resume-*/config.yaml")
+    assert yaml.safe_load(resumed.read_text())["task"]["resume"] == str(run_dir)

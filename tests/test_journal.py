@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import os
 
 import pytest
 
@@ -97,7 +98,7 @@ def test_a_torn_last_line_is_dropped_on_open(tmp_path):
 def test_a_journal_of_other_columns_is_refused(tmp_path):
     path = tmp_path / "rollouts.csv"
     Journal(path, COLUMNS).close()
-    with pytest.raises(JournalError, match="has columns"):
+    with pytest.raises(JournalError, match="line 1: columns overswing, term_pitch.* not written"):
         Journal(path, journal_columns(["hip_offset"], ["distance"], ["ltd"]))
 
 
@@ -107,3 +108,84 @@ def test_only_one_writer_at_a_time(tmp_path):
         with pytest.raises(JournalError, match="another campaign"):
             Journal(path, COLUMNS)
     Journal(path, COLUMNS).close()
+
+
+def written(path, *costs: float) -> str:
+    with Journal(path, COLUMNS) as journal:
+        for cost in costs:
+            journal.append(row(cost))
+    return path.read_text()
+
+
+@pytest.mark.parametrize(
+    ("damage", "message"),
+    [
+        (
+            lambda lines: lines[:2] + [lines[2].replace(",4.0,", ",abc,", 1)] + lines[3:],
+            "line 3, column cost: 'abc' is not a number",
+        ),
+        (lambda lines: lines[1:], "line 1: is not a header"),
+        (
+            lambda lines: [lines[0] + ",extra"] + [line + ",1" for line in lines[1:]],
+            "line 1: column extra not written by this campaign",
+        ),
+        (
+            lambda lines: [lines[0].replace(",term_pitch", "")] + lines[1:],
+            "line 1: no column term_pitch",
+        ),
+        (
+            lambda lines: lines[:1] + [lines[1].replace(",false,", ",maybe,")] + lines[2:],
+            "line 2, column failed: 'maybe' is not true or false",
+        ),
+        (
+            lambda lines: lines[:1] + [lines[1].replace("0,", "7,", 1)] + lines[2:],
+            "line 2, column index: index 7, expected 0",
+        ),
+        (
+            lambda lines: lines[:1] + [lines[1] + ",1"] + lines[2:],
+            "line 2: 16 cells, the header has 15",
+        ),
+        (lambda lines: [], "is empty"),
+    ],
+)
+def test_a_damaged_journal_is_refused_naming_line_and_column(tmp_path, damage, message):
+    path = tmp_path / "rollouts.csv"
+    lines = written(path, 3.0, 4.0).splitlines()
+    damaged = "".join(f"{line}\n" for line in damage(lines))
+    path.write_text(damaged)
+    with pytest.raises(JournalError, match=message.replace("(", r"\(")) as error:
+        Journal(path, COLUMNS)
+    assert str(error.value).startswith(f"{path}")
+    assert "\n" not in str(error.value) and path.read_text() == damaged
+
+
+def test_a_journal_whose_columns_are_in_another_order_is_accepted(tmp_path):
+    path = tmp_path / "rollouts.csv"
+    written(path, 3.0)
+    reordered = [COLUMNS[0], *reversed(COLUMNS[1:])]
+    with Journal(path, reordered) as journal:
+        assert journal.columns == COLUMNS  # appends follow the file's order
+        journal.append(row(5.0))
+    with Journal(path, COLUMNS) as journal:
+        assert [r["cost"] for r in journal.rows] == [3.0, 5.0]
+
+
+def test_a_complete_last_row_without_its_newline_is_kept(tmp_path):
+    path = tmp_path / "rollouts.csv"
+    text = written(path, 3.0, 4.0)
+    path.write_text(text[:-1])
+    with Journal(path, COLUMNS) as journal:
+        assert [r["cost"] for r in journal.rows] == [3.0, 4.0]
+        journal.append(row(5.0))
+    assert path.read_text() == written(tmp_path / "fresh.csv", 3.0, 4.0, 5.0)
+
+
+def test_every_append_is_fsynced(tmp_path, monkeypatch):
+    path = tmp_path / "rollouts.csv"
+    journal = Journal(path, COLUMNS)
+    synced: list[int] = []
+    monkeypatch.setattr(os, "fsync", lambda fd: synced.append(fd))
+    journal.append(row(3.0))
+    journal.append(row(4.0))
+    assert synced == [journal._file.fileno()] * 2
+    journal.close()

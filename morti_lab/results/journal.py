@@ -1,9 +1,11 @@
 """``rollouts.csv``: the append-only journal of a campaign, one row per finished rollout.
 
 A row is written, flushed and fsynced before the optimiser hears of it, so a killed campaign
-loses nothing it was told. Opening an existing journal checks its header, drops a torn last
-line (a write cut short by a kill) and takes an exclusive lock: one campaign per journal.
-Floats are written with ``repr`` and read back bit for bit; missing values are empty cells.
+loses nothing it was told. Opening an existing journal checks its header (by column name, not
+order), keeps a last row that lacks only its newline, drops a torn one (a write cut short by a
+kill) and takes an exclusive lock: one campaign per journal. Floats are written with ``repr``
+and read back bit for bit; missing values are empty cells. A damaged journal raises
+:class:`JournalError` naming the file, the line and the column.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from morti_lab.config import FileError
 from morti_lab.results.rollout_result import RolloutResult
 
 try:
@@ -51,8 +54,8 @@ def journal_columns(
     ]
 
 
-class JournalError(RuntimeError):
-    """A journal that cannot be used: wrong header, duplicate index, locked by another run."""
+class JournalError(FileError):
+    """A journal that cannot be used: damaged, of other columns, locked by another run."""
 
 
 class Journal:
@@ -61,9 +64,14 @@ class Journal:
     def __init__(self, path: Path, columns: Sequence[str]) -> None:
         self.path = Path(path)
         self.columns = list(columns)
+        existed = self.path.exists()
         self._file = self.path.open("a", encoding="utf-8", newline="")
-        self._lock()
-        self._rows = self._load()
+        try:
+            self._lock()
+            self._rows = self._load(existed)
+        except BaseException:
+            self._file.close()
+            raise
         if self.path.stat().st_size == 0:
             self._write(self.columns)
             _fsync_dir(self.path.parent)
@@ -74,6 +82,11 @@ class Journal:
     @property
     def rows(self) -> list[dict[str, Any]]:
         return list(self._rows)
+
+    def rows_on_disk(self) -> int:
+        """How many rows the file holds now (one more than ``len`` while an append is cut
+        short between its write and its bookkeeping)."""
+        return len(read_rows(self.path))
 
     def append(self, row: Mapping[str, Any]) -> dict[str, Any]:
         """Write one row (its ``index`` is the next one) and make it durable."""
@@ -105,45 +118,103 @@ class Journal:
         try:
             fcntl.flock(self._file.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
-            self._file.close()
-            raise JournalError(f"{self.path} is being written by another campaign") from None
+            raise JournalError(self.path, "is being written by another campaign") from None
 
-    def _load(self) -> list[dict[str, Any]]:
-        _drop_torn_tail(self.path)
-        header, rows = _parse_file(self.path)
-        if header and header != self.columns:
+    def _load(self, existed: bool) -> list[dict[str, Any]]:
+        header, rows = _parse_file(self.path, self.columns)
+        if existed and not header:
             raise JournalError(
-                f"{self.path} has columns {', '.join(header)}; "
-                f"this campaign writes {', '.join(self.columns)}"
+                self.path, "is empty (not even a header); remove it to start the campaign anew"
             )
+        if header:
+            self.columns = header  # appends follow the file's column order
+        if _repair_tail(self.path):
+            rows = _parse_file(self.path)[1]
         return rows
 
 
 def read_rows(path: Path) -> list[dict[str, Any]]:
-    """The rows of a journal, typed, without locking or repairing it (a torn last line is
-    left out); for reading a campaign that may still be running."""
+    """The rows of a journal, typed, without locking or repairing it (a last line without its
+    newline is left out); for reading a campaign that may still be running."""
     return _parse_file(Path(path))[1]
 
 
-def _parse_file(path: Path) -> tuple[list[str], list[dict[str, Any]]]:
+def checked_rows(path: Path, columns: Sequence[str]) -> list[dict[str, Any]]:
+    """The rows of the journal at ``path``; :class:`JournalError` unless it has a header of
+    ``columns`` (in any order) and every row parses. Reads only: for checks before a campaign
+    opens it."""
+    path = Path(path)
+    header, rows = _parse_file(path, columns)
+    if not header:
+        raise JournalError(
+            path, "is empty (not even a header); remove it to start the campaign anew"
+        )
+    return rows
+
+
+def _check_header(path: Path, header: list[str], columns: list[str]) -> None:
+    """Raise :class:`JournalError` unless ``header`` holds exactly ``columns``, in any order."""
+    extra = [c for c in header if c not in columns]
+    missing = [c for c in columns if c not in header]
+    twice = sorted({c for c in header if header.count(c) > 1})
+    problems = [
+        f"column{'s' * (len(extra) > 1)} {', '.join(extra)} not written by this campaign"
+        if extra
+        else "",
+        f"no column {', '.join(missing)}" if missing else "",
+        f"column {', '.join(twice)} twice" if twice else "",
+    ]
+    problems = [p for p in problems if p]
+    if problems:
+        raise JournalError(
+            path, "; ".join(problems) + " (the header does not match the campaign's config)", 1
+        )
+
+
+def _parse_file(
+    path: Path, columns: Sequence[str] | None = None
+) -> tuple[list[str], list[dict[str, Any]]]:
+    """The header and the typed rows; with ``columns``, the header is checked against them
+    before any row (a wrong header is the first thing to report)."""
     text = path.read_text(encoding="utf-8")
     if not text.endswith("\n"):
         text = text[: text.rfind("\n") + 1]
-    lines = list(csv.reader(io.StringIO(text, newline="")))
-    if not lines:
-        return [], []
-    header = lines[0]
+    reader = csv.reader(io.StringIO(text, newline=""))
+    header = next(reader, [])
+    if header:
+        _check_header_shape(path, header)
+        if columns is not None:
+            _check_header(path, header, list(columns))
     rows = []
-    for position, cells in enumerate(lines[1:]):
-        if len(cells) != len(header):
+    for cells in reader:
+        row = _parse_row(path, header, cells, reader.line_num)
+        if row["index"] != len(rows):
             raise JournalError(
-                f"{path}: row {position + 1} has {len(cells)} cells, the header {len(header)}"
+                path, f"index {row['index']}, expected {len(rows)}", reader.line_num, "index"
             )
-        row = {c: _value(c, cell) for c, cell in zip(header, cells, strict=True)}
-        if row["index"] != position:
-            raise JournalError(f"{path}: row {position + 1} has index {row['index']}")
         rows.append(row)
     return header, rows
+
+
+def _check_header_shape(path: Path, header: list[str]) -> None:
+    if header[0] != "index":
+        raise JournalError(
+            path, f"is not a header (it should start with 'index,'): {','.join(header)[:60]}", 1
+        )
+
+
+def _parse_row(path: Path, header: list[str], cells: list[str], line: int) -> dict[str, Any]:
+    if len(cells) != len(header):
+        raise JournalError(path, f"{len(cells)} cells, the header has {len(header)}", line)
+    row = {}
+    for column, cell in zip(header, cells, strict=True):
+        try:
+            row[column] = _value(column, cell)
+        except ValueError:
+            raise JournalError(
+                path, f"{cell!r} is not {_KINDS.get(column, 'a number')}", line, column
+            ) from None
+    return row
 
 
 def outcome_row(
@@ -167,6 +238,7 @@ def outcome_row(
 
 
 _TEXT_COLUMNS = ("worker", "failure_reason")
+_KINDS = {"index": "a row number", "failed": "true or false"}
 
 
 def _cell(value: Any) -> str:
@@ -185,21 +257,46 @@ def _value(column: str, cell: str) -> Any:
     if column == "index":
         return int(cell)
     if column == "failed":
+        if cell not in ("true", "false"):
+            raise ValueError(cell)
         return cell == "true"
     return float(cell) if cell else None
 
 
-def _drop_torn_tail(path: Path) -> None:
-    """Cut an unterminated last line (a row whose write a kill interrupted)."""
+def _repair_tail(path: Path) -> bool:
+    """Finish a last line that lacks only its newline (the row is complete: keep it, and say
+    so); cut one that does not parse (a row whose write a kill interrupted)."""
     data = path.read_bytes()
     if not data or data.endswith(b"\n"):
-        return
+        return False
     keep = data.rfind(b"\n") + 1
+    if keep and _complete(data[:keep], data[keep:]):
+        log.warning("%s: the last row lacks its newline; keeping it", path)
+        with path.open("ab") as file:
+            file.write(b"\n")
+            file.flush()
+            os.fsync(file.fileno())
+        return True
     log.warning("%s: dropping an incomplete last line (%d bytes)", path, len(data) - keep)
     with path.open("r+b") as file:
         file.truncate(keep)
         file.flush()
         os.fsync(file.fileno())
+    return False
+
+
+def _complete(head: bytes, last: bytes) -> bool:
+    """Whether ``last`` is a whole row under the header that starts ``head``."""
+    try:
+        header = next(csv.reader(io.StringIO(head.decode("utf-8"), newline="")))
+        lines = list(csv.reader(io.StringIO(last.decode("utf-8"), newline="")))
+        if len(lines) != 1 or len(lines[0]) != len(header):
+            return False
+        for column, cell in zip(header, lines[0], strict=True):
+            _value(column, cell)
+    except (ValueError, StopIteration, csv.Error):
+        return False
+    return True
 
 
 def _fsync_dir(directory: Path) -> None:

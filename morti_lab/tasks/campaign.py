@@ -3,13 +3,15 @@
 ``initial_random`` random rollouts, then optimiser proposals up to ``rollouts``, run by the
 executor with ``workers`` rollouts in flight (one more is asked as each finishes). Each finished
 rollout goes to rollouts.csv before the optimiser is told; ``task.resume=<run dir>`` continues a
-stopped campaign there. At the end: campaign.json and best_params.yaml.
+stopped campaign there. At the end: campaign.json and best_params.yaml. A damaged or unwritable
+run directory stops the campaign before its first rollout with one line naming the file.
 """
 
 from __future__ import annotations
 
 import json
 import logging
+import os
 import signal
 import sys
 import threading
@@ -25,11 +27,17 @@ import yaml
 from omegaconf import DictConfig, OmegaConf
 
 from morti_lab import registry
-from morti_lab.config import ConfigError, RangeError, check_range, to_container
+from morti_lab.config import ConfigError, FileError, RangeError, check_range, to_container
 from morti_lab.executors.base import Evaluation, Executor, Job, load_evaluator
 from morti_lab.optimizers.base import Optimizer
 from morti_lab.optimizers.space import PAPER_SPACE, SearchSpace
-from morti_lab.results.journal import JOURNAL_FILE, Journal, journal_columns, outcome_row
+from morti_lab.results.journal import (
+    JOURNAL_FILE,
+    Journal,
+    checked_rows,
+    journal_columns,
+    outcome_row,
+)
 from morti_lab.results.progress import Progress
 from morti_lab.tasks.spec import RunSpec, validate_run
 
@@ -39,6 +47,8 @@ CONFIG_FILE = "campaign_config.yaml"
 SUMMARY_FILE = "campaign.json"
 BEST_PARAMS_FILE = "best_params.yaml"
 LOG_FILE = "campaign.log"
+OUTPUT_FILES = (JOURNAL_FILE, CONFIG_FILE, LOG_FILE, SUMMARY_FILE, BEST_PARAMS_FILE)
+"""Every file a campaign writes in its run directory."""
 DEFAULT_EVALUATOR = "morti_lab.tasks.rollout:evaluate"
 
 
@@ -68,7 +78,19 @@ class CampaignOptions:
             raise RangeError("evaluator", self.evaluator, "must be 'package.module:function'")
 
 
-@registry.register("task", "campaign", schema=CampaignOptions)
+def check_campaign(spec: RunSpec) -> None:
+    """The checks a resume needs before anything is written (run by the command's preflight):
+    the stored config, the journal's rows and header, the budget, every output file writable."""
+    resume = spec.task.options.resume
+    if not resume:
+        return
+    run_dir, stored_spec, _ = _resumed(Path(resume), {"executor": None}, keep_executor=True)
+    rows = checked_rows(run_dir / JOURNAL_FILE, _columns(stored_spec))
+    _check_budget(run_dir, stored_spec, len(rows))
+    check_writable(run_dir, OUTPUT_FILES)
+
+
+@registry.register("task", "campaign", schema=CampaignOptions, preflight=check_campaign)
 def run_campaign(spec: RunSpec, cfg: Any, run_dir: Path) -> float:
     """Optimise the CPG parameters of ``task.space``; returns the best cost."""
     plain = _plain(cfg)
@@ -81,15 +103,55 @@ def run_campaign(spec: RunSpec, cfg: Any, run_dir: Path) -> float:
             str(run_dir),
             f"already holds a campaign; continue it with task.resume={run_dir} or choose another",
         )
+    _check_evaluator(spec.task.options)
     run_dir.mkdir(parents=True, exist_ok=True)
+    check_writable(run_dir, OUTPUT_FILES)
+    if not resume:
+        (run_dir / CONFIG_FILE).write_text(yaml.safe_dump(plain, sort_keys=False))
+    campaign = Campaign(spec, plain, run_dir)
     handler = _log_to(run_dir / LOG_FILE)
     try:
-        if not resume:
-            (run_dir / CONFIG_FILE).write_text(yaml.safe_dump(plain, sort_keys=False))
-        return Campaign(spec, plain, run_dir).run()
+        return campaign.run()
     finally:
         logging.getLogger("morti_lab").removeHandler(handler)
         handler.close()
+
+
+def check_writable(run_dir: Path, names: tuple[str, ...]) -> None:
+    """Raise :class:`FileError` for the first file in ``run_dir`` that could not be written
+    (an existing one opened for appending, a new one created in its directory)."""
+    directory_ok = os.access(run_dir, os.W_OK | os.X_OK)
+    for name in names:
+        path = run_dir / name
+        if path.exists():
+            try:
+                with path.open("a"):
+                    pass
+            except OSError as error:
+                raise FileError(path, f"cannot be written ({error.strerror})") from None
+        elif not directory_ok:
+            raise FileError(path, f"cannot be created: {run_dir} is not writable")
+
+
+def _check_evaluator(options: CampaignOptions) -> None:
+    try:
+        load_evaluator(options.evaluator)
+    except ValueError as error:
+        raise ConfigError("task.evaluator", options.evaluator, str(error)) from None
+
+
+def _check_budget(run_dir: Path, spec: RunSpec, rows: int) -> None:
+    budget = spec.task.options.rollouts
+    if rows > budget:
+        raise FileError(
+            run_dir / CONFIG_FILE,
+            f"task.rollouts={budget} is below the {rows} rollouts already in {JOURNAL_FILE}",
+        )
+
+
+def _columns(spec: RunSpec) -> list[str]:
+    space = SearchSpace.from_config(spec.task.options.space)
+    return journal_columns(space.names, list(spec.cost.terms), registry.names("reflex"))
 
 
 class Campaign:
@@ -101,37 +163,39 @@ class Campaign:
         self.plain = plain
         self.run_dir = run_dir
         self.space = SearchSpace.from_config(self.options.space)
+        self.journal = Journal(run_dir / JOURNAL_FILE, _columns(spec))
         try:
-            load_evaluator(self.options.evaluator)
-        except ValueError as error:
-            raise ConfigError("task.evaluator", self.options.evaluator, str(error)) from None
-        columns = journal_columns(self.space.names, list(spec.cost.terms), registry.names("reflex"))
-        self.journal = Journal(run_dir / JOURNAL_FILE, columns)
+            _check_budget(run_dir, spec, len(self.journal))
+        except FileError:
+            self.journal.close()
+            raise
 
     def run(self) -> float:
         started = time.perf_counter()
         resumed = len(self.journal)
         executor: Executor | None = None
-        try:
-            optimizer = self._optimizer(resumed)
-            if resumed < self.options.rollouts:
-                log.info(
-                    "campaign in %s: %d of %d rollouts done",
-                    self.run_dir,
-                    resumed,
-                    self.options.rollouts,
-                )
-                executor = self.spec.executor.create(self._evaluation())
-                with _stop_on_sigterm():
+        with _stop_signals() as stop:
+            try:
+                optimizer = self._optimizer(resumed)
+                if resumed < self.options.rollouts:
+                    log.info(
+                        "campaign in %s: %d of %d rollouts done",
+                        self.run_dir,
+                        resumed,
+                        self.options.rollouts,
+                    )
+                    executor = self.spec.executor.create(self._evaluation())
                     self._loop(optimizer, executor)
-        except KeyboardInterrupt:
-            self._interrupted()
-            raise SystemExit(130) from None
-        finally:
-            if executor is not None:
-                executor.close()
-            self.journal.close()
-        return self._finish(optimizer, executor, resumed, time.perf_counter() - started)
+            except KeyboardInterrupt:
+                stop.shutting_down = True
+                self._interrupted()
+                raise SystemExit(130) from None
+            finally:
+                stop.shutting_down = True
+                if executor is not None:
+                    executor.close()
+                self.journal.close()
+            return self._finish(optimizer, executor, resumed, time.perf_counter() - started)
 
     def _optimizer(self, resumed: int) -> Optimizer:
         """The optimiser, told every journal row. Its seed depends on how many rows there are,
@@ -179,7 +243,7 @@ class Campaign:
         return best, sum(bool(row["failed"]) for row in rows)
 
     def _interrupted(self) -> None:
-        done = len(self.journal)
+        done = self.journal.rows_on_disk()
         message = (
             f"\ncampaign stopped: {done} of {self.options.rollouts} rollouts are in "
             f"{self.run_dir / JOURNAL_FILE}; continue with: morti-lab task.resume={self.run_dir}"
@@ -228,24 +292,56 @@ def _plain(cfg: Any) -> dict[str, Any]:
     return {k: v for k, v in values.items() if k != "hydra"}
 
 
-def _resumed(run_dir: Path, current: dict[str, Any]) -> tuple[Path, RunSpec, dict[str, Any]]:
+def _resumed(
+    run_dir: Path, current: dict[str, Any], keep_executor: bool = False
+) -> tuple[Path, RunSpec, dict[str, Any]]:
     """The stored config of the campaign in ``run_dir``, with the current ``executor`` section
     (a campaign may continue elsewhere, e.g. on a Ray cluster); everything else is as stored."""
     stored_file = run_dir / CONFIG_FILE
-    if not stored_file.is_file() or not (run_dir / JOURNAL_FILE).is_file():
-        raise ConfigError(
-            "task.resume",
-            str(run_dir),
-            f"not a campaign run directory (no {CONFIG_FILE} and {JOURNAL_FILE})",
-        )
-    stored = yaml.safe_load(stored_file.read_text())
-    stored["executor"] = current["executor"]
-    spec = validate_run(OmegaConf.create(stored))
+    stored = _stored_config(run_dir)
+    if not keep_executor:
+        stored["executor"] = current["executor"]
+    try:
+        spec = validate_run(OmegaConf.create(stored))
+    except ConfigError as error:
+        problem = f"{error.key}: {error.allowed}" if error.value is None else str(error)
+        raise FileError(stored_file, problem) from None
     if spec.task.name != "campaign":
         raise ConfigError(
             "task.resume", str(run_dir), f"holds a task={spec.task.name} run, not a campaign"
         )
     return run_dir, spec, stored
+
+
+def _stored_config(run_dir: Path) -> dict[str, Any]:
+    """The mapping in ``run_dir``'s campaign_config.yaml; :class:`FileError` says what is wrong
+    with it (missing, empty, not a mapping, not YAML: with line and column)."""
+    stored_file = run_dir / CONFIG_FILE
+    if not (run_dir / JOURNAL_FILE).is_file():
+        raise ConfigError(
+            "task.resume", str(run_dir), f"not a campaign run directory (no {JOURNAL_FILE})"
+        )
+    if not stored_file.is_file():
+        hydra_config = run_dir / ".hydra" / "config.yaml"
+        hint = (
+            f"; {hydra_config} holds the config the campaign started with: copy it there"
+            if hydra_config.is_file()
+            else ""
+        )
+        raise FileError(stored_file, f"is missing beside {JOURNAL_FILE}{hint}")
+    try:
+        stored = yaml.safe_load(stored_file.read_text(encoding="utf-8"))
+    except yaml.YAMLError as error:
+        mark = getattr(error, "problem_mark", None)
+        problem = getattr(error, "problem", None) or type(error).__name__
+        line = mark.line + 1 if mark is not None else None
+        column = str(mark.column + 1) if mark is not None else None
+        raise FileError(stored_file, f"is not valid YAML: {problem}", line, column) from None
+    if stored is None:
+        raise FileError(stored_file, "is empty")
+    if not isinstance(stored, dict):
+        raise FileError(stored_file, f"is not a config mapping (it holds {stored!r:.40})")
+    return stored
 
 
 def _log_to(path: Path) -> logging.Handler:
@@ -258,18 +354,30 @@ def _log_to(path: Path) -> logging.Handler:
     return handler
 
 
+class _StopState:
+    """Whether the campaign is shutting down (workers stopping, summary being written)."""
+
+    shutting_down = False
+
+
 @contextmanager
-def _stop_on_sigterm() -> Iterator[None]:
-    """Treat SIGTERM like Ctrl-C while the loop runs (clean stop, journal intact)."""
+def _stop_signals() -> Iterator[_StopState]:
+    """While rollouts run, SIGTERM acts like Ctrl-C (a clean stop, journal intact); once the
+    campaign shuts down, SIGTERM and Ctrl-C are held off so that the shutdown completes."""
+    state = _StopState()
     if threading.current_thread() is not threading.main_thread():
-        yield
+        yield state
         return
 
     def interrupt(signum: int, frame: Any) -> None:
+        if state.shutting_down:
+            log.warning("signal %d during shutdown: finishing the shutdown first", signum)
+            return
         raise KeyboardInterrupt
 
-    previous = signal.signal(signal.SIGTERM, interrupt)
+    previous = {sig: signal.signal(sig, interrupt) for sig in (signal.SIGTERM, signal.SIGINT)}
     try:
-        yield
+        yield state
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
