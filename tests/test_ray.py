@@ -20,12 +20,12 @@ TESTS_DIR = str(Path(toy_evaluators.__file__).parent)
 pytestmark = pytest.mark.slow
 
 
-def test_a_campaign_on_ray_starts_and_stops_its_own_instance(tmp_path, monkeypatch):
+def test_a_campaign_on_ray_starts_and_stops_its_own_instance(tmp_path, monkeypatch, capfd):
     ray = require("ray", "ray")
     assert not ray.is_initialized()  # first in this module, before the shared instance
     monkeypatch.setenv("PYTHONPATH", os.pathsep.join([TESTS_DIR, os.environ.get("PYTHONPATH", "")]))
     overrides = [
-        f"task.evaluator={toy_evaluators.__name__}:raising",
+        f"task.evaluator={toy_evaluators.__name__}:crashing",
         "executor=ray",
         "executor.workers=2",
         "optimizer=random",
@@ -40,10 +40,15 @@ def test_a_campaign_on_ray_starts_and_stops_its_own_instance(tmp_path, monkeypat
     rows = read_rows(tmp_path / "rollouts.csv")
     assert [r["index"] for r in rows] == list(range(8))
     assert best == min(r["cost"] for r in rows) < PENALTY
-    assert all(r["cost"] == PENALTY for r in rows if r["failed"])
+    failed = [r for r in rows if r["failed"]]
+    assert failed and all(r["cost"] == PENALTY for r in failed)
+    assert all(r["failure_reason"].startswith("Ray worker died twice") for r in failed)
     assert all(r["failed"] == (r["hip_offset"] > toy_evaluators.BAD_HIP_OFFSET) for r in rows)
     assert len({r["worker"] for r in rows}) >= 2
-    assert "Ray's own logs" in (tmp_path / "campaign.log").read_text()
+    log = (tmp_path / "campaign.log").read_text()
+    assert "Ray's own logs" in log and "morti_lab.raylet: (raylet) A worker died" in log
+    terminal = "".join(capfd.readouterr())
+    assert "(raylet)" not in terminal and "\x1b[" not in terminal
 
 
 @pytest.fixture(scope="module")

@@ -11,6 +11,7 @@ and replaced. Every node needs morti-lab (and the evaluator's module) installed.
 from __future__ import annotations
 
 import logging
+import re
 import time
 from collections import deque
 from dataclasses import dataclass, replace
@@ -22,6 +23,12 @@ from morti_lab.executors.base import Evaluation, Executor, Job, Outcome, failed_
 from morti_lab.executors.process import HARD_TIMEOUT_GRACE_S
 
 log = logging.getLogger(__name__)
+
+RAYLET_LOGGER = "morti_lab.raylet"
+"""Where the raylet's messages to the driver go: the run's log only, not the terminal."""
+raylet_log = logging.getLogger(RAYLET_LOGGER)
+raylet_log.propagate = False
+_ANSI = re.compile(r"\x1b\[[0-9;]*m")
 
 
 @dataclass(frozen=True)
@@ -79,6 +86,7 @@ class RayExecutor(Executor):
                 **local,
             )
             log.info("Ray's own logs: %s", _session_logs(context))
+        self._printer = _divert_raylet_messages()
         cpus = ray.cluster_resources().get("CPU", 1.0)
         self.workers = options.workers or max(1, int(cpus // options.cpus_per_rollout))
         self._actor_class = ray.remote(num_cpus=options.cpus_per_rollout, max_restarts=0)(
@@ -188,6 +196,34 @@ class RayExecutor(Executor):
         self._queue.clear()
         if self._owns_ray:
             self._ray.shutdown()
+        _restore_raylet_messages(self._printer)
+
+
+def _divert_raylet_messages() -> Any:
+    """Send the messages Ray's driver prints for the raylet ("(raylet) A worker died ...",
+    coloured) to :data:`RAYLET_LOGGER` instead; returns what to restore. Ray has no public
+    hook for this, so a Ray without the private function prints as before."""
+    try:
+        from ray._private import worker
+    except ImportError:
+        return None
+    original = getattr(worker, "print_to_stdstream", None)
+    if original is None:
+        return None
+
+    def to_log(data: dict[str, Any], ignore_prefix: bool) -> None:
+        for line in data.get("lines", []):
+            raylet_log.warning("(%s) %s", data.get("pid", "ray"), _ANSI.sub("", str(line)))
+
+    worker.print_to_stdstream = to_log
+    return original
+
+
+def _restore_raylet_messages(original: Any) -> None:
+    if original is not None:
+        from ray._private import worker
+
+        worker.print_to_stdstream = original
 
 
 def _session_logs(context: Any) -> str:

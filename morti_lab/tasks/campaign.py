@@ -29,6 +29,7 @@ from omegaconf import DictConfig, OmegaConf
 from morti_lab import registry
 from morti_lab.config import ConfigError, FileError, RangeError, check_range, to_container
 from morti_lab.executors.base import Evaluation, Executor, Job, load_evaluator
+from morti_lab.executors.ray_executor import RAYLET_LOGGER
 from morti_lab.optimizers.base import Optimizer
 from morti_lab.optimizers.space import PAPER_SPACE, SearchSpace
 from morti_lab.results.journal import (
@@ -113,8 +114,7 @@ def run_campaign(spec: RunSpec, cfg: Any, run_dir: Path) -> float:
     try:
         return campaign.run()
     finally:
-        logging.getLogger("morti_lab").removeHandler(handler)
-        handler.close()
+        _stop_logging(handler)
 
 
 def check_writable(run_dir: Path, names: tuple[str, ...]) -> None:
@@ -344,14 +344,25 @@ def _stored_config(run_dir: Path) -> dict[str, Any]:
     return stored
 
 
+_LOGGERS = ("morti_lab", RAYLET_LOGGER)
+"""The loggers campaign.log records: the package's, and the raylet's (the log only)."""
+
+
 def _log_to(path: Path) -> logging.Handler:
     handler = logging.FileHandler(path, encoding="utf-8")
     handler.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(name)s: %(message)s"))
-    logger = logging.getLogger("morti_lab")
-    logger.addHandler(handler)
-    if logger.getEffectiveLevel() > logging.INFO:
-        logger.setLevel(logging.INFO)
+    for name in _LOGGERS:
+        logger = logging.getLogger(name)
+        logger.addHandler(handler)
+        if logger.getEffectiveLevel() > logging.INFO:
+            logger.setLevel(logging.INFO)
     return handler
+
+
+def _stop_logging(handler: logging.Handler) -> None:
+    for name in _LOGGERS:
+        logging.getLogger(name).removeHandler(handler)
+    handler.close()
 
 
 class _StopState:
