@@ -136,6 +136,14 @@ def test_periodicity_accepts_two_pitch_oscillations_per_stride_up_to_max_harmoni
     assert term("periodicity", window, max_harmonic=1) == pytest.approx(FREQUENCY, abs=0.01)
 
 
+def test_periodicity_ignores_a_pitch_that_drifts_linearly():
+    trace = make_trace()
+    trace.columns["pitch"] = trace["pitch"] + 3.0 * trace["t"]  # 3 deg/s on a 2 deg oscillation
+    assert term("periodicity", evaluated(trace)) == pytest.approx(0.0, abs=0.01)
+    trace.columns["pitch"] = 3.0 * trace["t"] - 40.0  # drift alone: a still body
+    assert term("periodicity", evaluated(trace)) == 0.0
+
+
 def test_periodicity_measures_a_frequency_mismatch():
     window = evaluated(make_trace(pitch_frequency=1.3 * FREQUENCY))
     assert term("periodicity", window) == pytest.approx(0.3, abs=0.02)
@@ -228,8 +236,13 @@ def test_the_paper_config_carries_table_s3_weights_and_matches_the_defaults():
     cost = paper_cost()
     weights = {name: section.options.weight for name, section in cost.terms.items()}
     assert weights == pytest.approx(
-        {"feedback": 6.0, "distance": 9.0, "periodicity": 2.0, "contact": 0.5,
-         "pitch": 180.0 / (5.0 * math.pi)}
+        {
+            "feedback": 6.0,
+            "distance": 9.0,
+            "periodicity": 2.0,
+            "contact": 0.5,
+            "pitch": 180.0 / (5.0 * math.pi),
+        }
     )
     for name, section in cost.terms.items():
         assert section.options == section.plugin.schema(), name
@@ -257,9 +270,7 @@ def test_failure_options_are_checked_when_built():
         build(FailureRules, {"min_height_m": -1.0}, "cost.failure")
 
 
-@pytest.mark.parametrize(
-    ("column", "value"), [("pitch", 75.0), ("pitch", -61.0), ("z", 0.05)]
-)
+@pytest.mark.parametrize(("column", "value"), [("pitch", 75.0), ("pitch", -61.0), ("z", 0.05)])
 def test_a_fall_before_the_end_of_entrainment_costs_the_penalty(column, value):
     trace = make_trace()
     trace.columns[column] = np.where(trace["t"] >= 5.0, value, trace[column])

@@ -80,6 +80,29 @@ def test_trot_and_bound_match_table_s4() -> None:
         np.testing.assert_allclose(np.angle(np.exp(1j * (phi - table))), 0.0, atol=1e-12)
 
 
+def test_pace_and_walk_match_table_s4_corrected_to_antisymmetry() -> None:
+    """S29 with its last row made the negative of the last column; S30 derived from its first
+    row (Φ_jk = Φ_0k − Φ_0j), which differs from the printed table only in Φ_20 (π/2 there)."""
+    pi = math.pi
+    pace = np.array([[0, -pi, 0, -pi], [pi, 0, pi, 0], [0, -pi, 0, -pi], [pi, 0, pi, 0]])
+    walk_row = np.array([0, -pi / 2, -pi, -3 * pi / 2])
+    walk = walk_row[None, :] - walk_row[:, None]
+    printed_walk = np.array(
+        [
+            [0, -pi / 2, -pi, -3 * pi / 2],
+            [pi / 2, 0, -pi / 2, -pi],
+            [pi / 2, pi / 2, 0, -pi / 2],
+            [3 * pi / 2, pi, pi / 2, 0],
+        ]
+    )
+    typo = np.zeros((4, 4), dtype=bool)
+    typo[2, 0] = True
+    np.testing.assert_allclose(np.angle(np.exp(1j * (walk - printed_walk)))[~typo], 0.0)
+    for name, table in (("pace", pace), ("walk", walk)):
+        phi = registry.get("gait", name).factory().phase_differences()
+        np.testing.assert_allclose(np.angle(np.exp(1j * (phi - table))), 0.0, atol=1e-12)
+
+
 def test_warp_maps_stance_to_first_half_and_swing_to_second() -> None:
     for duty in (0.3, 0.56, 0.8):
         warp = Warp(duty)

@@ -82,7 +82,8 @@ def test_a_rollout_past_its_time_out_fails_and_the_next_runs(name):
     options = {"workers": 1} if name == "process" else {}
     with executor(name, "hanging", timeout_s=0.5, **options) as pool:
         slow, fast = pool.map(jobs(BAD, GOOD))
-    assert slow.result.failed and "timed out after 0.5 s" in slow.result.failure_reason
+    assert slow.result.failed and slow.result.failure_reason == "timed out after 0.5 s"
+    assert slow.result.cost == PENALTY and fast.result.cost < PENALTY
     assert not fast.result.failed
 
 

@@ -310,3 +310,34 @@ def test_reflex_options_are_range_checked(name: str, field: str, value: float) -
 
     with pytest.raises(RangeError, match=field):
         registry.get("reflex", name).schema(**{field: value})
+
+
+def legs_at(phases: list[float], contact: list[bool]) -> LegState:
+    legs = LegState()
+    legs.phase[:] = phases
+    legs.contact[:] = contact
+    return legs
+
+
+def test_late_touchdown_window_runs_from_its_margin_to_the_end_of_stance() -> None:
+    from morti_lab.reflexes.ltd import LateTouchdown, LateTouchdownOptions
+
+    ltd = LateTouchdown(LateTouchdownOptions(decay=0.9, margin=0.3))
+    ltd.reset()
+    # touchdown_end = 0: within the margin, past it, just before the end of stance, in swing
+    legs = legs_at([0.25, 0.35, math.pi - 0.01, math.pi + 0.01], [False] * 4)
+    ltd.update(legs)
+    assert ltd.active.tolist() == [False, True, True, False]
+    assert legs.phase_rate == pytest.approx([1.0, 0.9, 0.9, 1.0])
+
+
+def test_early_toe_off_ignores_a_lift_off_within_its_margin_of_the_desired_toe_off() -> None:
+    from morti_lab.reflexes.eto import EarlyToeOff, EarlyToeOffOptions
+
+    eto = EarlyToeOff(EarlyToeOffOptions(retime_knee=False, margin=0.3))
+    eto.reset()
+    eto.update(legs_at([1.0] * 4, [True] * 4))  # every foot down in mid-stance
+    # toe_off_start = π: before the margin, within it, before ``earliest`` (π/2), at the end
+    lift = [math.pi - 0.35, math.pi - 0.25, 1.2, math.pi - 0.01]
+    eto.update(legs_at(lift, [False] * 4))
+    assert eto.active.tolist() == [True, False, False, False]

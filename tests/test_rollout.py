@@ -50,7 +50,9 @@ def test_rollout_task_writes_result_and_trace(tmp_path, capsys):
     assert len(frame) == 1000
     np.testing.assert_allclose(np.diff(frame["t"]), 0.002, atol=1e-9)
     assert set(np.unique(frame["contact_FL"])) <= {0.0, 1.0}
-    assert frame["knee_FL"].between(-1.0, 100.0).all()  # degrees, not radians
+    knee = frame[[f"knee_{leg}" for leg in ("FL", "FR", "HL", "HR")]]
+    assert knee.min().min() > -1.0 and knee.max().max() < 100.0
+    assert (knee.max() > 2 * math.pi).all()  # degrees: a knee angle in radians stays below 2π
     assert "cost" in capsys.readouterr().out
 
 
@@ -117,18 +119,29 @@ def test_default_rollout_trots_forward_for_20_s(tmp_path):
     frame = pd.read_csv(tmp_path / "trace.csv")
     evaluated = frame[frame["t"] >= 10.0]
     assert evaluated["x"].iloc[-1] > evaluated["x"].iloc[0]
-    together = ((evaluated["contact_FL"] == evaluated["contact_HR"]).mean()
-                + (evaluated["contact_FR"] == evaluated["contact_HL"]).mean()) / 2
+    together = (
+        (evaluated["contact_FL"] == evaluated["contact_HR"]).mean()
+        + (evaluated["contact_FR"] == evaluated["contact_HL"]).mean()
+    ) / 2
     apart = (evaluated["contact_FL"] == evaluated["contact_FR"]).mean()
     assert together > 0.7 and together > apart  # trot: diagonal legs in contact together
 
 
 @pytest.mark.slow
 def test_bench_task_writes_bench_json(tmp_path):
-    run_task(composed(["task=bench", "task.entrainment_s=0.5", "task.evaluation_s=0.5",
-                       "task.repeats=1"]), tmp_path)
+    run_task(
+        composed(
+            ["task=bench", "task.entrainment_s=0.5", "task.evaluation_s=0.5", "task.repeats=1"]
+        ),
+        tmp_path,
+    )
     bench = json.loads((tmp_path / "bench.json").read_text())
     assert bench["backend"] == "mujoco" and bench["ticks"] == 500
-    for key in ("rollout_wall_s", "physics_only_wall_s", "realtime_factor", "overhead_ratio",
-                "controller_tick_us"):
+    for key in (
+        "rollout_wall_s",
+        "physics_only_wall_s",
+        "realtime_factor",
+        "overhead_ratio",
+        "controller_tick_us",
+    ):
         assert bench[key] > 0.0
