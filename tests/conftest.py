@@ -14,18 +14,20 @@ def in_ci() -> bool:
     return os.environ.get("CI", "").lower() in ("1", "true", "yes")
 
 
-def missing(reason: str) -> None:
-    """Skip the calling test, or fail it in CI, where every required extra is installed."""
-    if in_ci():
+def missing(reason: str, required_in_ci: bool = True) -> None:
+    """Skip the calling test (or module), or fail it in CI, where every required extra is
+    installed and headless OpenGL is set up."""
+    if in_ci() and required_in_ci:
         pytest.fail(f"{reason} (CI=true: required extras must be installed)", pytrace=False)
-    pytest.skip(reason)
+    pytest.skip(reason, allow_module_level=True)
 
 
-def require(module: str, extra: str | None = None) -> ModuleType:
-    """``import module``; a test without it skips locally and fails in CI."""
+def require(module: str, extra: str | None = None, required_in_ci: bool = True) -> ModuleType:
+    """``import module``; a test without it skips locally and fails in CI. The error is kept
+    in the message, so a broken install (an ImportError inside the module) shows."""
     try:
         return importlib.import_module(module)
     except ImportError as error:
         hint = f" (pip install 'morti-lab[{extra}]')" if extra else ""
-        missing(f"{module} is not importable{hint}: {error}")
+        missing(f"{module} is not importable{hint}: {error}", required_in_ci)
         raise  # unreachable: missing() raises

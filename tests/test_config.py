@@ -46,7 +46,7 @@ CLI_ONLY = [
         ["params.hip_amplitud=3"],
         "params.hip_amplitud=3: unknown key (did you mean 'hip_amplitude'?)",
     ),
-    (["gait=trott"], "gait=trott: unknown choice (did you mean 'trot'?); available: bound, pace"),
+    (["gait=trott"], "gait=trott: unknown choice (did you mean 'trot'?); available: bound, "),
     (["reflexes=no_ltdd"], "reflexes=no_ltdd: unknown choice (did you mean 'no_ltd'?)"),
     (["control.hip_pid.kpp=2"], "control.hip_pid.kpp=2: unknown key (did you mean 'kp'?)"),
 ]
@@ -125,8 +125,8 @@ def test_command_line_fails_with_one_line_and_no_run_directory(
         cwd=tmp_path,
     )
     lines = result.stderr.strip().splitlines()
-    assert result.returncode != 0
-    assert 1 <= len(lines) <= 2, result.stderr
+    assert result.returncode == 2
+    assert len(lines) == 1 and lines[0].startswith("morti-lab: error: "), result.stderr
     assert message in result.stderr
     assert "Traceback" not in result.stderr + result.stdout
     assert not run_dir.exists()

@@ -10,6 +10,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from conftest import require
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -33,16 +34,42 @@ def test_a_plain_install_finds_its_configs(tmp_path: Path) -> None:
     for name in ("conf", "morti_lab"):
         shutil.copytree(ROOT / name, source / name, ignore=shutil.ignore_patterns("__pycache__"))
     subprocess.run(
-        [sys.executable, "-m", "pip", "install", "--quiet", "--no-deps", "--target", str(target),
-         str(source)],
-        check=True, capture_output=True, text=True,
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "install",
+            "--quiet",
+            "--no-deps",
+            "--target",
+            str(target),
+            str(source),
+        ],
+        check=True,
+        capture_output=True,
+        text=True,
     )
     assert (target / "morti_lab" / "conf" / "gait" / "trot.yaml").is_file()
     env = {**os.environ, "PYTHONPATH": str(target)}
     result = subprocess.run(
-        [sys.executable, "-c", CHECK], cwd=tmp_path, env=env, capture_output=True, text=True,
+        [sys.executable, "-c", CHECK],
+        cwd=tmp_path,
+        env=env,
+        capture_output=True,
+        text=True,
     )
     assert result.returncode == 0, result.stderr
     conf_dir, chosen = result.stdout.strip().splitlines()[-2:]
     assert Path(conf_dir).is_relative_to(target)
     assert chosen == "campaign bound mujoco"
+
+
+def test_a_missing_extra_skips_locally_and_fails_in_ci(monkeypatch):
+    monkeypatch.delenv("CI", raising=False)
+    with pytest.raises(pytest.skip.Exception, match="no_such_module_xyz is not importable"):
+        require("no_such_module_xyz", "all")
+    monkeypatch.setenv("CI", "true")
+    with pytest.raises(pytest.fail.Exception, match="CI=true: required extras"):
+        require("no_such_module_xyz", "all")
+    with pytest.raises(pytest.skip.Exception):  # not required in CI: still a skip
+        require("no_such_module_xyz", required_in_ci=False)

@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 import pytest
+from conftest import missing
 
 from morti_lab import registry
 from morti_lab.backends.base import Backend, Command
@@ -35,7 +36,7 @@ def test_every_backend_resets_and_steps_without_nan(name):
     try:
         backend = plugin.factory(plugin.schema(), build_morti(MortiOptions()), 0)
     except ImportError as error:  # an optional simulator (the pybullet extra) is absent
-        pytest.skip(f"backend {name!r} needs a simulator that is not installed: {error}")
+        missing(f"backend {name!r} needs a simulator that does not import: {error}")
     try:
         assert isinstance(backend, Backend)
         obs = backend.reset(0)
@@ -81,8 +82,10 @@ def test_contact_toggles_at_the_pressure_threshold():
     for gain in (0.1, 0.3):
         backend = make_backend(pressure_gain=gain)
         hold_posture(backend, Command(), 500)
-        readings[gain] = (backend.observation.foot_pressure.copy(),
-                          backend.observation.contact.copy())
+        readings[gain] = (
+            backend.observation.foot_pressure.copy(),
+            backend.observation.contact.copy(),
+        )
     low_pressure, low_contact = readings[0.1]
     high_pressure, high_contact = readings[0.3]
     assert np.all(low_pressure < 100.0) and not low_contact.any()
@@ -116,8 +119,9 @@ def test_diverging_physics_is_reported_not_raised():
 
 
 def test_huge_velocity_counts_as_diverged():
-    backend = MujocoBackend(dataclasses.replace(MujocoOptions(), max_speed=5.0),
-                            build_morti(MortiOptions()), 0)
+    backend = MujocoBackend(
+        dataclasses.replace(MujocoOptions(), max_speed=5.0), build_morti(MortiOptions()), 0
+    )
     backend.data.qvel[1] = -50.0
     assert backend.step(Command()).diverged
 

@@ -7,6 +7,7 @@ import math
 import statistics
 
 import pytest
+from conftest import require
 
 from morti_lab import registry
 from morti_lab.config import ConfigError, RangeError, build, build_plugin_config
@@ -127,7 +128,7 @@ def test_skopt_refits_hyperparameters_only_every_k_updates():
 
 
 def test_gp_without_torch_is_a_one_line_error():
-    pytest.importorskip("optuna")
+    require("optuna", "all")
     try:
         import torch  # noqa: F401
     except ImportError:

@@ -6,14 +6,16 @@ from __future__ import annotations
 
 import json
 import math
+import sys
 
 import numpy as np
 import pytest
+from conftest import require
 from hydra import compose, initialize_config_module
+from omegaconf import OmegaConf
 
-pb = pytest.importorskip(
-    "pybullet", reason="PyBullet is not installed (the pybullet extra; wheels for Python < 3.12)"
-)
+# The pybullet extra has wheels for Python < 3.12 only: required in CI there.
+pb = require("pybullet", "pybullet", required_in_ci=sys.version_info < (3, 12))
 
 from morti_lab.app import run_task  # noqa: E402
 from morti_lab.backends.base import Backend, Command  # noqa: E402
@@ -62,13 +64,15 @@ def test_is_a_backend_with_two_physics_steps_per_control_step(bullet):
     assert isinstance(bullet, Backend)
     assert bullet.control_dt == pytest.approx(0.002)
     assert pb.getPhysicsEngineParameters(physicsClientId=bullet.client)["fixedTimeStep"] == (
-        pytest.approx(0.001))
+        pytest.approx(0.001)
+    )
 
 
 def test_total_mass_matches_mujoco(bullet, mujoco, robot):
     links = range(-1, pb.getNumJoints(bullet.body, physicsClientId=bullet.client))
-    bullet_mass = sum(pb.getDynamicsInfo(bullet.body, link, physicsClientId=bullet.client)[0]
-                      for link in links)
+    bullet_mass = sum(
+        pb.getDynamicsInfo(bullet.body, link, physicsClientId=bullet.client)[0] for link in links
+    )
     assert bullet_mass == pytest.approx(float(mujoco.model.body_mass.sum()), abs=1e-4)
     assert bullet_mass == pytest.approx(robot.total_mass, abs=1e-4)
 
@@ -78,8 +82,9 @@ def test_segment_masses_and_pitch_inertias_match_mujoco(bullet, mujoco):
 
     for leg in ("FL", "HR"):
         for segment, joint in (("femur", "hip"), ("shank", "knee"), ("foot", "ankle")):
-            info = pb.getDynamicsInfo(bullet.body, bullet.joints[f"{leg}_{joint}"],
-                                      physicsClientId=bullet.client)
+            info = pb.getDynamicsInfo(
+                bullet.body, bullet.joints[f"{leg}_{joint}"], physicsClientId=bullet.client
+            )
             body = mj.mj_name2id(mujoco.model, mj.mjtObj.mjOBJ_BODY, f"{leg}_{segment}")
             assert info[0] == pytest.approx(mujoco.model.body_mass[body])
             assert info[2][1] == pytest.approx(mujoco.model.body_inertia[body][1])
@@ -92,10 +97,12 @@ def test_folded_armature_adds_to_the_child_links_and_leaves_out_the_rotors(robot
         assert sum(name.endswith("_rotor") for name in bullet.joints) == 8
         motors = robot.options.motors
         for joint, armature in (("FL_hip", motors.hip_armature), ("FL_knee", motors.knee_armature)):
-            rotor_mode = pb.getDynamicsInfo(bullet.body, bullet.joints[joint],
-                                            physicsClientId=bullet.client)[2][1]
-            link_mode = pb.getDynamicsInfo(folded.body, folded.joints[joint],
-                                           physicsClientId=folded.client)[2][1]
+            rotor_mode = pb.getDynamicsInfo(
+                bullet.body, bullet.joints[joint], physicsClientId=bullet.client
+            )[2][1]
+            link_mode = pb.getDynamicsInfo(
+                folded.body, folded.joints[joint], physicsClientId=folded.client
+            )[2][1]
             assert link_mode == pytest.approx(rotor_mode + armature)
         assert not folded.step(Command()).diverged
     finally:
@@ -123,11 +130,17 @@ def test_the_extension_stop_catches_a_knee_the_spring_snaps_straight(bullet):
     assert obs.knee_angle[0] == pytest.approx(0.0, abs=math.radians(1.0))
 
 
-@pytest.mark.parametrize(("knee", "ankle", "knee_rate", "ankle_rate"), [
-    (0.3, 0.5, 0.0, 0.0), (0.6, 0.7, 1.5, -2.0), (0.2, 0.9, -1.0, 3.0),
-])
-def test_passive_torques_equal_mujocos_joint_and_tendon_springs(mujoco, robot, knee, ankle,
-                                                                knee_rate, ankle_rate):
+@pytest.mark.parametrize(
+    ("knee", "ankle", "knee_rate", "ankle_rate"),
+    [
+        (0.3, 0.5, 0.0, 0.0),
+        (0.6, 0.7, 1.5, -2.0),
+        (0.2, 0.9, -1.0, 3.0),
+    ],
+)
+def test_passive_torques_equal_mujocos_joint_and_tendon_springs(
+    mujoco, robot, knee, ankle, knee_rate, ankle_rate
+):
     import mujoco as mj
 
     model, data = mujoco.model, mujoco.data
@@ -139,8 +152,10 @@ def test_passive_torques_equal_mujocos_joint_and_tendon_springs(mujoco, robot, k
         data.qpos[model.jnt_qposadr[index]] = qpos[joint]
         data.qvel[model.jnt_dofadr[index]] = qvel[joint]
     mj.mj_forward(model, data)
-    expected = [data.qfrc_passive[model.jnt_dofadr[mujoco_joint(mujoco, f"FL_{j}")]]
-                for j in ("knee", "ankle")]
+    expected = [
+        data.qfrc_passive[model.jnt_dofadr[mujoco_joint(mujoco, f"FL_{j}")]]
+        for j in ("knee", "ankle")
+    ]
     states = [(0.0, 0.0)] * 15
     states[7] = (knee, knee_rate)
     states[11] = (ankle, ankle_rate)
@@ -171,8 +186,9 @@ def test_a_deflected_leg_in_the_air_accelerates_as_in_mujoco(bullet, mujoco):
 
 def test_bullets_own_additions_are_off(bullet, robot):
     for leg in robot.legs:
-        info = pb.getDynamicsInfo(bullet.body, bullet.joints[f"{leg}_ankle"],
-                                  physicsClientId=bullet.client)
+        info = pb.getDynamicsInfo(
+            bullet.body, bullet.joints[f"{leg}_ankle"], physicsClientId=bullet.client
+        )
         assert info[1] == pytest.approx(robot.options.foot.friction)
         assert info[5] == 0.0 and info[6] == 0.0 and info[7] == 0.0
     assert pb.getDynamicsInfo(bullet.floor, -1, physicsClientId=bullet.client)[1] == 1.0
@@ -233,8 +249,17 @@ def _rollout(backend: PybulletBackend, seed: int, ticks: int = 300) -> np.ndarra
         command.hip_current[:] = 3.0 * np.sin(0.02 * tick + np.arange(4))
         command.knee_current[:] = 2.0 + 2.0 * np.sin(0.03 * tick)
         obs = backend.step(command)
-        rows.append(np.concatenate([obs.hip_angle, obs.knee_angle, obs.ankle_angle,
-                                    obs.foot_pressure, [obs.body_x, obs.body_z, obs.body_pitch]]))
+        rows.append(
+            np.concatenate(
+                [
+                    obs.hip_angle,
+                    obs.knee_angle,
+                    obs.ankle_angle,
+                    obs.foot_pressure,
+                    [obs.body_x, obs.body_z, obs.body_pitch],
+                ]
+            )
+        )
     return np.array(rows)
 
 
@@ -297,8 +322,9 @@ def test_urdf_names_every_joint_the_backend_uses(robot):
 
 @pytest.mark.slow
 def test_short_rollout_end_to_end(tmp_path):
-    cfg = compose_run(["task=rollout", "backend=pybullet", "task.entrainment_s=0.5",
-                       "task.evaluation_s=0.5"])
+    cfg = compose_run(
+        ["task=rollout", "backend=pybullet", "task.entrainment_s=0.5", "task.evaluation_s=0.5"]
+    )
     run_task(cfg, tmp_path)
     result = json.loads((tmp_path / "result.json").read_text())
     assert result["extra"]["backend"] == "pybullet"
@@ -308,8 +334,9 @@ def test_short_rollout_end_to_end(tmp_path):
 
 @pytest.mark.slow
 def test_parity_task_runs_both_backends_side_by_side(tmp_path, capsys):
-    cfg = compose_run(["task=parity", "task.entrainment_s=0.3", "task.evaluation_s=0.3",
-                       "task.write_trace=false"])
+    cfg = compose_run(
+        ["task=parity", "task.entrainment_s=0.3", "task.evaluation_s=0.3", "task.write_trace=false"]
+    )
     run_task(cfg, tmp_path)
     header = (tmp_path / "parity.csv").read_text().splitlines()[0]
     assert header == "figure,mujoco,pybullet"
@@ -319,12 +346,40 @@ def test_parity_task_runs_both_backends_side_by_side(tmp_path, capsys):
     assert "| reflex etd % |" in capsys.readouterr().out
 
 
+PARITY_DISTANCE_REL = 0.25
+"""Evaluated distances within 25 % of each other (docs/pybullet.md: 5 % today; any small change
+of the physics moves a backend's distance by up to 10 %, and the robot model is still moving)."""
+PARITY_REFLEX_POINTS = 3.0
+"""Each reflex's activity within 3 percentage points (today: within 0.3)."""
+PARITY_TORQUE_REL = 0.25
+"""Normalised torque within 25 % (today: 4 %)."""
+
+
 @pytest.mark.slow
-def test_default_rollout_trots_forward_for_20_s_without_a_fall(tmp_path):
-    cfg = compose_run(["task=rollout", "backend=pybullet", "task.write_trace=false"])
-    run_task(cfg, tmp_path)
-    result = json.loads((tmp_path / "result.json").read_text())
-    assert result["fell_at_s"] is None
-    assert not result["failed"]
-    assert result["sim_time_s"] == pytest.approx(20.0)
-    assert result["distance_m"] > 1.0
+def test_the_default_rollout_agrees_between_mujoco_and_pybullet():
+    """The paper's 20 s rollout in both backends: neither fails nor falls, both trot forward the
+    whole time, and distance, reflex activity and torque agree within the stated tolerances."""
+    from morti_lab.tasks import rollout
+
+    results = {}
+    for backend in ("mujoco", "pybullet"):
+        cfg = compose_run(["task=rollout", f"backend={backend}", "task.write_trace=false"])
+        values = OmegaConf.to_container(cfg, resolve=True)
+        values.pop("hydra", None)
+        try:
+            results[backend] = rollout.evaluate(values, {}, 0)
+        finally:
+            rollout.clear_cache()
+    mujoco, bullet = results["mujoco"], results["pybullet"]
+    for result in (mujoco, bullet):
+        assert not result.failed and result.fell_at_s is None, result.failure_reason
+        assert result.sim_time_s == pytest.approx(20.0, abs=0.01)
+        assert result.distance_m > 0.0
+    assert bullet.extra["backend"] == "pybullet" and mujoco.extra["backend"] == "mujoco"
+    assert bullet.distance_m == pytest.approx(mujoco.distance_m, rel=PARITY_DISTANCE_REL)
+    assert bullet.reflex_activity.keys() == mujoco.reflex_activity.keys()
+    for name, activity in mujoco.reflex_activity.items():
+        assert abs(bullet.reflex_activity[name] - activity) <= PARITY_REFLEX_POINTS, name
+    assert bullet.normalized_torque == pytest.approx(
+        mujoco.normalized_torque, rel=PARITY_TORQUE_REL
+    )

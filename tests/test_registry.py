@@ -59,8 +59,12 @@ def test_unknown_name_lists_the_known_ones_with_did_you_mean() -> None:
         registry.get("gait", "trott")
     message = str(caught.value)
     assert "did you mean 'trot'?" in message
-    assert "available: bound, pace, trot, walk" in message
-    with pytest.raises(UnknownPluginError, match="available: etd, eto, ltd, lto"):
+    known = registry.names("gait")  # the built-ins and any installed plugin's gaits, sorted
+    assert {"bound", "pace", "trot", "walk"} <= set(known) and known == sorted(known)
+    assert f"available: {', '.join(known)}" in message
+    with pytest.raises(
+        UnknownPluginError, match=f"available: {', '.join(registry.names('reflex'))}"
+    ):
         registry.get("reflex", "zzz")
 
 
@@ -96,10 +100,10 @@ def test_an_unregistered_gait_config_works_directly() -> None:
             "config",
             overrides=[
                 "task=cpg",
-                "gait.name=gallop",
+                "gait.name=canter",
                 "gait.phase_offsets=[0.0,0.1,0.5,0.6]",
             ],
         )
     spec = validate_run(cfg)
-    assert spec.gait == GaitConfig(name="gallop", phase_offsets=(0.0, 0.1, 0.5, 0.6))
-    assert "gallop" not in registry.names("gait")
+    assert spec.gait == GaitConfig(name="canter", phase_offsets=(0.0, 0.1, 0.5, 0.6))
+    assert "canter" not in registry.names("gait")

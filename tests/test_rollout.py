@@ -115,10 +115,12 @@ def test_default_rollout_trots_forward_for_20_s(tmp_path):
     result = rollout.evaluate(plain(["task=rollout"]), {}, 0, tmp_path)
     assert not result.failed and result.fell_at_s is None
     assert result.sim_time_s == pytest.approx(20.0, abs=0.01)
-    assert result.distance_m > 1.0  # toward +x over the evaluated 10 s
     frame = pd.read_csv(tmp_path / "trace.csv")
     evaluated = frame[frame["t"] >= 10.0]
-    assert evaluated["x"].iloc[-1] > evaluated["x"].iloc[0]
+    travelled = evaluated["x"].iloc[-1] - evaluated["x"].iloc[0]
+    assert result.distance_m == pytest.approx(travelled, rel=0.01, abs=0.005)
+    assert result.distance_m > 1.0  # toward +x over the evaluated 10 s, more than ~5 strides
+    assert result.extra["speed_m_s"] == pytest.approx(result.distance_m / 10.0, rel=1e-3)
     together = (
         (evaluated["contact_FL"] == evaluated["contact_HR"]).mean()
         + (evaluated["contact_FR"] == evaluated["contact_HL"]).mean()
@@ -137,11 +139,11 @@ def test_bench_task_writes_bench_json(tmp_path):
     )
     bench = json.loads((tmp_path / "bench.json").read_text())
     assert bench["backend"] == "mujoco" and bench["ticks"] == 500
-    for key in (
-        "rollout_wall_s",
-        "physics_only_wall_s",
-        "realtime_factor",
-        "overhead_ratio",
-        "controller_tick_us",
-    ):
-        assert bench[key] > 0.0
+    assert bench["simulated_s"] == pytest.approx(1.0) and bench["physics_steps"] == 1000
+    assert bench["realtime_factor"] == pytest.approx(1.0 / bench["rollout_wall_s"])
+    ratio = bench["rollout_wall_s"] / bench["physics_only_wall_s"]
+    assert bench["overhead_ratio"] == pytest.approx(ratio)
+    assert bench["physics_step_us"] == pytest.approx(1e3 * bench["physics_only_wall_s"])
+    per_tick_us = 1e6 * bench["rollout_wall_s"] / bench["ticks"]
+    parts = ("controller_tick_us", "backend_step_us", "recorder_tick_us")
+    assert all(0.0 < bench[part] < 5 * per_tick_us for part in parts)

@@ -17,8 +17,12 @@ TOY_APP = Path(__file__).parent / "toy_app" / "toy_app.py"
 
 
 def make_job(
-    sweep: Path, number: int, overrides: list[str], result: dict | None = None,
-    job_file: bool = True, result_name: str = "result.json",
+    sweep: Path,
+    number: int,
+    overrides: list[str],
+    result: dict | None = None,
+    job_file: bool = True,
+    result_name: str = "result.json",
 ) -> Path:
     """A job folder as Hydra and the callback leave it."""
     job_dir = sweep / str(number)
@@ -26,8 +30,13 @@ def make_job(
     (job_dir / ".hydra" / "overrides.yaml").write_text("".join(f"- {o}\n" for o in overrides))
     (job_dir / ".hydra" / "hydra.yaml").write_text(f"hydra:\n  job:\n    num: {number}\n")
     if job_file:
-        record = {"num": number, "status": "completed", "overrides": overrides,
-                  "return_value": (result or {}).get("cost"), "wall_time_s": 1.5}
+        record = {
+            "num": number,
+            "status": "completed",
+            "overrides": overrides,
+            "return_value": (result or {}).get("cost"),
+            "wall_time_s": 1.5,
+        }
         (job_dir / summary.JOB_FILE).write_text(json.dumps(record))
     if result is not None:
         (job_dir / result_name).write_text(json.dumps(result))
@@ -40,10 +49,19 @@ def read_csv(path: Path) -> list[dict[str, str]]:
 
 
 ROLLOUT = {
-    "cost": 2.6, "terms": {"distance": 1.7, "feedback": 0.1}, "raw_terms": {"distance": 0.19},
-    "failed": False, "fell_at_s": None, "distance_m": 5.3, "normalized_torque": 1.1,
-    "reflex_activity": {"ltd": 4.0, "etd": 1.0}, "params": {"hip_amplitude": 16.0},
-    "sim_time_s": 20.0, "wall_time_s": 3.0, "failure_reason": None, "extra": {"speed": 0.3},
+    "cost": 2.6,
+    "terms": {"distance": 1.7, "feedback": 0.1},
+    "raw_terms": {"distance": 0.19},
+    "failed": False,
+    "fell_at_s": None,
+    "distance_m": 5.3,
+    "normalized_torque": 1.1,
+    "reflex_activity": {"ltd": 4.0, "etd": 1.0},
+    "params": {"hip_amplitude": 16.0},
+    "sim_time_s": 20.0,
+    "wall_time_s": 3.0,
+    "failure_reason": None,
+    "extra": {"speed": 0.3},
 }
 
 
@@ -63,8 +81,13 @@ def test_rows_carry_overrides_and_headline_figures(tmp_path: Path) -> None:
 
 
 def test_campaign_figures_win_over_rollout_ones(tmp_path: Path) -> None:
-    job_dir = make_job(tmp_path, 0, ["optimizer=tpe", "seed=1"], {"best_cost": 3.0, "cost": 9.0},
-                       result_name="campaign.json")
+    job_dir = make_job(
+        tmp_path,
+        0,
+        ["optimizer=tpe", "seed=1"],
+        {"best_cost": 3.0, "cost": 9.0},
+        result_name="campaign.json",
+    )
     (job_dir / "result.json").write_text(json.dumps({"cost": 4.0, "distance_m": 2.0}))
     (row,) = summary.collect(tmp_path)
     assert row.figures["best_cost"] == 3.0 and row.figures["cost"] == 9.0
@@ -98,12 +121,17 @@ def test_callback_writes_summary_even_when_a_job_fails(tmp_path: Path) -> None:
     sweep = tmp_path / "sweep"
     result = subprocess.run(
         [sys.executable, str(TOY_APP), "-m", "x=1,-99,3", "label=a", f"hydra.sweep.dir={sweep}"],
-        capture_output=True, text=True, timeout=60, cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=60,
+        cwd=tmp_path,
     )
-    assert result.returncode != 0 and "x=-99 is the failing job" in result.stderr
+    assert result.returncode == 1 and "x=-99 is the failing job" in result.stderr
     rows = read_csv(sweep / summary.SUMMARY_FILE)
     assert [(r["job"], r["x"], r["status"]) for r in rows] == [
-        ("0", "1", "completed"), ("1", "-99", "failed"), ("2", "3", "completed"),
+        ("0", "1", "completed"),
+        ("1", "-99", "failed"),
+        ("2", "3", "completed"),
     ]
     assert [r["cost"] for r in rows] == ["1.0", "", "1.0"]
     assert "RuntimeError" in json.loads((sweep / "1" / summary.JOB_FILE).read_text())["error"]

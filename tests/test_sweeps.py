@@ -4,6 +4,7 @@ experiment and launcher presets, ``task=compare``, and the ``hydra/sweeper=morti
 from __future__ import annotations
 
 import csv
+import json
 import os
 import subprocess
 import sys
@@ -28,8 +29,11 @@ LIST_SWEEPERS = (
 )
 TINY_ROLLOUT = ["task.entrainment_s=0.2", "task.evaluation_s=0.2", "task.write_trace=false"]
 TOY_CAMPAIGN = [
-    "task=campaign", "task.rollouts=6", "task.initial_random=3",
-    "task.evaluator=toy_evaluators:quadratic", "executor=serial",
+    "task=campaign",
+    "task.rollouts=6",
+    "task.initial_random=3",
+    "task.evaluator=toy_evaluators:quadratic",
+    "executor=serial",
 ]
 
 
@@ -38,8 +42,12 @@ def morti_lab(cwd: Path, *args: str, timeout: int = 120) -> subprocess.Completed
     sweeper source."""
     path = os.pathsep.join([str(TESTS), str(SWEEPER_DIR), os.environ.get("PYTHONPATH", "")])
     return subprocess.run(
-        [sys.executable, "-m", "morti_lab.app", *args], capture_output=True, text=True,
-        timeout=timeout, env={**os.environ, "PYTHONPATH": path}, cwd=cwd,
+        [sys.executable, "-m", "morti_lab.app", *args],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        env={**os.environ, "PYTHONPATH": path},
+        cwd=cwd,
     )
 
 
@@ -100,13 +108,22 @@ def test_summary_callback_is_configured() -> None:
 @pytest.mark.slow
 def test_reflex_ablation_multirun_leaves_a_summary(tmp_path: Path) -> None:
     reflexes = ["all", "none", "no_ltd", "no_etd", "no_eto", "no_lto"]
-    result = morti_lab(tmp_path, "-m", "task=rollout", f"reflexes={','.join(reflexes)}",
-                       *TINY_ROLLOUT, f"hydra.sweep.dir={tmp_path}")
+    result = morti_lab(
+        tmp_path,
+        "-m",
+        "task=rollout",
+        f"reflexes={','.join(reflexes)}",
+        *TINY_ROLLOUT,
+        f"hydra.sweep.dir={tmp_path}",
+    )
     assert result.returncode == 0, result.stderr
     rows = summary_rows(tmp_path)
     assert [r["reflexes"] for r in rows] == reflexes
     assert [r["job"] for r in rows] == [str(i) for i in range(6)]
-    assert all(r["status"] == "completed" and float(r["cost"]) > 0 for r in rows)
+    assert all(r["status"] == "completed" for r in rows)
+    for row in rows:  # the summary holds each job's own cost
+        result = json.loads((tmp_path / row["job"] / "result.json").read_text())
+        assert float(row["cost"]) == pytest.approx(result["cost"], rel=1e-9)
     assert {"distance_m", "normalized_torque", "reflex_activity.ltd"} <= set(rows[0])
     none = next(r for r in rows if r["reflexes"] == "none")
     assert all(float(none[f"reflex_activity.{name}"]) == 0.0 for name in ("ltd", "etd", "eto"))
@@ -115,9 +132,16 @@ def test_reflex_ablation_multirun_leaves_a_summary(tmp_path: Path) -> None:
 @pytest.mark.slow
 def test_gait_multirun_through_the_joblib_launcher(tmp_path: Path) -> None:
     gaits = ["trot", "bound", "pace", "walk"]
-    result = morti_lab(tmp_path, "-m", "task=rollout", f"gait={','.join(gaits)}",
-                       *TINY_ROLLOUT, "hydra/launcher=joblib", "hydra.launcher.n_jobs=2",
-                       f"hydra.sweep.dir={tmp_path}")
+    result = morti_lab(
+        tmp_path,
+        "-m",
+        "task=rollout",
+        f"gait={','.join(gaits)}",
+        *TINY_ROLLOUT,
+        "hydra/launcher=joblib",
+        "hydra.launcher.n_jobs=2",
+        f"hydra.sweep.dir={tmp_path}",
+    )
     assert result.returncode == 0, result.stderr
     assert "Joblib.Parallel(n_jobs=2" in result.stdout + result.stderr
     rows = summary_rows(tmp_path)
@@ -128,8 +152,15 @@ def test_gait_multirun_through_the_joblib_launcher(tmp_path: Path) -> None:
 @pytest.mark.slow
 def test_optimizer_comparison_and_compare(tmp_path: Path) -> None:
     sweep = tmp_path / "sweep"
-    result = morti_lab(tmp_path, "-m", *TOY_CAMPAIGN, "optimizer=skopt_gp,tpe,cmaes,random",
-                       "seed=0,1", f"hydra.sweep.dir={sweep}", timeout=180)
+    result = morti_lab(
+        tmp_path,
+        "-m",
+        *TOY_CAMPAIGN,
+        "optimizer=skopt_gp,tpe,cmaes,random",
+        "seed=0,1",
+        f"hydra.sweep.dir={sweep}",
+        timeout=180,
+    )
     assert result.returncode == 0, result.stderr
     rows = summary_rows(sweep)
     assert [(r["optimizer"], r["seed"]) for r in rows] == [
@@ -137,8 +168,9 @@ def test_optimizer_comparison_and_compare(tmp_path: Path) -> None:
     ]
     assert all(r["status"] == "completed" and float(r["best_cost"]) >= 0 for r in rows)
 
-    compared = morti_lab(tmp_path, "task=compare", f"task.sweep={sweep}",
-                         f"hydra.run.dir={tmp_path / 'c'}")
+    compared = morti_lab(
+        tmp_path, "task=compare", f"task.sweep={sweep}", f"hydra.run.dir={tmp_path / 'c'}"
+    )
     assert compared.returncode == 0, compared.stderr
     for optimizer in ("skopt_gp", "tpe", "cmaes", "random"):
         assert f"optimizer={optimizer}" in compared.stdout
@@ -173,11 +205,18 @@ def test_compare_refuses_a_sweep_without_jobs_and_writes_nothing(
 @pytest.mark.slow
 def test_morti_sweeper_drives_a_rollout_sweep_through_joblib(tmp_path: Path) -> None:
     result = morti_lab(
-        tmp_path, "-m", "task=rollout", "hydra/sweeper=morti",
+        tmp_path,
+        "-m",
+        "task=rollout",
+        "hydra/sweeper=morti",
         "params.hip_amplitude=interval(5,20)",
-        "hydra.sweeper.n_trials=4", "hydra.sweeper.batch_size=2",
-        "hydra.sweeper.optimizer=random", "hydra/launcher=joblib", "hydra.launcher.n_jobs=2",
-        *TINY_ROLLOUT, f"hydra.sweep.dir={tmp_path}",
+        "hydra.sweeper.n_trials=4",
+        "hydra.sweeper.batch_size=2",
+        "hydra.sweeper.optimizer=random",
+        "hydra/launcher=joblib",
+        "hydra.launcher.n_jobs=2",
+        *TINY_ROLLOUT,
+        f"hydra.sweep.dir={tmp_path}",
     )
     assert result.returncode == 0, result.stderr
     assert (result.stdout + result.stderr).count("is launching 2 jobs") == 2
@@ -191,8 +230,14 @@ def test_morti_sweeper_drives_a_rollout_sweep_through_joblib(tmp_path: Path) -> 
 
 @pytest.mark.slow
 def test_sweep_syntax_outside_the_schema_fails_before_any_job(tmp_path: Path) -> None:
-    result = morti_lab(tmp_path, "-m", "task=rollout", "hydra/sweeper=morti",
-                       "params.hip_amplitude=interval(5,50)", f"hydra.sweep.dir={tmp_path}")
+    result = morti_lab(
+        tmp_path,
+        "-m",
+        "task=rollout",
+        "hydra/sweeper=morti",
+        "params.hip_amplitude=interval(5,50)",
+        f"hydra.sweep.dir={tmp_path}",
+    )
     assert result.returncode == 2
     assert "params.hip_amplitude=50.0: must lie in [0, 45]" in result.stderr
     assert not tmp_path.joinpath("0").exists()
@@ -203,10 +248,22 @@ def test_morti_sweeper_minimises_any_hydra_app(tmp_path: Path) -> None:
     """The toy app returns (x - 2)^2; 12 GP trials over [-5, 5] find x = 2 closely."""
     env = {**os.environ, "PYTHONPATH": str(SWEEPER_DIR)}
     result = subprocess.run(
-        [sys.executable, str(TOY_APP_DIR / "toy_app.py"), "-m", "hydra/sweeper=morti",
-         "x=interval(-5,5)", "label=choice(a,b)", "hydra.sweeper.n_trials=12",
-         "hydra.sweeper.initial_random=4", f"hydra.sweep.dir={tmp_path}"],
-        capture_output=True, text=True, timeout=120, env=env, cwd=tmp_path,
+        [
+            sys.executable,
+            str(TOY_APP_DIR / "toy_app.py"),
+            "-m",
+            "hydra/sweeper=morti",
+            "x=interval(-5,5)",
+            "label=choice(a,b)",
+            "hydra.sweeper.n_trials=12",
+            "hydra.sweeper.initial_random=4",
+            f"hydra.sweep.dir={tmp_path}",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env=env,
+        cwd=tmp_path,
     )
     assert result.returncode == 0, result.stderr
     results = OmegaConf.load(tmp_path / "optimization_results.yaml")
@@ -219,8 +276,9 @@ def test_morti_sweeper_minimises_any_hydra_app(tmp_path: Path) -> None:
 
 def test_morti_sweeper_source_is_discovered_by_hydra() -> None:
     env = {**os.environ, "PYTHONPATH": str(SWEEPER_DIR)}
-    result = subprocess.run([sys.executable, "-c", LIST_SWEEPERS], capture_output=True,
-                            text=True, timeout=60, env=env)
+    result = subprocess.run(
+        [sys.executable, "-c", LIST_SWEEPERS], capture_output=True, text=True, timeout=60, env=env
+    )
     assert "MortiSweeper" in result.stdout, result.stderr
 
 
@@ -228,8 +286,9 @@ def test_convergence_counts_rollouts_until_within_tolerance_of_the_final_best(
     tmp_path: Path,
 ) -> None:
     table = tmp_path / "rollouts.csv"
-    table.write_text("index,cost,failed\n2,3.0,False\n0,5.0,False\n1,,True\n3,2.05,False\n"
-                     "4,2.0,False\n")
+    table.write_text(
+        "index,cost,failed\n2,3.0,False\n0,5.0,False\n1,,True\n3,2.05,False\n4,2.0,False\n"
+    )
     curve = running_best(table)
     assert curve.tolist() == [5.0, 5.0, 3.0, 2.05, 2.0]
     assert rollouts_to_converge(curve, 0.05) == 4
@@ -238,13 +297,18 @@ def test_convergence_counts_rollouts_until_within_tolerance_of_the_final_best(
 
 def test_choices_group_jobs_by_the_overrides_that_vary_apart_from_seed(tmp_path: Path) -> None:
     rows = [
-        JobRow(job=i, status="completed", job_dir=tmp_path / str(i),
-               overrides={"optimizer": optimizer, "seed": str(seed), "task.rollouts": "60"})
+        JobRow(
+            job=i,
+            status="completed",
+            job_dir=tmp_path / str(i),
+            overrides={"optimizer": optimizer, "seed": str(seed), "task.rollouts": "60"},
+        )
         for i, (optimizer, seed) in enumerate([("tpe", 0), ("tpe", 1), ("random", 0)])
     ]
     choices = group_choices(rows, ("seed",))
     assert [(c.label, [r.job for r in c.rows]) for c in choices] == [
-        ("optimizer=tpe", [0, 1]), ("optimizer=random", [2]),
+        ("optimizer=tpe", [0, 1]),
+        ("optimizer=random", [2]),
     ]
 
 
@@ -252,6 +316,12 @@ def test_project_setup_installs_a_discoverable_sweeper() -> None:
     """The set-up installs the plugin with `pip install ./plugins/hydra-morti-sweeper` (not
     `-e`: Hydra cannot list a namespace package that an editable install exposes by hook)."""
     env = {key: value for key, value in os.environ.items() if key != "PYTHONPATH"}
-    result = subprocess.run([sys.executable, "-c", LIST_SWEEPERS], capture_output=True,
-                            text=True, timeout=60, env=env, cwd=TESTS)
+    result = subprocess.run(
+        [sys.executable, "-c", LIST_SWEEPERS],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        env=env,
+        cwd=TESTS,
+    )
     assert "MortiSweeper" in result.stdout, "install: pip install ./plugins/hydra-morti-sweeper"

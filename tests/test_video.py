@@ -8,6 +8,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from conftest import missing, require
 
 from morti_lab.config import ConfigError
 from morti_lab.plots import video
@@ -19,12 +20,12 @@ BALL = """<mujoco><worldbody><light pos="0 0 3"/><geom type="plane" size="1 1 .1
 
 @pytest.fixture(scope="module")
 def ball_model():
-    mujoco = pytest.importorskip("mujoco")
+    mujoco = require("mujoco")
     model = mujoco.MjModel.from_xml_string(BALL)
     try:
         video.OffscreenRenderer(model, 32, 24).close()
     except video.GLUnavailableError as error:
-        pytest.skip(f"no OpenGL backend for offscreen rendering: {error}")
+        missing(f"no OpenGL backend for offscreen rendering: {error}")
     return model
 
 
@@ -104,8 +105,13 @@ def test_rollout_task_renders_rollout_mp4(ball_model, tmp_path):
     from morti_lab.app import run_task
     from morti_lab.results.rollout_result import RolloutResult
 
-    overrides = ["task=rollout", "task.entrainment_s=0.2", "task.evaluation_s=0.3",
-                 "task.render=true", "task.render_fps=10"]
+    overrides = [
+        "task=rollout",
+        "task.entrainment_s=0.2",
+        "task.evaluation_s=0.3",
+        "task.render=true",
+        "task.render_fps=10",
+    ]
     with initialize_config_module("morti_lab.conf", version_base="1.3"):
         cfg = compose("config", overrides=overrides)
     run_task(cfg, tmp_path)

@@ -51,7 +51,9 @@ def test_decoding_covers_every_value_and_stays_in_bounds() -> None:
     assert [value for value, _ in decoded] == ["trot", "a b", True]
     parser = OverridesParser.create()
     assert [parser.parse_override(f"gait={text}").value() for _, text in decoded] == [
-        "trot", "a b", True,
+        "trot",
+        "a b",
+        True,
     ]
     (logscale,), _ = search_space(["lr=tag(log, interval(0.001, 0.1))"])
     assert logscale.decode(logscale.low)[0] == pytest.approx(0.001)
@@ -71,19 +73,30 @@ def test_optimizer_starts_from_the_morti_lab_preset() -> None:
 
 
 def run_example(sweep_dir: Path, *overrides: str) -> subprocess.CompletedProcess[str]:
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(PLUGIN_ROOT),
-                                                         os.environ.get("PYTHONPATH", "")])}
+    env = {
+        **os.environ,
+        "PYTHONPATH": os.pathsep.join([str(PLUGIN_ROOT), os.environ.get("PYTHONPATH", "")]),
+    }
     return subprocess.run(
         [sys.executable, str(EXAMPLE), "-m", f"hydra.sweep.dir={sweep_dir}", *overrides],
-        capture_output=True, text=True, timeout=120, env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env=env,
     )
 
 
 @pytest.mark.slow
 def test_example_sweep_finds_the_minimum(tmp_path: Path) -> None:
     """y and shift fixed on the command line: the GP searches x alone, (x - 2)^2 + 0."""
-    result = run_example(tmp_path, "hydra.sweeper.optimizer=skopt_gp", "y=-1", "shift=false",
-                         "hydra.sweeper.n_trials=12", "hydra.sweeper.initial_random=4")
+    result = run_example(
+        tmp_path,
+        "hydra.sweeper.optimizer=skopt_gp",
+        "y=-1",
+        "shift=false",
+        "hydra.sweeper.n_trials=12",
+        "hydra.sweeper.initial_random=4",
+    )
     assert result.returncode == 0, result.stderr
     results = OmegaConf.load(tmp_path / "optimization_results.yaml")
     assert results.name == "morti" and results.n_trials == 12
@@ -95,9 +108,11 @@ def test_example_sweep_finds_the_minimum(tmp_path: Path) -> None:
 @pytest.mark.slow
 def test_a_failed_job_stops_the_sweep_unless_tolerated(tmp_path: Path) -> None:
     stopped = run_example(tmp_path / "a", "hydra.sweeper.n_trials=3", "x=abc")
-    assert stopped.returncode != 0
-    tolerated = run_example(tmp_path / "b", "hydra.sweeper.n_trials=3",
-                            "hydra.sweeper.max_failure_rate=1.0", "x=abc")
+    assert stopped.returncode == 1  # the job's own error, not a crash of the sweeper
+    assert "TypeError: unsupported operand type(s) for -: 'str' and 'float'" in stopped.stderr
+    tolerated = run_example(
+        tmp_path / "b", "hydra.sweeper.n_trials=3", "hydra.sweeper.max_failure_rate=1.0", "x=abc"
+    )
     assert tolerated.returncode == 0, tolerated.stderr
     results = OmegaConf.load(tmp_path / "b" / "optimization_results.yaml")
     assert results.best_value is None and results.n_trials == 3
