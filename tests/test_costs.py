@@ -3,6 +3,7 @@ each on a synthetic trace whose answer is known."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from importlib.resources import files
 from types import SimpleNamespace
@@ -21,6 +22,8 @@ from morti_lab.costs import (
     reflex_activity,
     rollout_metrics,
 )
+from morti_lab.costs.signals import autocorrelation, event_rate, stride_slices
+from morti_lab.costs.terms import distance_travelled
 from morti_lab.results.trace import Trace, trace_columns
 
 DT = 0.002  # s, one control tick
@@ -370,3 +373,73 @@ def test_rollout_metrics_cover_the_window_up_to_end_s():
     assert set(metrics["reflex_activity"]) == {"ltd", "etd", "eto", "lto"}
     full = rollout_metrics(trace, entrainment_s=ENTRAINMENT)
     assert full["distance_m"] == pytest.approx(0.5 * 10.0, abs=0.01)
+
+
+# --- edge cases of the signal helpers (each found by a surviving mutant) ------------------------
+
+
+def test_normalized_torque_needs_two_rows_and_is_nan_for_none():
+    trace = make_trace(duration=0.004)  # two rows, 2 ms apart, moving forward
+    window = trace.window(0.0)
+    assert len(window) == 2
+    expected = 4 * (0.5 + 1.0) / 0.54  # Σ_legs mean|τ| over the body speed
+    assert normalized_torque(window) == pytest.approx(expected, rel=1e-6)
+    assert math.isnan(normalized_torque(trace.window(1.0)))  # empty: no time has passed
+
+
+def test_an_empty_window_travels_no_distance():
+    assert distance_travelled(make_trace(duration=1.0).window(5.0)) == 0.0
+
+
+def test_strides_are_whole_strides_from_the_window_start():
+    t = 10.0 + np.arange(round(10.5 / DT)) * DT  # 10.5 s starting at 10 s
+    strides = stride_slices(t, FREQUENCY)
+    assert len(strides) == 10
+    assert all(s.stop - s.start == round(1.0 / DT) for s in strides)
+
+
+def test_autocorrelation_of_a_constant_signal_is_zero():
+    assert np.all(autocorrelation(np.zeros(100)) == 0.0)
+
+
+def test_event_rate_of_too_few_events_in_an_empty_window_is_zero():
+    assert event_rate(np.array([]), 0.0, FREQUENCY) == 0.0
+    assert event_rate(np.array([2.0]), 4.0, FREQUENCY) == pytest.approx(0.25)
+
+
+def test_a_missing_reflex_column_says_none_are_recorded():
+    trace = make_trace()
+    for name in ("ltd", "etd", "eto", "lto"):
+        for leg in LEGS:
+            del trace.columns[f"reflex_{name}_{leg}"]
+    with pytest.raises(ValueError, match="reflexes recorded: none"):
+        term("feedback", evaluated(trace))
+
+
+def test_no_motion_fails_even_with_a_zero_threshold():
+    result = evaluate_cost(make_trace(speed=0.0), paper_cost(min_distance_m=0.0), FREQUENCY, 10.0)
+    assert result.failed and "backward motion: at most 0 m" in result.failure_reason
+
+
+def test_an_evaluated_window_of_two_rows_is_scored_and_of_one_is_not():
+    cost = paper_cost(min_distance_m=0.0)
+    two = evaluate_cost(make_trace(duration=ENTRAINMENT + 2 * DT), cost, FREQUENCY, ENTRAINMENT)
+    assert "fewer than 2 rows" not in (two.failure_reason or "")
+    one = evaluate_cost(make_trace(duration=ENTRAINMENT + DT), cost, FREQUENCY, ENTRAINMENT)
+    assert one.failed and "fewer than 2 rows" in one.failure_reason
+
+
+def schema_defaults(schema: type) -> dict:
+    return {f.name: f.default for f in dataclasses.fields(schema)}
+
+
+def test_the_paper_cost_yaml_and_the_schemas_have_the_same_defaults() -> None:
+    """What ``cost=paper`` runs with and what each options class gives by itself agree."""
+    values = OmegaConf.to_container(OmegaConf.load(files("morti_lab.conf") / "cost" / "paper.yaml"))
+    assert values["failure"] == schema_defaults(FailureRules)
+    for name, options in values["terms"].items():
+        defaults = schema_defaults(registry.get("cost_term", name).schema)
+        assert options.keys() == defaults.keys(), name
+        for key, value in options.items():
+            expected = pytest.approx(defaults[key]) if key == "weight" else defaults[key]
+            assert (tuple(value) if isinstance(value, list) else value) == expected, (name, key)

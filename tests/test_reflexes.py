@@ -5,12 +5,15 @@ starts in the air), and acts as described."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from importlib.resources import files
 
 import numpy as np
 import pytest
+from omegaconf import OmegaConf
 
 from morti_lab import registry
 from morti_lab.backends.base import Observation
@@ -341,3 +344,34 @@ def test_early_toe_off_ignores_a_lift_off_within_its_margin_of_the_desired_toe_o
     lift = [math.pi - 0.35, math.pi - 0.25, 1.2, math.pi - 0.01]
     eto.update(legs_at(lift, [False] * 4))
     assert eto.active.tolist() == [True, False, False, False]
+
+
+def test_early_toe_off_re_times_the_knee_onset_with_s7() -> None:
+    from morti_lab.reflexes.eto import EarlyToeOff, EarlyToeOffOptions
+
+    eto = EarlyToeOff(EarlyToeOffOptions())
+    eto.reset()
+    legs = legs_at([1.0] * 4, [True] * 4)
+    legs.knee_phase_shift[:] = [0.1, 0.0, 0.9, 0.1]
+    legs.touchdown_end[:] = [0.0, 0.0, 0.0, 2.6]
+    eto.update(legs)
+    legs.phase[:], legs.contact[:] = [2.0] * 4, [False] * 4
+    eto.update(legs)
+    s7 = 2.0 + 0.1 * (TWO_PI - 2.0)
+    # S7 from the lift-off; no shift: at once; clipped to the nominal onset; at least touchdown_end
+    assert legs.knee_onset == pytest.approx([s7, 2.0, math.pi, 2.6])
+    legs.phase[:] = [2.1] * 4
+    eto.update(legs)  # once per cycle: a later tick does not re-time again
+    assert legs.knee_onset == pytest.approx([s7, 2.0, math.pi, 2.6])
+
+
+@pytest.mark.parametrize("name", ["ltd", "etd", "eto", "lto"])
+def test_a_reflex_yaml_and_its_schema_have_the_same_defaults(name: str) -> None:
+    """What ``reflexes=all`` runs with and what ``<Reflex>Options()`` gives agree."""
+    values = OmegaConf.to_container(
+        OmegaConf.load(files("morti_lab.conf") / "reflexes" / f"{name}.yaml")
+    )
+    options = dict(values[name])
+    assert options.pop("enabled") is True
+    fields = dataclasses.fields(registry.get("reflex", name).schema)
+    assert options == {f.name: f.default for f in fields}
