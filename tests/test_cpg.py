@@ -5,13 +5,15 @@ from __future__ import annotations
 
 import math
 import tracemalloc
+from importlib.resources import files
 
 import numpy as np
 import pytest
+from omegaconf import OmegaConf
 
 from morti_lab import registry
 from morti_lab.backends.base import Observation
-from morti_lab.config import Section
+from morti_lab.config import RangeError, Section
 from morti_lab.control.controller import ControlConfig, Controller, InitialParams, MotorConstants
 from morti_lab.cpg.gaits import GaitConfig
 from morti_lab.cpg.params import CpgParams
@@ -297,3 +299,52 @@ def test_paired_parameters_move_as_pairs() -> None:
     assert value[0] == pytest.approx(1.0 - math.exp(-4.0 * 0.4))
     with pytest.raises(ValueError, match="paired"):
         smoother.set_target("p", [1.0, 2.0, 2.0, 2.0])
+
+
+def test_the_config_params_are_the_schema_defaults() -> None:
+    """``params`` of conf/config.yaml (Table S6) and ``CpgParams()`` agree."""
+    values = OmegaConf.to_container(OmegaConf.load(files("morti_lab.conf") / "config.yaml"))
+    assert values["params"] == {name: getattr(CpgParams(), name) for name in values["params"]}
+
+
+@pytest.mark.parametrize(
+    ("name", "low", "high"),
+    [
+        ("hip_offset", -45.0, 45.0),
+        ("hip_amplitude", 0.0, 45.0),
+        ("knee_amplitude", 0.0, 90.0),
+        ("knee_offset", -10.0, 60.0),
+        ("frequency", 0.05, 5.0),
+        ("duty_factor_front", 0.05, 0.95),
+        ("duty_factor_hind", 0.05, 0.95),
+        ("hip_amplitude_front", 0.0, 45.0),
+    ],
+)
+def test_params_accept_their_range_and_refuse_beyond(name: str, low: float, high: float) -> None:
+    for value in (low, high):
+        assert getattr(CpgParams(**{name: value}), name) == value
+    for value in (low - 0.01, high + 0.01):
+        with pytest.raises(RangeError, match=name):
+            CpgParams(**{name: value})
+
+
+def test_one_network_step_follows_s1_with_an_asymmetric_coupling() -> None:
+    from morti_lab.cpg.network import PhaseNetwork
+
+    coupling = np.array([[0, 2.0, 0.5, 1.0], [0.5, 0, 1.5, 0], [2.0, 1.0, 0, 0.25], [1, 0, 3, 0]])
+    offsets = np.array([0.0, 0.5, 1.5, 4.0])
+    phases = np.array([0.3, 1.9, 2.2, 5.0])
+    omega, rate, gain, dt = np.array([6.0, 6.5, 7.0, 5.5]), np.array([1, 0.5, 1, 0.9]), 3.0, 0.002
+    network = PhaseNetwork(coupling, gain)
+    network.set_phase_offsets(offsets)
+    network.reset(phases)
+    wrapped = network.step(dt, omega.tolist(), rate.tolist())
+    target = offsets[None, :] - offsets[:, None]  # Φ_jk = ψ_k − ψ_j
+    drive = gain * np.sum(coupling * np.sin(phases[None, :] - phases[:, None] - target), axis=1)
+    velocity = rate * (omega + drive)  # S1 with the S17 factor
+    np.testing.assert_allclose(network.velocity, velocity, rtol=1e-12)
+    np.testing.assert_allclose(network.phase, phases + dt * velocity, rtol=1e-12)
+    assert wrapped is False and network.wrapped == [False] * 4
+    network.reset([TWO_PI - 1e-4, 1.0, 1.0, 1.0])
+    assert network.step(dt, omega.tolist(), [1.0] * 4) is True
+    assert network.wrapped == [True, False, False, False]

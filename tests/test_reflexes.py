@@ -301,11 +301,18 @@ def test_reflex_interface_is_open_to_new_reflexes() -> None:
     ("name", "field", "value"),
     [
         ("ltd", "decay", 1.5),
+        ("ltd", "margin", 1.6),
         ("lto", "decay", -0.1),
+        ("lto", "decay", 1.5),
+        ("lto", "margin", 1.6),
         ("etd", "extra_knee_flexion", -5.0),
+        ("etd", "extra_knee_flexion", 30.5),
+        ("etd", "margin", 1.6),
         ("eto", "margin", 4.0),
+        ("eto", "margin", 1.6),
         ("etd", "window_start", 1.5),
         ("eto", "earliest", 4.0),
+        ("eto", "earliest", 3.2),
     ],
 )
 def test_reflex_options_are_range_checked(name: str, field: str, value: float) -> None:
@@ -313,6 +320,25 @@ def test_reflex_options_are_range_checked(name: str, field: str, value: float) -
 
     with pytest.raises(RangeError, match=field):
         registry.get("reflex", name).schema(**{field: value})
+
+
+@pytest.mark.parametrize(
+    ("name", "field", "value"),
+    [
+        ("ltd", "decay", 1.0),
+        ("ltd", "margin", 1.57),
+        ("lto", "decay", 1.0),
+        ("lto", "margin", 1.57),
+        ("etd", "extra_knee_flexion", 30.0),
+        ("etd", "margin", 1.57),
+        ("etd", "window_start", 1.0),
+        ("eto", "margin", 1.57),
+        ("eto", "earliest", 3.14),
+    ],
+)
+def test_reflex_options_accept_their_upper_bounds(name: str, field: str, value: float) -> None:
+    options = registry.get("reflex", name).schema(**{field: value})
+    assert getattr(options, field) == value
 
 
 def legs_at(phases: list[float], contact: list[bool]) -> LegState:
