@@ -405,6 +405,7 @@ def test_autocorrelation_of_a_constant_signal_is_zero():
 def test_event_rate_of_too_few_events_in_an_empty_window_is_zero():
     assert event_rate(np.array([]), 0.0, FREQUENCY) == 0.0
     assert event_rate(np.array([2.0]), 4.0, FREQUENCY) == pytest.approx(0.25)
+    assert event_rate(np.array([0.2]), 0.5, FREQUENCY) == pytest.approx(2.0)
 
 
 def test_a_missing_reflex_column_says_none_are_recorded():

@@ -330,13 +330,15 @@ def test_reflex_options_are_range_checked(name: str, field: str, value: float) -
         ("lto", "decay", 1.0),
         ("lto", "margin", 1.57),
         ("etd", "extra_knee_flexion", 30.0),
+        ("etd", "extra_knee_flexion", 0.0),
+        ("etd", "extra_knee_flexion", 0.5),
         ("etd", "margin", 1.57),
         ("etd", "window_start", 1.0),
         ("eto", "margin", 1.57),
         ("eto", "earliest", 3.14),
     ],
 )
-def test_reflex_options_accept_their_upper_bounds(name: str, field: str, value: float) -> None:
+def test_reflex_options_accept_their_bounds(name: str, field: str, value: float) -> None:
     options = registry.get("reflex", name).schema(**{field: value})
     assert getattr(options, field) == value
 
@@ -401,3 +403,29 @@ def test_a_reflex_yaml_and_its_schema_have_the_same_defaults(name: str) -> None:
     assert options.pop("enabled") is True
     fields = dataclasses.fields(registry.get("reflex", name).schema)
     assert options == {f.name: f.default for f in fields}
+
+
+def test_reflex_windows_include_their_first_phase() -> None:
+    """The documented windows are half-open, [start, end): a phase exactly at the start counts."""
+    from morti_lab.reflexes.etd import EarlyTouchdown, EarlyTouchdownOptions
+    from morti_lab.reflexes.eto import EarlyToeOff, EarlyToeOffOptions
+    from morti_lab.reflexes.lto import LateToeOff, LateToeOffOptions
+
+    lto = LateToeOff(LateToeOffOptions())  # contact at toe_off_end = π is already late
+    lto.reset()
+    lto.update(legs_at([math.pi, math.pi - 1e-9, math.pi, 4.0], [True, True, False, True]))
+    assert lto.active.tolist() == [True, False, False, True]
+
+    eto = EarlyToeOff(EarlyToeOffOptions(retime_knee=False))  # a loss at ``earliest`` counts
+    eto.reset()
+    eto.update(legs_at([1.0] * 4, [True] * 4))
+    eto.update(legs_at([math.pi / 2, math.pi / 2 - 1e-9, 2.0, 2.0], [False, False, True, False]))
+    assert eto.active.tolist() == [True, False, False, True]
+
+    etd = EarlyTouchdown(EarlyTouchdownOptions())  # contact where the window opens (1.5π)
+    etd.reset()
+    opens = math.pi + 0.5 * (TWO_PI - math.pi)
+    for phase, contact in ((1.0, True), (math.pi, False)):
+        etd.update(legs_at([phase] * 4, [contact] * 4))
+    etd.update(legs_at([opens, opens - 1e-9, opens, 2 * math.pi - 0.1], [True, True, False, True]))
+    assert etd.active.tolist() == [True, False, False, True]
