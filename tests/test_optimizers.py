@@ -7,6 +7,7 @@ import math
 import statistics
 
 import pytest
+from conftest import require
 
 from morti_lab import registry
 from morti_lab.config import ConfigError, RangeError, build, build_plugin_config
@@ -140,7 +141,7 @@ def test_skopt_models_log1p_of_the_cost_when_asked():
 
 
 def test_gp_without_torch_is_a_one_line_error():
-    pytest.importorskip("optuna")
+    require("optuna", "all")
     try:
         import torch  # noqa: F401
     except ImportError:

@@ -5,12 +5,15 @@ starts in the air), and acts as described."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from importlib.resources import files
 
 import numpy as np
 import pytest
+from omegaconf import OmegaConf
 
 from morti_lab import registry
 from morti_lab.backends.base import Observation
@@ -298,11 +301,18 @@ def test_reflex_interface_is_open_to_new_reflexes() -> None:
     ("name", "field", "value"),
     [
         ("ltd", "decay", 1.5),
+        ("ltd", "margin", 1.6),
         ("lto", "decay", -0.1),
+        ("lto", "decay", 1.5),
+        ("lto", "margin", 1.6),
         ("etd", "extra_knee_flexion", -5.0),
+        ("etd", "extra_knee_flexion", 30.5),
+        ("etd", "margin", 1.6),
         ("eto", "margin", 4.0),
+        ("eto", "margin", 1.6),
         ("etd", "window_start", 1.5),
         ("eto", "earliest", 4.0),
+        ("eto", "earliest", 3.2),
     ],
 )
 def test_reflex_options_are_range_checked(name: str, field: str, value: float) -> None:
@@ -310,3 +320,112 @@ def test_reflex_options_are_range_checked(name: str, field: str, value: float) -
 
     with pytest.raises(RangeError, match=field):
         registry.get("reflex", name).schema(**{field: value})
+
+
+@pytest.mark.parametrize(
+    ("name", "field", "value"),
+    [
+        ("ltd", "decay", 1.0),
+        ("ltd", "margin", 1.57),
+        ("lto", "decay", 1.0),
+        ("lto", "margin", 1.57),
+        ("etd", "extra_knee_flexion", 30.0),
+        ("etd", "extra_knee_flexion", 0.0),
+        ("etd", "extra_knee_flexion", 0.5),
+        ("etd", "margin", 1.57),
+        ("etd", "window_start", 1.0),
+        ("eto", "margin", 1.57),
+        ("eto", "earliest", 3.14),
+    ],
+)
+def test_reflex_options_accept_their_bounds(name: str, field: str, value: float) -> None:
+    options = registry.get("reflex", name).schema(**{field: value})
+    assert getattr(options, field) == value
+
+
+def legs_at(phases: list[float], contact: list[bool]) -> LegState:
+    legs = LegState()
+    legs.phase[:] = phases
+    legs.contact[:] = contact
+    return legs
+
+
+def test_late_touchdown_window_runs_from_its_margin_to_the_end_of_stance() -> None:
+    from morti_lab.reflexes.ltd import LateTouchdown, LateTouchdownOptions
+
+    ltd = LateTouchdown(LateTouchdownOptions(decay=0.9, margin=0.3))
+    ltd.reset()
+    # touchdown_end = 0: within the margin, past it, just before the end of stance, in swing
+    legs = legs_at([0.25, 0.35, math.pi - 0.01, math.pi + 0.01], [False] * 4)
+    ltd.update(legs)
+    assert ltd.active.tolist() == [False, True, True, False]
+    assert legs.phase_rate == pytest.approx([1.0, 0.9, 0.9, 1.0])
+
+
+def test_early_toe_off_ignores_a_lift_off_within_its_margin_of_the_desired_toe_off() -> None:
+    from morti_lab.reflexes.eto import EarlyToeOff, EarlyToeOffOptions
+
+    eto = EarlyToeOff(EarlyToeOffOptions(retime_knee=False, margin=0.3))
+    eto.reset()
+    eto.update(legs_at([1.0] * 4, [True] * 4))  # every foot down in mid-stance
+    # toe_off_start = π: before the margin, within it, before ``earliest`` (π/2), at the end
+    lift = [math.pi - 0.35, math.pi - 0.25, 1.2, math.pi - 0.01]
+    eto.update(legs_at(lift, [False] * 4))
+    assert eto.active.tolist() == [True, False, False, False]
+
+
+def test_early_toe_off_re_times_the_knee_onset_with_s7() -> None:
+    from morti_lab.reflexes.eto import EarlyToeOff, EarlyToeOffOptions
+
+    eto = EarlyToeOff(EarlyToeOffOptions())
+    eto.reset()
+    legs = legs_at([1.0] * 4, [True] * 4)
+    legs.knee_phase_shift[:] = [0.1, 0.0, 0.9, 0.1]
+    legs.touchdown_end[:] = [0.0, 0.0, 0.0, 2.6]
+    eto.update(legs)
+    legs.phase[:], legs.contact[:] = [2.0] * 4, [False] * 4
+    eto.update(legs)
+    s7 = 2.0 + 0.1 * (TWO_PI - 2.0)
+    # S7 from the lift-off; no shift: at once; clipped to the nominal onset; at least touchdown_end
+    assert legs.knee_onset == pytest.approx([s7, 2.0, math.pi, 2.6])
+    legs.phase[:] = [2.1] * 4
+    eto.update(legs)  # once per cycle: a later tick does not re-time again
+    assert legs.knee_onset == pytest.approx([s7, 2.0, math.pi, 2.6])
+
+
+@pytest.mark.parametrize("name", ["ltd", "etd", "eto", "lto"])
+def test_a_reflex_yaml_and_its_schema_have_the_same_defaults(name: str) -> None:
+    """What ``reflexes=all`` runs with and what ``<Reflex>Options()`` gives agree."""
+    values = OmegaConf.to_container(
+        OmegaConf.load(files("morti_lab.conf") / "reflexes" / f"{name}.yaml")
+    )
+    options = dict(values[name])
+    assert options.pop("enabled") is True
+    fields = dataclasses.fields(registry.get("reflex", name).schema)
+    assert options == {f.name: f.default for f in fields}
+
+
+def test_reflex_windows_include_their_first_phase() -> None:
+    """The documented windows are half-open, [start, end): a phase exactly at the start counts."""
+    from morti_lab.reflexes.etd import EarlyTouchdown, EarlyTouchdownOptions
+    from morti_lab.reflexes.eto import EarlyToeOff, EarlyToeOffOptions
+    from morti_lab.reflexes.lto import LateToeOff, LateToeOffOptions
+
+    lto = LateToeOff(LateToeOffOptions())  # contact at toe_off_end = π is already late
+    lto.reset()
+    lto.update(legs_at([math.pi, math.pi - 1e-9, math.pi, 4.0], [True, True, False, True]))
+    assert lto.active.tolist() == [True, False, False, True]
+
+    eto = EarlyToeOff(EarlyToeOffOptions(retime_knee=False))  # a loss at ``earliest`` counts
+    eto.reset()
+    eto.update(legs_at([1.0] * 4, [True] * 4))
+    eto.update(legs_at([math.pi / 2, math.pi / 2 - 1e-9, 2.0, 2.0], [False, False, True, False]))
+    assert eto.active.tolist() == [True, False, False, True]
+
+    etd = EarlyTouchdown(EarlyTouchdownOptions())  # contact where the window opens (1.5π)
+    etd.reset()
+    opens = math.pi + 0.5 * (TWO_PI - math.pi)
+    for phase, contact in ((1.0, True), (math.pi, False)):
+        etd.update(legs_at([phase] * 4, [contact] * 4))
+    etd.update(legs_at([opens, opens - 1e-9, opens, 2 * math.pi - 0.1], [True, True, False, True]))
+    assert etd.active.tolist() == [True, False, False, True]

@@ -50,7 +50,9 @@ def test_rollout_task_writes_result_and_trace(tmp_path, capsys):
     assert len(frame) == 1000
     np.testing.assert_allclose(np.diff(frame["t"]), 0.002, atol=1e-9)
     assert set(np.unique(frame["contact_FL"])) <= {0.0, 1.0}
-    assert frame["knee_FL"].between(-1.0, 100.0).all()  # degrees, not radians
+    knee = frame[[f"knee_{leg}" for leg in ("FL", "FR", "HL", "HR")]]
+    assert knee.min().min() > -1.0 and knee.max().max() < 100.0
+    assert (knee.max() > 2 * math.pi).all()  # degrees: a knee angle in radians stays below 2π
     assert "cost" in capsys.readouterr().out
 
 
@@ -113,22 +115,35 @@ def test_default_rollout_trots_forward_for_20_s(tmp_path):
     result = rollout.evaluate(plain(["task=rollout"]), {}, 0, tmp_path)
     assert not result.failed and result.fell_at_s is None
     assert result.sim_time_s == pytest.approx(20.0, abs=0.01)
-    assert result.distance_m > 1.0  # toward +x over the evaluated 10 s
     frame = pd.read_csv(tmp_path / "trace.csv")
     evaluated = frame[frame["t"] >= 10.0]
-    assert evaluated["x"].iloc[-1] > evaluated["x"].iloc[0]
-    together = ((evaluated["contact_FL"] == evaluated["contact_HR"]).mean()
-                + (evaluated["contact_FR"] == evaluated["contact_HL"]).mean()) / 2
+    travelled = evaluated["x"].iloc[-1] - evaluated["x"].iloc[0]
+    assert result.distance_m == pytest.approx(travelled, rel=0.01, abs=0.005)
+    assert result.distance_m > 1.0  # toward +x over the evaluated 10 s, more than ~5 strides
+    assert result.extra["speed_m_s"] == pytest.approx(result.distance_m / 10.0, rel=1e-3)
+    together = (
+        (evaluated["contact_FL"] == evaluated["contact_HR"]).mean()
+        + (evaluated["contact_FR"] == evaluated["contact_HL"]).mean()
+    ) / 2
     apart = (evaluated["contact_FL"] == evaluated["contact_FR"]).mean()
     assert together > 0.7 and together > apart  # trot: diagonal legs in contact together
 
 
 @pytest.mark.slow
 def test_bench_task_writes_bench_json(tmp_path):
-    run_task(composed(["task=bench", "task.entrainment_s=0.5", "task.evaluation_s=0.5",
-                       "task.repeats=1"]), tmp_path)
+    run_task(
+        composed(
+            ["task=bench", "task.entrainment_s=0.5", "task.evaluation_s=0.5", "task.repeats=1"]
+        ),
+        tmp_path,
+    )
     bench = json.loads((tmp_path / "bench.json").read_text())
     assert bench["backend"] == "mujoco" and bench["ticks"] == 500
-    for key in ("rollout_wall_s", "physics_only_wall_s", "realtime_factor", "overhead_ratio",
-                "controller_tick_us"):
-        assert bench[key] > 0.0
+    assert bench["simulated_s"] == pytest.approx(1.0) and bench["physics_steps"] == 1000
+    assert bench["realtime_factor"] == pytest.approx(1.0 / bench["rollout_wall_s"])
+    ratio = bench["rollout_wall_s"] / bench["physics_only_wall_s"]
+    assert bench["overhead_ratio"] == pytest.approx(ratio)
+    assert bench["physics_step_us"] == pytest.approx(1e3 * bench["physics_only_wall_s"])
+    per_tick_us = 1e6 * bench["rollout_wall_s"] / bench["ticks"]
+    parts = ("controller_tick_us", "backend_step_us", "recorder_tick_us")
+    assert all(0.0 < bench[part] < 5 * per_tick_us for part in parts)

@@ -25,7 +25,7 @@ from morti_lab.config import RangeError, check_range, to_container
 from morti_lab.optimizers.space import SearchSpace
 from morti_lab.results.rollout_result import RolloutResult, json_safe
 from morti_lab.results.trace import Trace
-from morti_lab.tasks.campaign import Campaign, run_search
+from morti_lab.tasks.campaign import Campaign, check_campaign, run_search
 from morti_lab.tasks.rollout import (
     evaluate_with_trace,
     failed_result,
@@ -73,8 +73,13 @@ class CalibrateOptions:
         """Cross-checks with the rest of the run: the free keys exist and may be free."""
         check_against(CalibrationConfig.from_config(run.get("calibration")), run)
 
+    def search_space(self, spec: RunSpec) -> SearchSpace:
+        """The free keys of the run's ``calibration`` section, for the optimiser."""
+        space = spec.calibration.space
+        return SearchSpace.from_bounds(space, "calibration.free", _any, "robot key")
 
-@registry.register("task", "calibrate", schema=CalibrateOptions)
+
+@registry.register("task", "calibrate", schema=CalibrateOptions, preflight=check_campaign)
 def run_calibrate(spec: RunSpec, cfg: Any, run_dir: Path) -> float:
     """Fit the free keys of ``calibration`` to ``task.target``; returns the best error."""
     options: CalibrateOptions = spec.task.options
@@ -88,11 +93,6 @@ def run_calibrate(spec: RunSpec, cfg: Any, run_dir: Path) -> float:
 
 class Calibration(Campaign):
     """A campaign over the free robot keys, scored against a target."""
-
-    def _space(self) -> SearchSpace:
-        calibration = CalibrationConfig.from_config(self.plain.get("calibration"))
-        check_against(calibration, self.plain)
-        return SearchSpace.from_bounds(calibration.space, "calibration.free", _any, "robot key")
 
     def _write_results(self, best: dict[str, Any], summary: dict[str, Any]) -> None:
         point = summary["best_params"]
