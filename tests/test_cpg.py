@@ -5,13 +5,15 @@ from __future__ import annotations
 
 import math
 import tracemalloc
+from importlib.resources import files
 
 import numpy as np
 import pytest
+from omegaconf import OmegaConf
 
 from morti_lab import registry
 from morti_lab.backends.base import Observation
-from morti_lab.config import Section
+from morti_lab.config import RangeError, Section
 from morti_lab.control.controller import ControlConfig, Controller, InitialParams, MotorConstants
 from morti_lab.cpg.gaits import GaitConfig
 from morti_lab.cpg.params import CpgParams
@@ -80,6 +82,29 @@ def test_trot_and_bound_match_table_s4() -> None:
         np.testing.assert_allclose(np.angle(np.exp(1j * (phi - table))), 0.0, atol=1e-12)
 
 
+def test_pace_and_walk_match_table_s4_corrected_to_antisymmetry() -> None:
+    """S29 with its last row made the negative of the last column; S30 derived from its first
+    row (Φ_jk = Φ_0k − Φ_0j), which differs from the printed table only in Φ_20 (π/2 there)."""
+    pi = math.pi
+    pace = np.array([[0, -pi, 0, -pi], [pi, 0, pi, 0], [0, -pi, 0, -pi], [pi, 0, pi, 0]])
+    walk_row = np.array([0, -pi / 2, -pi, -3 * pi / 2])
+    walk = walk_row[None, :] - walk_row[:, None]
+    printed_walk = np.array(
+        [
+            [0, -pi / 2, -pi, -3 * pi / 2],
+            [pi / 2, 0, -pi / 2, -pi],
+            [pi / 2, pi / 2, 0, -pi / 2],
+            [3 * pi / 2, pi, pi / 2, 0],
+        ]
+    )
+    typo = np.zeros((4, 4), dtype=bool)
+    typo[2, 0] = True
+    np.testing.assert_allclose(np.angle(np.exp(1j * (walk - printed_walk)))[~typo], 0.0)
+    for name, table in (("pace", pace), ("walk", walk)):
+        phi = registry.get("gait", name).factory().phase_differences()
+        np.testing.assert_allclose(np.angle(np.exp(1j * (phi - table))), 0.0, atol=1e-12)
+
+
 def test_warp_maps_stance_to_first_half_and_swing_to_second() -> None:
     for duty in (0.3, 0.56, 0.8):
         warp = Warp(duty)
@@ -118,13 +143,15 @@ def test_hip_extremes_are_offset_plus_minus_amplitude_forward_at_touchdown() -> 
     assert hip_angle(math.pi, 0.1, 0.2) == pytest.approx(-0.1)  # back at toe-off
 
 
+@pytest.mark.parametrize("lead", [0.125, 0.25])
 @pytest.mark.parametrize(
     ("shift", "overswing"), [(0.1, 0.13), (-0.2, 0.0), (0.5, -0.3), (0.0, 0.5)]
 )
 def test_knee_flexion_starts_at_knee_shift_and_ends_by_shifted_touchdown(
-    shift: float, overswing: float
+    shift: float, overswing: float, lead: float
 ) -> None:
-    timing = KneeTiming(shift, overswing, beta=12.0)
+    beta = 12.0
+    timing = KneeTiming(shift, overswing, beta, lead)
     amplitude, offset = 30.0, 5.0
     onset = math.pi * (1.0 + shift)  # S7 in the warped phase
     assert timing.onset == pytest.approx(onset)
@@ -132,14 +159,17 @@ def test_knee_flexion_starts_at_knee_shift_and_ends_by_shifted_touchdown(
     def knee(warped: float) -> float:
         return knee_angle(warped % TWO_PI, timing.onset, timing, amplitude, offset)
 
-    tolerance = 0.01 * amplitude
+    # The sigmoids' centres lie lead·W inside the window: σ(−2β·lead) of the amplitude is
+    # flexed at the onset and still flexed at 2π + δ_overSwing (5 % for 1/8, 0.25 % for 1/4).
+    edge = amplitude / (1.0 + math.exp(2.0 * beta * lead))
+    assert knee(onset) - offset == pytest.approx(edge, rel=0.01)
+    assert knee(TWO_PI + overswing) - offset == pytest.approx(edge, rel=0.01)
     before = np.linspace(max(overswing, 0.0) + 1e-6, onset - 1e-6, 200)
-    assert max(knee(w) for w in before) - offset < tolerance  # extended until the onset
-    assert knee(onset + 0.1 * timing.window) - offset > tolerance  # flexing right after it
+    assert max(knee(w) for w in before) - offset <= edge * 1.01  # extended until the onset
+    assert knee(onset + 0.1 * timing.window) - offset > 2 * edge  # flexing right after it
     middle = onset + 0.5 * timing.window
-    assert knee(middle) == pytest.approx(offset + amplitude, abs=tolerance)  # full flexion
-    assert knee(TWO_PI + overswing) - offset < tolerance  # extended again by 2π + δ_overSwing
-    assert knee(TWO_PI + overswing - 0.1 * timing.window) - offset > tolerance
+    assert knee(middle) == pytest.approx(offset + amplitude, abs=0.01 * amplitude)
+    assert knee(TWO_PI + overswing - 0.1 * timing.window) - offset > 2 * edge
 
 
 def test_controller_knee_flexes_only_between_knee_shift_and_shifted_touchdown() -> None:
@@ -147,12 +177,14 @@ def test_controller_knee_flexes_only_between_knee_shift_and_shifted_touchdown() 
     controller = make(params)
     controller.reset(initial_phases=gait_phases(controller.gait))
     trace = run_open_loop(controller, 2.0)
-    timing = KneeTiming(0.2, 0.1, SETTLED.knee_transition)
+    lead, beta = SETTLED.knee_lead, SETTLED.knee_transition
+    timing = KneeTiming(0.2, 0.1, beta, lead)
     knee = np.degrees(trace.knee_des[:, 0])
     warped = np.array([warp_phase(p, Warp(0.56)) for p in trace.phase[:, 0]])
-    flexing = warped[knee > params.knee_offset + 0.3]  # 1 % of the amplitude
+    edge = params.knee_amplitude / (1.0 + math.exp(2.0 * beta * lead))  # flexed at the ends
+    flexing = warped[knee > params.knee_offset + 1.1 * edge]
     assert flexing.size
-    assert np.all((flexing >= timing.onset) | (flexing < 0.1))
+    assert np.all((flexing >= timing.onset) | (flexing <= 0.1))
     assert flexing[flexing >= math.pi].min() < timing.onset + 0.1 * timing.window
     assert knee.max() == pytest.approx(params.knee_offset + params.knee_amplitude, abs=0.3)
 
@@ -274,3 +306,52 @@ def test_paired_parameters_move_as_pairs() -> None:
     assert value[0] == pytest.approx(1.0 - math.exp(-4.0 * 0.4))
     with pytest.raises(ValueError, match="paired"):
         smoother.set_target("p", [1.0, 2.0, 2.0, 2.0])
+
+
+def test_the_config_params_are_the_schema_defaults() -> None:
+    """``params`` of conf/config.yaml (Table S6) and ``CpgParams()`` agree."""
+    values = OmegaConf.to_container(OmegaConf.load(files("morti_lab.conf") / "config.yaml"))
+    assert values["params"] == {name: getattr(CpgParams(), name) for name in values["params"]}
+
+
+@pytest.mark.parametrize(
+    ("name", "low", "high"),
+    [
+        ("hip_offset", -45.0, 45.0),
+        ("hip_amplitude", 0.0, 45.0),
+        ("knee_amplitude", 0.0, 90.0),
+        ("knee_offset", -10.0, 60.0),
+        ("frequency", 0.05, 5.0),
+        ("duty_factor_front", 0.05, 0.95),
+        ("duty_factor_hind", 0.05, 0.95),
+        ("hip_amplitude_front", 0.0, 45.0),
+    ],
+)
+def test_params_accept_their_range_and_refuse_beyond(name: str, low: float, high: float) -> None:
+    for value in (low, high):
+        assert getattr(CpgParams(**{name: value}), name) == value
+    for value in (low - 0.01, high + 0.01):
+        with pytest.raises(RangeError, match=name):
+            CpgParams(**{name: value})
+
+
+def test_one_network_step_follows_s1_with_an_asymmetric_coupling() -> None:
+    from morti_lab.cpg.network import PhaseNetwork
+
+    coupling = np.array([[0, 2.0, 0.5, 1.0], [0.5, 0, 1.5, 0], [2.0, 1.0, 0, 0.25], [1, 0, 3, 0]])
+    offsets = np.array([0.0, 0.5, 1.5, 4.0])
+    phases = np.array([0.3, 1.9, 2.2, 5.0])
+    omega, rate, gain, dt = np.array([6.0, 6.5, 7.0, 5.5]), np.array([1, 0.5, 1, 0.9]), 3.0, 0.002
+    network = PhaseNetwork(coupling, gain)
+    network.set_phase_offsets(offsets)
+    network.reset(phases)
+    wrapped = network.step(dt, omega.tolist(), rate.tolist())
+    target = offsets[None, :] - offsets[:, None]  # Φ_jk = ψ_k − ψ_j
+    drive = gain * np.sum(coupling * np.sin(phases[None, :] - phases[:, None] - target), axis=1)
+    velocity = rate * (omega + drive)  # S1 with the S17 factor
+    np.testing.assert_allclose(network.velocity, velocity, rtol=1e-12)
+    np.testing.assert_allclose(network.phase, phases + dt * velocity, rtol=1e-12)
+    assert wrapped is False and network.wrapped == [False] * 4
+    network.reset([TWO_PI - 1e-4, 1.0, 1.0, 1.0])
+    assert network.step(dt, omega.tolist(), [1.0] * 4) is True
+    assert network.wrapped == [True, False, False, False]

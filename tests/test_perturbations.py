@@ -179,7 +179,8 @@ def test_the_floor_pieces_carry_height_and_friction_into_the_mjcf():
     import dataclasses
 
     robot = dataclasses.replace(spec.robot.create(), world=world)
-    assert [f for _, f in floor_geoms(robot)] == [0.9, 0.9, 0.2, 0.9]
+    dome = robot.options.foot.friction  # the floor outside a patch keeps the dome's friction
+    assert [f for _, f in floor_geoms(robot)] == [dome, dome, 0.2, dome]
     xml = morti_mjcf(robot)
     assert 'name="floor_2"' in xml and 'type="plane"' not in xml
     assert 'type="plane"' in morti_mjcf(spec.robot.create())

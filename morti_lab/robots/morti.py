@@ -6,7 +6,9 @@ joint limits and the FootTile contact model. Simulators generate their model fil
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -20,8 +22,8 @@ class BodyConfig:
     length: float = 0.35  # m, shoulder-hip distance (Table S1)
     width: float = 0.12  # m, shoulder-shoulder distance (Table S1)
     thickness: float = 0.03  # m, height of the body's collision box
-    mass: float = 2.4  # kg, body with motors, electronics and rail carriage
-    pitch_inertia: float = 0.04  # kg m^2, body inertia about the pitch axis through its COM
+    mass: float = 2.68  # kg, body with motors, electronics and rail carriage
+    pitch_inertia: float = 0.03  # kg m^2, body inertia about the pitch axis through its COM
     hip_height: float = 0.0  # m, hip axes above the body's COM
 
     def __post_init__(self) -> None:
@@ -34,10 +36,10 @@ class LegConfig:
     femur_length: float = 0.13  # m, hip to knee
     shank_length: float = 0.15  # m, knee to ankle
     foot_length: float = 0.128  # m, ankle to the FootTile dome's centre
-    femur_mass: float = 0.15  # kg
+    femur_mass: float = 0.08  # kg
     shank_mass: float = 0.10  # kg
     foot_mass: float = 0.05  # kg
-    femur_angle: float = 20.0  # deg, femur forward of vertical at zero hip and knee angles
+    femur_angle: float = 12.91  # deg, femur forward of vertical at zero hip and knee angles
     knee_max: float = 100.0  # deg, knee flexion limit (the extension stop is at 0)
     ankle_max: float = 100.0  # deg, ankle flexion limit relative to the shank
     ankle_stop: float = 0.0  # deg, least foot flexion relative to the parallel mechanism
@@ -114,11 +116,11 @@ class MotorConfig:
 @dataclass(frozen=True)
 class FootConfig:
     dome_radius: float = 0.005  # m, FootTile dome radius (10 mm diameter, Table S1)
-    friction: float = 0.9  # sliding friction coefficient, Vytaflex dome on the treadmill belt
+    friction: float = 1.0  # sliding friction coefficient, Vytaflex dome on the treadmill belt
     idle_pressure: float = 98.7  # kPa, FootTile reading without contact (98.5-99 kPa, S1)
     pressure_gain: float = 2.0  # kPa/N, FootTile pressure rise per newton of normal force
     contact_threshold: float = 100.0  # kPa, contact when the pressure is above this (S1)
-    pressure_time_constant: float = 0.01  # s, first-order lag of the dome's pressure response
+    pressure_time_constant: float = 0.00971  # s, first-order lag of the dome's pressure response
     pressure_noise: float = 0.0  # kPa, std of seeded Gaussian noise on each pressure sample
 
     def __post_init__(self) -> None:
@@ -146,9 +148,36 @@ class InitialPose:
         check_range(self, "perturbation", 0.0, 10.0)
 
 
+TABLE_S1_KEYS = (
+    "body.length", "body.width", "springs.knee_stiffness", "springs.knee_cam_radius",
+    "springs.biarticular_stiffness", "motors.hip_gear", "motors.knee_gear",
+    "motors.hip_max_torque", "motors.knee_max_torque", "foot.dome_radius",
+    "foot.contact_threshold",
+)
+"""``robot.*`` keys whose values Table S1 gives: a calibration never frees them."""
+
+
+def _total_mass(robot: dict[str, Any]) -> float:
+    leg = robot["leg"]
+    return float(robot["body"]["mass"] + 4 * (leg["femur_mass"] + leg["shank_mass"]
+                                              + leg["foot_mass"]))
+
+
+def _leg_length(robot: dict[str, Any]) -> float:
+    leg = robot["leg"]
+    return float(leg["femur_length"] + leg["shank_length"] + leg["foot_length"])
+
+
 @dataclass(frozen=True)
 class MortiOptions:
     """The ``robot`` section for Morti: every length, mass, spring, motor and limit."""
+
+    given: ClassVar[tuple[str, ...]] = TABLE_S1_KEYS
+    """Keys of Table S1 (fixed for a calibration)."""
+    totals: ClassVar[dict[str, Callable[[dict[str, Any]], float]]] = {
+        "mass": _total_mass, "leg_length": _leg_length,
+    }
+    """Table S1's totals (3.6 kg, 408 mm) as functions of the plain ``robot`` section."""
 
     body: BodyConfig = field(default_factory=BodyConfig)  # carbon-fibre body
     leg: LegConfig = field(default_factory=LegConfig)  # one biarticular leg (all four equal)

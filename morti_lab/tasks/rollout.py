@@ -20,6 +20,7 @@ from morti_lab.config import build, check_range, to_container
 from morti_lab.costs import evaluate_cost, rollout_metrics
 from morti_lab.costs.recovery import recovery_metrics
 from morti_lab.cpg.params import CpgParams
+from morti_lab.executors.timeout import stepping, times_stepping_only
 from morti_lab.results.recorder import Recorder
 from morti_lab.results.rollout_result import RolloutResult
 from morti_lab.results.trace import REFLEXES, Trace
@@ -163,21 +164,24 @@ def simulate(setup: RolloutSetup, controller: Any, seed: int, frequency: float
     backend, recorder = setup.backend, setup.recorder
     recorder.clear()
     obs = backend.reset(seed)
+    x_start = obs.body_x
     controller.reset(seed, initial_phases(setup))
     done, diverged = 0, False
-    for at, actions in [*schedule(setup, seed), (setup.ticks, [])]:
-        if at > done:
-            ran, diverged, stopped = _run_ticks(setup, controller, obs, at - done)
-            done += ran
-            if diverged or stopped:
-                break
-        for action in actions:
-            action(backend)
+    with stepping():  # the only place a rollout's time-out interrupts
+        for at, actions in [*schedule(setup, seed), (setup.ticks, [])]:
+            if at > done:
+                obs, ran, diverged, stopped = _run_ticks(setup, controller, obs, at - done)
+                done += ran
+                if diverged or stopped:
+                    break
+            for action in actions:
+                action(backend)
     meta = {
         "control_dt": backend.control_dt,
         "entrainment_s": setup.timing.entrainment_s,
         "evaluation_s": setup.timing.evaluation_s,
         "frequency": frequency,
+        "x_start": x_start,
     }
     trace = recorder.trace(meta)
     for perturbation in setup.perturbations:
@@ -187,20 +191,21 @@ def simulate(setup: RolloutSetup, controller: Any, seed: int, frequency: float
 
 
 def _run_ticks(setup: RolloutSetup, controller: Any, obs: Any, ticks: int
-               ) -> tuple[int, bool, bool]:
-    """Up to ``ticks`` control ticks: (ticks run, diverged, stopped at a fall)."""
+               ) -> tuple[Any, int, bool, bool]:
+    """Up to ``ticks`` control ticks from observation ``obs``: (the last observation, ticks
+    run, diverged, stopped at a fall)."""
     stop_at_fall, min_height, max_pitch = fall_limits(setup)
     step, record, observers = setup.backend.step, setup.recorder.record, tuple(setup.observers)
     for ran in range(1, ticks + 1):
         obs = step(controller(obs))
         if obs.diverged:
-            return ran, True, False
+            return obs, ran, True, False
         record(obs, controller)
         for observe in observers:
             observe()
         if stop_at_fall and (obs.body_z < min_height or abs(obs.body_pitch) > max_pitch):
-            return ran, False, True
-    return ticks, False, False
+            return obs, ran, False, True
+    return obs, ticks, False, False
 
 
 def schedule(setup: RolloutSetup, seed: int) -> list[tuple[int, list[Any]]]:
@@ -227,6 +232,7 @@ def initial_phases(setup: RolloutSetup) -> list[float]:
     return [2.0 * math.pi * offset for offset in setup.spec.gait.phase_offsets]
 
 
+@times_stepping_only
 def evaluate(cfg: dict[str, Any], params: dict[str, float], seed: int,
              run_dir: Path | None = None) -> RolloutResult:
     """One rollout of the plain-dict config ``cfg`` with ``params`` overriding ``cfg["params"]``.
@@ -234,7 +240,18 @@ def evaluate(cfg: dict[str, Any], params: dict[str, float], seed: int,
     The durations come from ``cfg["task"]`` (``entrainment_s``, ``evaluation_s``) where the task
     has them, else 10 s + 10 s. Exceptions and diverging physics give a failed result with the
     failure penalty and ``failure_reason``. With ``run_dir``, result.json and trace.csv go there.
+    A campaign's rollout time-out covers the stepping loop only (not the cached setup).
     """
+    result, trace = evaluate_with_trace(cfg, params, seed)
+    if run_dir is not None:
+        write_run(run_dir, result, trace if _writes_trace(cfg) else None)
+    return result
+
+
+def evaluate_with_trace(cfg: dict[str, Any], params: dict[str, float], seed: int
+                        ) -> tuple[RolloutResult, Trace | None]:
+    """:func:`evaluate` without writing: the result and the recorded trace (None when the
+    rollout failed before recording)."""
     start = time.perf_counter()
     setup = setup_for(cfg, seed)
     merged = {**dict(cfg.get("params") or {}), **params}
@@ -247,9 +264,7 @@ def evaluate(cfg: dict[str, Any], params: dict[str, float], seed: int,
         result = failed_result(setup, merged, f"{type(error).__name__}: {error}")
     result.wall_time_s = time.perf_counter() - start
     result.extra["realtime_factor"] = result.sim_time_s / max(result.wall_time_s, 1e-9)
-    if run_dir is not None:
-        write_run(run_dir, result, trace if _writes_trace(cfg) else None)
-    return result
+    return result, trace
 
 
 def score(setup: RolloutSetup, trace: Trace, cpg: CpgParams, diverged: bool,
@@ -271,13 +286,15 @@ def score(setup: RolloutSetup, trace: Trace, cpg: CpgParams, diverged: bool,
         failed=breakdown.failed,
         fell_at_s=breakdown.fell_at_s,
         distance_m=distance,
+        x_body_m=float(metrics["x_body_m"]),
         normalized_torque=float(metrics["normalized_torque"]),
         reflex_activity=dict(metrics["reflex_activity"]),
         params=dict(params),
         sim_time_s=sim_time,
         wall_time_s=0.0,
         failure_reason=breakdown.failure_reason,
-        extra={"backend": setup.spec.backend.name, "speed_m_s": speed},
+        extra={"backend": setup.spec.backend.name, "speed_m_s": speed,
+               "entrainment_s": entrainment},
         recovery=recovery_metrics(trace, setup.spec.gait.phase_offsets, cpg.frequency,
                                   breakdown.fell_at_s),
     )
@@ -328,7 +345,8 @@ def summary_lines(result: RolloutResult) -> list[str]:
     lines = [
         f"cost {result.cost:.4g}" + (f"  FAILED: {result.failure_reason}" if result.failed else ""),
         "terms " + "  ".join(f"{k} {v:.3g}" for k, v in result.terms.items()),
-        f"distance {result.distance_m:.3f} m (evaluated window)",
+        f"distance {result.distance_m:.3f} m in the evaluated window; "
+        f"x_body {result.x_body_m:.3f} m from the start (S19)",
         "fell " + ("no" if result.fell_at_s is None else f"at {result.fell_at_s:.2f} s"),
         "reflex activity % " + "  ".join(f"{k} {v:.1f}" for k, v in result.reflex_activity.items()),
         f"normalised torque {result.normalized_torque:.3g} N m s/m",
