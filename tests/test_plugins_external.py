@@ -78,7 +78,8 @@ def test_third_party_gait_is_a_hydra_choice(plugin_path: Path, tmp_path: Path) -
     )
     assert result.returncode == 0, result.stderr
     assert "name: gallop" in result.stdout and "- 0.6" in result.stdout
-    without = morti_lab(tmp_path, "task=plugins", "gait=gallop", "--cfg", "job", plugin=None)
+    without = morti_lab(tmp_path, "task=plugins", "gait=gallop", f"hydra.run.dir={tmp_path / 'w'}",
+                        plugin=None)
     if _installed("morti-example-plugin"):  # the environment has it too: gallop is a choice
         assert without.returncode == 0, without.stderr
     else:
