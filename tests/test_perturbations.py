@@ -366,3 +366,36 @@ def test_compare_reports_an_ablation_sweep_with_figures_and_push_traces(tmp_path
     assert jobs.loc[jobs["perturbation"] == "push", "distance_lost_m"].notna().all()
     for stem in ("ablation", "push_trace"):
         assert (sweep / f"{stem}.png").stat().st_size > 0
+
+
+@pytest.mark.slow
+def test_a_perturbed_campaign_journals_its_recovery(tmp_path):
+    import subprocess
+    import sys
+
+    from morti_lab.results.journal import RECOVERY_COLUMNS, read_rows
+
+    run_dir = tmp_path / "campaign"
+    done = subprocess.run(
+        [sys.executable, "-m", "morti_lab.app", "task.rollouts=2", "task.initial_random=2",
+         "task.entrainment_s=1", "task.evaluation_s=2", "perturbations=push",
+         "perturbations.push.start_s=1.5", "executor=serial", f"hydra.run.dir={run_dir}"],
+        capture_output=True, text=True, timeout=300, cwd=tmp_path,
+    )
+    assert done.returncode == 0, done.stderr
+    rows = read_rows(run_dir / "rollouts.csv")
+    assert len(rows) == 2 and any(not row["failed"] for row in rows)
+    for row in rows:
+        assert {f"recovery_{name}" for name in RECOVERY_COLUMNS} <= set(row)
+        if not row["failed"]:
+            assert row["recovery_relocked"] in (0.0, 1.0)
+            assert row["recovery_reflex_after_total"] is not None
+    plain_run = tmp_path / "plain"
+    done = subprocess.run(
+        [sys.executable, "-m", "morti_lab.app", "task.rollouts=1", "task.initial_random=1",
+         "task.entrainment_s=1", "task.evaluation_s=1", "executor=serial",
+         f"hydra.run.dir={plain_run}"],
+        capture_output=True, text=True, timeout=300, cwd=tmp_path,
+    )
+    assert done.returncode == 0, done.stderr
+    assert not any(c.startswith("recovery_") for c in read_rows(plain_run / "rollouts.csv")[0])

@@ -32,12 +32,17 @@ log = logging.getLogger(__name__)
 JOURNAL_FILE = "rollouts.csv"
 
 
+RECOVERY_COLUMNS = ("phase_relock_s", "footfall_relock_s", "relocked", "reflex_after_total")
+"""Recovery metrics a perturbed campaign journals (``recovery_<name>``; relocked as 1/0)."""
+
+
 def journal_columns(
-    params: Sequence[str], terms: Sequence[str], reflexes: Sequence[str]
+    params: Sequence[str], terms: Sequence[str], reflexes: Sequence[str], recovery: bool = False
 ) -> list[str]:
     """Column names in file order: index, the parameters, cost, ``term_<name>`` (weighted),
     failed, fell_at_s, distance_m, x_body_m, normalized_torque, ``reflex_<name>`` (% of the cycle),
-    wall_time_s, worker, failure_reason."""
+    with ``recovery`` the ``recovery_<name>`` of :data:`RECOVERY_COLUMNS`, wall_time_s, worker,
+    failure_reason."""
     return [
         "index",
         *params,
@@ -49,6 +54,7 @@ def journal_columns(
         "x_body_m",
         "normalized_torque",
         *(f"reflex_{r}" for r in reflexes),
+        *(f"recovery_{name}" for name in (RECOVERY_COLUMNS if recovery else ())),
         "wall_time_s",
         "worker",
         "failure_reason",
@@ -236,6 +242,10 @@ def outcome_row(
     )
     row.update({f"term_{k}": v for k, v in result.terms.items()})
     row.update({f"reflex_{k}": v for k, v in result.reflex_activity.items()})
+    row.update({
+        f"recovery_{name}": float(value) if isinstance(value, bool) else value
+        for name, value in result.recovery.items() if name in RECOVERY_COLUMNS
+    })
     return row
 
 

@@ -162,7 +162,9 @@ def _check_budget(run_dir: Path, spec: RunSpec, rows: int) -> None:
 
 def _columns(spec: RunSpec) -> list[str]:
     names = spec.task.options.search_space(spec).names
-    return journal_columns(names, list(spec.cost.terms), registry.names("reflex"))
+    return journal_columns(
+        names, list(spec.cost.terms), registry.names("reflex"), recovery=bool(spec.perturbations)
+    )
 
 
 class Campaign:
