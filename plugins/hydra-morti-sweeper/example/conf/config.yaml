@@ -11,7 +11,7 @@ hydra:
   sweeper:
     optimizer: tpe  # a morti-lab optimiser: skopt_gp, tpe, cmaes, gp, random, ...
     n_trials: 30  # jobs in all
-    batch_size: 3  # jobs per ask, launched together
+    n_jobs: 3  # jobs per ask, launched together
     params:
       x: interval(-5, 5)  # real interval
       y: int(interval(-3, 3))  # integers -3 ... 3

@@ -1,97 +1,65 @@
-"""The morti sweeper: Hydra sweep overrides → a morti-lab search space → ask/tell over jobs.
+"""The morti sweeper: Hydra sweep overrides → a search space → ask/tell over batches of jobs.
 
-Every swept key becomes one real dimension of a :class:`~morti_lab.optimizers.space.SearchSpace`
-(``interval`` as is, ``tag(log, ...)`` in log space, integers and ``choice``/``range`` lists by
-flooring a relaxed interval), so every morti-lab optimiser drives any Hydra app that returns a
-number. The best point and value are saved to ``optimization_results.yaml`` at the sweep root.
+A morti-lab optimiser proposes each point in the relaxed real space of :mod:`._space`; with
+several directions (or ``optimizer=nsga2``) an Optuna sampler proposes in the study itself.
+Every trial is recorded in an Optuna study (:mod:`._study`), in memory or in ``storage``, which
+makes a sweep resumable. The best point (or the Pareto front) goes to
+``optimization_results.yaml`` at the sweep root.
 """
 
 from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from importlib.resources import files
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+import optuna
 from hydra.core.override_parser.overrides_parser import OverridesParser
-from hydra.core.override_parser.types import Override, Transformer
 from hydra.core.plugins import Plugins
 from hydra.core.utils import JobReturn
 from hydra.plugins.sweeper import Sweeper
 from hydra.types import HydraContext, TaskFunction
-from omegaconf import DictConfig, OmegaConf
+from hydra.utils import get_method
+from hydra_plugins.morti_sweeper._space import SweptKey, search_space
+from hydra_plugins.morti_sweeper._study import (
+    JOB_ATTR,
+    check_resumable,
+    open_study,
+    resume,
+    space_description,
+)
+from omegaconf import DictConfig, ListConfig, OmegaConf
+from optuna.trial import TrialState
 
-from morti_lab.config import Section, build_plugin_config, load_yaml
+from morti_lab.config import Section, build, build_plugin_config, check_range, load_yaml
+from morti_lab.optimizers import Optimizer
 from morti_lab.optimizers.space import Dimension, SearchSpace
 
 log = logging.getLogger(__name__)
 RESULTS_FILE = "optimization_results.yaml"
 DIRECTIONS = ("minimize", "maximize")
+STUDY_SAMPLERS = ("nsga2", "tpe", "random")
+"""Optimisers that can propose for several directions: Optuna's samplers in the study."""
+OPTIONS_KEY = "hydra.sweeper.optimizer_options"
 
 
 @dataclass(frozen=True)
-class SweptKey:
-    """One swept override: how a coordinate of its real dimension becomes an override value."""
+class Nsga2Options:
+    population_size: int = 50  # trials per generation
+    mutation_prob: float | None = None  # per-parameter mutation probability (None: 1/params)
+    crossover_prob: float = 0.9  # probability that a child is a crossover of two parents
+    swapping_prob: float = 0.5  # probability of taking each parameter from the other parent
 
-    key: str
-    low: float
-    high: float
-    kind: str
-    """``float``, ``int``, ``log_float``, ``log_int`` or ``choice``."""
-    choices: tuple[Any, ...] = ()
-    """The listed values of a ``choice``/``range`` sweep."""
-    choice_texts: tuple[str, ...] = ()
-    """The same values as they are written in an override."""
-    bounds: tuple[int, int] = (0, 0)
-    """An integer interval's own ends (its dimension is widened to give each its share)."""
-
-    def decode(self, coordinate: float) -> tuple[Any, str]:
-        """The value for ``coordinate`` and its override text."""
-        if self.kind == "choice":
-            index = min(int(math.floor(coordinate)), len(self.choices) - 1)
-            return self.choices[index], self.choice_texts[index]
-        if self.kind in ("float", "log_float"):
-            value = math.exp(coordinate) if self.kind == "log_float" else float(coordinate)
-            return value, repr(value)
-        raw = math.exp(coordinate) if self.kind == "log_int" else coordinate
-        value = int(min(max(math.floor(raw), self.bounds[0]), self.bounds[1]))
-        return value, str(value)
-
-
-def swept_key(override: Override) -> SweptKey:
-    """The dimension of one sweep override (interval, choice or range)."""
-    key = override.get_key_element()
-    if not override.is_interval_sweep():
-        texts = tuple(override.sweep_string_iterator())
-        values = tuple(override.sweep_iterator(transformer=Transformer.encode))
-        if not texts:
-            raise ValueError(f"{key}: the sweep lists no values")
-        return SweptKey(key, 0.0, float(len(texts)), "choice", choices=values, choice_texts=texts)
-    interval = override.value()
-    start, end = interval.start, interval.end
-    log_scale = "log" in interval.tags
-    if log_scale and start <= 0:
-        raise ValueError(f"{key}: tag(log, interval(a, b)) needs a > 0, got {start}")
-    if isinstance(start, int) and isinstance(end, int):
-        top = end + 1
-        low, high = (math.log(start), math.log(top)) if log_scale else (start, top)
-        kind = "log_int" if log_scale else "int"
-        return SweptKey(key, float(low), float(high), kind, bounds=(start, end))
-    low, high = (math.log(start), math.log(end)) if log_scale else (start, end)
-    return SweptKey(key, float(low), float(high), "log_float" if log_scale else "float")
-
-
-def search_space(lines: Sequence[str]) -> tuple[list[SweptKey], list[str]]:
-    """The swept keys and the fixed override lines of ``lines`` (later lines win per key)."""
-    by_key: dict[str, Override] = {}
-    for override in OverridesParser.create().parse_overrides(list(lines)):
-        by_key[override.get_key_element()] = override
-    swept = [swept_key(o) for o in by_key.values() if o.is_sweep_override()]
-    fixed = [o.input_line for o in by_key.values() if not o.is_sweep_override()]
-    return swept, fixed
+    def __post_init__(self) -> None:
+        check_range(self, "population_size", 2)
+        check_range(self, "mutation_prob", 0.0, 1.0)
+        check_range(self, "crossover_prob", 0.0, 1.0)
+        check_range(self, "swapping_prob", 0.0, 1.0)
 
 
 def job_value(job: JobReturn) -> float:
@@ -106,12 +74,71 @@ def job_value(job: JobReturn) -> float:
     return number
 
 
+def job_values(job: JobReturn, n_objectives: int) -> list[float]:
+    """The job's ``n_objectives`` return values (one number, or a list or tuple of them)."""
+    if n_objectives == 1:
+        return [job_value(job)]
+    values = job.return_value
+    if not isinstance(values, list | tuple | ListConfig) or len(values) != n_objectives:
+        raise ValueError(
+            f"the task function must return a list or tuple of {n_objectives} numbers "
+            f"(one per hydra.sweeper.direction), got {values!r}"
+        )
+    return [job_value(JobReturn(return_value=value)) for value in values]
+
+
+def directions_of(direction: Any) -> list[str]:
+    """``direction`` (a string or a list of them) as a checked list."""
+    listed = list(direction) if isinstance(direction, list | tuple | ListConfig) else [direction]
+    if not listed or any(d not in DIRECTIONS for d in listed):
+        raise ValueError(
+            f"hydra.sweeper.direction={direction}: must be one of {DIRECTIONS} or a list of them"
+        )
+    return [str(d) for d in listed]
+
+
 def optimizer_section(name: str, options: Any) -> Section:
     """The optimiser ``name`` with its morti-lab preset's options, ``options`` on top."""
     preset = files("morti_lab.conf").joinpath("optimizer", f"{name}.yaml")
     values = load_yaml(preset) if preset.is_file() else {"name": name}
     values.update(OmegaConf.to_container(options) if OmegaConf.is_config(options) else options)
-    return Section(*build_plugin_config("optimizer", values, "hydra.sweeper.optimizer_options"))
+    return Section(*build_plugin_config("optimizer", values, OPTIONS_KEY))
+
+
+def study_sampler(name: str, options: Any, initial_random: int) -> Callable[[int], Any]:
+    """A factory ``seed -> Optuna sampler`` for an optimiser that proposes in the study."""
+    if name == "nsga2":
+        values = OmegaConf.to_container(options) if OmegaConf.is_config(options) else options
+        nsga2 = build(Nsga2Options, dict(values), OPTIONS_KEY)
+        return lambda seed: optuna.samplers.NSGAIISampler(
+            population_size=nsga2.population_size,
+            mutation_prob=nsga2.mutation_prob,
+            crossover_prob=nsga2.crossover_prob,
+            swapping_prob=nsga2.swapping_prob,
+            seed=seed,
+        )
+    section = optimizer_section(name, options)
+    if name == "random":
+        return lambda seed: optuna.samplers.RandomSampler(seed=seed)
+    tpe = section.options
+    return lambda seed: optuna.samplers.TPESampler(
+        n_startup_trials=initial_random,
+        n_ei_candidates=tpe.n_ei_candidates,
+        multivariate=tpe.multivariate,
+        constant_liar=tpe.constant_liar,
+        seed=seed,
+    )
+
+
+def extender_sampler(initial_random: int) -> Callable[[int], Any]:
+    """The study's sampler beside a morti-lab optimiser: it draws only the parameters that
+    ``custom_search_space`` adds (the optimiser's are fixed in each trial)."""
+    return lambda seed: optuna.samplers.TPESampler(
+        n_startup_trials=initial_random,
+        multivariate=False,
+        warn_independent_sampling=False,
+        seed=seed,
+    )
 
 
 class MortiSweeperImpl(Sweeper):
@@ -122,27 +149,53 @@ class MortiSweeperImpl(Sweeper):
         optimizer: str,
         optimizer_options: dict[str, Any],
         n_trials: int,
-        batch_size: int,
+        n_jobs: int,
+        batch_size: int | None,
         seed: int,
         initial_random: int,
-        direction: str,
+        direction: Any,
+        storage: Any,
+        study_name: str | None,
         max_failure_rate: float,
         params: dict[str, str] | None,
+        custom_search_space: str | None,
     ) -> None:
-        if direction not in DIRECTIONS:
-            raise ValueError(f"hydra.sweeper.direction={direction}: must be one of {DIRECTIONS}")
-        if n_trials < 1 or batch_size < 1:
-            raise ValueError("hydra.sweeper.n_trials and hydra.sweeper.batch_size must be >= 1")
+        self.directions = directions_of(direction)
+        if batch_size is not None and n_jobs not in (1, batch_size):
+            raise ValueError(
+                f"hydra.sweeper.batch_size={batch_size} is the old name of hydra.sweeper.n_jobs"
+                f"={n_jobs}: set only one"
+            )
+        n_jobs = n_jobs if batch_size is None else batch_size
+        if n_trials < 1 or n_jobs < 1:
+            raise ValueError("hydra.sweeper.n_trials and hydra.sweeper.n_jobs must be >= 1")
         if not 0.0 <= max_failure_rate <= 1.0:
             raise ValueError(f"hydra.sweeper.max_failure_rate={max_failure_rate}: not in [0, 1]")
-        self.optimizer = optimizer_section(optimizer, optimizer_options)
+        several = len(self.directions) > 1
+        if several and optimizer not in STUDY_SAMPLERS:
+            raise ValueError(
+                f"hydra.sweeper.optimizer={optimizer} is single-objective; with "
+                f"{len(self.directions)} directions choose one of {', '.join(STUDY_SAMPLERS)}"
+            )
+        self.optimizer_name = optimizer
+        self.in_study = several or optimizer == "nsga2"
+        if self.in_study:
+            self.optimizer = None
+            self.sampler = study_sampler(optimizer, optimizer_options, initial_random)
+        else:
+            self.optimizer = optimizer_section(optimizer, optimizer_options)
+            self.sampler = extender_sampler(initial_random)
         self.n_trials = n_trials
-        self.batch_size = batch_size
+        self.n_jobs = n_jobs
         self.seed = seed
         self.initial_random = initial_random
-        self.sign = 1.0 if direction == "minimize" else -1.0
+        self.sign = 1.0 if self.directions[0] == "minimize" else -1.0
+        self.storage = storage
+        self.study_name = study_name
         self.max_failure_rate = max_failure_rate
         self.params = dict(params or {})
+        self.extend_space = get_method(custom_search_space) if custom_search_space else None
+        self.custom_search_space = custom_search_space
         self.job_idx = 0
 
     def setup(
@@ -162,62 +215,149 @@ class MortiSweeperImpl(Sweeper):
                 "hydra/sweeper=morti needs a search space: a sweep override such as "
                 "'x=interval(0,1)' or hydra.sweeper.params"
             )
-        space = SearchSpace(tuple(Dimension(s.key, s.low, s.high) for s in swept))
-        optimizer = self.optimizer.create(space, self.seed, self.initial_random)
+        study = open_study(self.storage, self.study_name, self.directions, self.sampler(self.seed))
+        check_resumable(study, self.directions, space_description(swept, self.custom_search_space))
+        state = resume(study)
+        seed = self.seed
+        if state.done:  # a resumed sweep draws new points instead of repeating the first run's
+            seed = int(np.random.SeedSequence([self.seed, len(state.done)]).generate_state(1)[0])
+            study.sampler = self.sampler(seed)
+        optimizer = self._rebuilt_optimizer(swept, study, seed)
+        self.job_idx = state.next_job
+        n_done, retry = len(state.done), state.retry
         log.info(
-            "morti sweeper: %s over %s, %d trials", self.optimizer.name, space.names, self.n_trials
+            "morti sweeper: %s over %s, study %r, %d of %d trials done",
+            self.optimizer_name,
+            [s.key for s in swept],
+            study.study_name,
+            n_done,
+            self.n_trials,
         )
-        trials: list[tuple[float, dict[str, Any]]] = []
-        while self.job_idx < self.n_trials:
-            points = optimizer.ask(min(self.batch_size, self.n_trials - self.job_idx))
-            told_points, costs, finished = self._run_batch(swept, fixed, points)
-            optimizer.tell(told_points, costs)
-            trials += finished
-        best = min(trials, key=lambda trial: self.sign * trial[0], default=None)
-        self._save(best)
-        return [value for value, _ in trials]
+        returns: list[Any] = []
+        while n_done < self.n_trials:
+            n = min(self.n_jobs, self.n_trials - n_done)
+            proposals, retry = retry[:n], retry[n:]
+            returns += self._run_batch(study, optimizer, swept, fixed, proposals, n)
+            n_done += n
+        self._save(study, n_done)
+        return returns
+
+    def _rebuilt_optimizer(self, swept: list[SweptKey], study: Any, seed: int) -> Optimizer | None:
+        """The morti-lab optimiser, told every completed trial of a resumed study."""
+        if self.optimizer is None:
+            return None
+        space = SearchSpace(tuple(Dimension(s.key, s.low, s.high) for s in swept))
+        optimizer = self.optimizer.create(space, seed, self.initial_random)
+        completed = study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
+        optimizer.tell(
+            [{s.key: s.encode(t.params[s.key]) for s in swept} for t in completed],
+            [self.sign * t.value for t in completed],
+        )
+        return optimizer
 
     def _run_batch(
-        self, swept: list[SweptKey], fixed: list[str], points: list[dict[str, float]]
-    ) -> tuple[list[dict[str, float]], list[float], list[tuple[float, dict[str, Any]]]]:
-        """Launch one job per point; the points to tell, their costs, and (value, params) of
-        each finished job. Raises when more jobs failed than ``max_failure_rate`` allows."""
-        decoded = [{s.key: s.decode(point[s.key]) for s in swept} for point in points]
-        batch = [[*fixed, *(f"{k}={text}" for k, (_, text) in d.items())] for d in decoded]
+        self,
+        study: Any,
+        optimizer: Optimizer | None,
+        swept: list[SweptKey],
+        fixed: list[str],
+        proposals: list[dict[str, Any]],
+        n: int,
+    ) -> list[Any]:
+        """Propose ``n`` trials (``proposals`` first), launch them, tell the study and the
+        optimiser; the finished jobs' values. Raises when more jobs failed than
+        ``max_failure_rate`` allows."""
+        points = [{s.key: s.encode(p[s.key]) for s in swept} for p in proposals]
+        if optimizer is not None and n > len(proposals):
+            asked = optimizer.ask(n - len(proposals))
+            points += asked
+            proposals += [{s.key: s.study_value(p[s.key]) for s in swept} for p in asked]
+        trials = [self._trial(study, swept, fixed, proposals, i) for i in range(n)]
+        batch = [self._overrides(trial, swept, fixed) for trial in trials]
         jobs = self.launcher.launch(batch, initial_job_idx=self.job_idx)
         self.job_idx += len(jobs)
-        told_points, costs, finished, failures = [], [], [], []
-        for point, chosen, job in zip(points, decoded, jobs, strict=True):
-            values = {key: value for key, (value, _) in chosen.items()}
+        told_points, costs, returns, failures = [], [], [], []
+        for trial, point, job in zip(trials, points or [None] * n, jobs, strict=True):
             try:
-                value = job_value(job)
-            except Exception as error:  # a failed job is reported, then left out
-                log.warning("job %s failed: %s", values, error)
+                values = job_values(job, len(self.directions))
+            except Exception as error:  # a failed job is recorded, then left out
+                log.warning("job %d %s failed: %s", trial.user_attrs[JOB_ATTR], trial.params, error)
+                study.tell(trial, state=TrialState.FAIL)
                 failures.append(job)
                 continue
-            told_points.append(point)
-            costs.append(self.sign * value)
-            finished.append((value, values))
+            study.tell(trial, values)
+            returns.append(values[0] if len(values) == 1 else values)
+            if optimizer is not None:
+                told_points.append(point)
+                costs.append(self.sign * values[0])
+        if optimizer is not None:
+            optimizer.tell(told_points, costs)
         self._check_failures(failures, len(jobs))
-        return told_points, costs, finished
+        return returns
+
+    def _trial(
+        self,
+        study: Any,
+        swept: list[SweptKey],
+        fixed: list[str],
+        proposals: list[dict[str, Any]],
+        index: int,
+    ) -> Any:
+        """A running trial of the study: the proposal's values (or the sampler's), then the
+        parameters ``custom_search_space`` adds."""
+        job = {JOB_ATTR: self.job_idx + index}
+        if index < len(proposals):
+            study.enqueue_trial(proposals[index], user_attrs=job)
+        trial = study.ask({s.key: s.distribution() for s in swept})
+        trial.set_user_attr(JOB_ATTR, job[JOB_ATTR])
+        for override in OverridesParser.create().parse_overrides(fixed):
+            trial.set_user_attr(override.get_key_element(), override.get_value_element_as_str())
+        if self.extend_space is not None:
+            self.extend_space(self.config, trial)
+        overlap = sorted(trial.params.keys() & {line.split("=", 1)[0] for line in fixed})
+        if overlap:
+            raise ValueError(
+                f"{', '.join(overlap)}: both fixed and in the search space (custom_search_space)"
+            )
+        return trial
+
+    @staticmethod
+    def _overrides(trial: Any, swept: Sequence[SweptKey], fixed: list[str]) -> list[str]:
+        by_key = {s.key: s for s in swept}
+        return [*fixed] + [
+            f"{key}={by_key[key].text(value) if key in by_key else value}"
+            for key, value in trial.params.items()
+        ]
 
     def _check_failures(self, failures: list[JobReturn], n_jobs: int) -> None:
         if failures and len(failures) / n_jobs > self.max_failure_rate:
             log.error(
                 "%d of %d jobs failed (max_failure_rate=%s)",
-                len(failures), n_jobs, self.max_failure_rate,
+                len(failures),
+                n_jobs,
+                self.max_failure_rate,
             )
             job_value(failures[0])
 
-    def _save(self, best: tuple[float, dict[str, Any]] | None) -> None:
+    def _save(self, study: Any, n_done: int) -> None:
+        completed = study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
         results: dict[str, Any] = {
             "name": "morti",
-            "optimizer": self.optimizer.name,
-            "n_trials": self.job_idx,
-            "best_params": None if best is None else best[1],
-            "best_value": None if best is None else best[0],
+            "optimizer": self.optimizer_name,
+            "study_name": study.study_name,
+            "n_trials": n_done,
         }
+        if len(self.directions) == 1:
+            best = study.best_trial if completed else None
+            results["best_params"] = None if best is None else dict(best.params)
+            results["best_value"] = None if best is None else best.value
+            log.info("best value %s at %s", results["best_value"], results["best_params"])
+        else:
+            results["best_trials"] = [
+                {"job": t.user_attrs[JOB_ATTR], "params": dict(t.params), "values": t.values}
+                for t in (study.best_trials if completed else [])
+            ]
+            log.info("%d trials on the Pareto front", len(results["best_trials"]))
         path = Path(self.config.hydra.sweep.dir) / RESULTS_FILE
         path.parent.mkdir(parents=True, exist_ok=True)
         OmegaConf.save(OmegaConf.create(results), path)
-        log.info("best value %s at %s (%s)", results["best_value"], results["best_params"], path)

@@ -25,20 +25,31 @@ class MortiSweeperConf:
     # Options over the preset's, e.g. {n_points: 500} (`+hydra.sweeper.optimizer_options.x=v`).
     optimizer_options: dict[str, Any] = field(default_factory=dict)
 
-    # Total number of jobs (function evaluations).
+    # Total number of trials (jobs); with a storage, a resumed sweep runs only those missing.
     n_trials: int = 20
 
     # Jobs asked for at once and launched together through the configured launcher.
-    batch_size: int = 1
+    n_jobs: int = 1
 
-    # Seeds the optimiser.
+    # The former name of n_jobs, still accepted (null: use n_jobs).
+    batch_size: int | None = None
+
+    # Seeds the optimiser (a resumed sweep derives a new seed from it and the trials done).
     seed: int = 0
 
     # Jobs drawn at random before a model-based optimiser (GP, TPE, ...) models the value.
     initial_random: int = 5
 
-    # minimize or maximize the task function's return value.
-    direction: str = "minimize"
+    # minimize or maximize the return value, or a list of them, one per value the task returns
+    # (a list or tuple): several need optimizer nsga2, tpe or random.
+    direction: Any = "minimize"
+
+    # Optuna storage URL (e.g. sqlite:///sweep.db) of the study that records every trial;
+    # null: in memory. With a storage, running the sweep again resumes it.
+    storage: str | None = None
+
+    # Name of the study in the storage (null: a new generated name on every run).
+    study_name: str | None = None
 
     # Share of failed jobs (an error, or a return value that is not a finite number) tolerated
     # in one batch before the sweep stops with the first job's error.
@@ -47,6 +58,10 @@ class MortiSweeperConf:
     # The search space as `key: sweep expression`, e.g. {x: "interval(-5, 5)"}; sweep
     # overrides on the command line add to it and win over it.
     params: dict[str, str] | None = None
+
+    # Dotpath of a function f(cfg, trial) that adds parameters with trial.suggest_* (they may
+    # depend on trial.params); Optuna's TPE draws them beside a morti-lab optimiser.
+    custom_search_space: str | None = None
 
 
 ConfigStore.instance().store(
