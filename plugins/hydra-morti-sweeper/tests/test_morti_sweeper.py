@@ -4,21 +4,17 @@ example app in a subprocess into a temporary sweep directory."""
 from __future__ import annotations
 
 import math
-import os
-import subprocess
-import sys
 from pathlib import Path
 
+import optuna
 import pytest
 from hydra.core.override_parser.overrides_parser import OverridesParser
 from hydra.core.plugins import Plugins
 from hydra.plugins.sweeper import Sweeper
-from hydra_plugins.morti_sweeper._impl import optimizer_section, search_space
+from hydra_plugins.morti_sweeper._impl import optimizer_section
+from hydra_plugins.morti_sweeper._space import search_space
 from hydra_plugins.morti_sweeper.morti_sweeper import MortiSweeper
-from omegaconf import OmegaConf
-
-PLUGIN_ROOT = Path(__file__).resolve().parents[1]
-EXAMPLE = PLUGIN_ROOT / "example" / "quadratic.py"
+from sweep_runner import results, run_app
 
 
 def test_discovery() -> None:
@@ -51,11 +47,44 @@ def test_decoding_covers_every_value_and_stays_in_bounds() -> None:
     assert [value for value, _ in decoded] == ["trot", "a b", True]
     parser = OverridesParser.create()
     assert [parser.parse_override(f"gait={text}").value() for _, text in decoded] == [
-        "trot", "a b", True,
+        "trot",
+        "a b",
+        True,
     ]
     (logscale,), _ = search_space(["lr=tag(log, interval(0.001, 0.1))"])
     assert logscale.decode(logscale.low)[0] == pytest.approx(0.001)
     assert logscale.decode(logscale.high)[0] == pytest.approx(0.1)
+
+
+@pytest.mark.parametrize(
+    ("line", "values"),
+    [
+        ("x=interval(-5, 5)", [-5.0, -0.3, 5.0]),
+        ("x=int(interval(1, 3))", [1, 2, 3]),
+        ("x=tag(log, interval(0.001, 0.1))", [0.001, 0.02, 0.1]),
+        ("x=tag(log, int(interval(1, 100)))", [1, 7, 100]),
+        ("x=choice(a, 2, true, [1, 2])", ["a", 2, True, "[1,2]"]),
+    ],
+)
+def test_study_values_round_trip_and_are_accepted_by_the_study(line: str, values: list) -> None:
+    """A recorded value encodes to a coordinate that decodes back to it (log scale: within
+    rounding) and to the same override text; a study takes it as a trial's value of the key's
+    distribution, so a resumed sweep can propose it again."""
+    (swept,), _ = search_space([line])
+    study = optuna.create_study()
+    for value in values:
+        recorded = swept.study_value(swept.encode(value))
+        assert recorded == pytest.approx(value) and type(recorded) is type(value)
+        assert swept.text(recorded) == swept.decode(swept.encode(recorded))[1]
+        study.enqueue_trial({"x": recorded})
+        assert study.ask({"x": swept.distribution()}).params["x"] == recorded
+
+
+def test_the_canonical_sweep_ignores_spelling() -> None:
+    spellings = ["x=interval(-5,5)", "x=interval(-5.0, 5.0)"]
+    assert len({search_space([line])[0][0].describe() for line in spellings}) == 1
+    (log_int,), _ = search_space(["n=tag(log, int(interval(1, 8)))"])
+    assert log_int.describe() == "tag(log, int(interval(1, 8)))"
 
 
 def test_fixed_overrides_pass_through_and_later_lines_win() -> None:
@@ -70,34 +99,37 @@ def test_optimizer_starts_from_the_morti_lab_preset() -> None:
     assert section.options.n_points == 300 and section.options.hyperparameter_refit_every == 3
 
 
-def run_example(sweep_dir: Path, *overrides: str) -> subprocess.CompletedProcess[str]:
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(PLUGIN_ROOT),
-                                                         os.environ.get("PYTHONPATH", "")])}
-    return subprocess.run(
-        [sys.executable, str(EXAMPLE), "-m", f"hydra.sweep.dir={sweep_dir}", *overrides],
-        capture_output=True, text=True, timeout=120, env=env,
-    )
-
-
 @pytest.mark.slow
 def test_example_sweep_finds_the_minimum(tmp_path: Path) -> None:
     """y and shift fixed on the command line: the GP searches x alone, (x - 2)^2 + 0."""
-    result = run_example(tmp_path, "hydra.sweeper.optimizer=skopt_gp", "y=-1", "shift=false",
-                         "hydra.sweeper.n_trials=12", "hydra.sweeper.initial_random=4")
+    result = run_app(
+        "quadratic",
+        tmp_path,
+        "hydra.sweeper.optimizer=skopt_gp",
+        "y=-1",
+        "shift=false",
+        "hydra.sweeper.n_trials=12",
+        "hydra.sweeper.initial_random=4",
+    )
     assert result.returncode == 0, result.stderr
-    results = OmegaConf.load(tmp_path / "optimization_results.yaml")
-    assert results.name == "morti" and results.n_trials == 12
-    assert list(results.best_params) == ["x"]
-    assert abs(results.best_params.x - 2.0) < 0.25 and results.best_value < 0.05
+    returned = results(tmp_path)
+    assert returned.name == "morti" and returned.n_trials == 12
+    assert list(returned.best_params) == ["x"]
+    assert abs(returned.best_params.x - 2.0) < 0.25 and returned.best_value < 0.05
     assert sorted(int(p.name) for p in tmp_path.iterdir() if p.name.isdigit()) == list(range(12))
 
 
 @pytest.mark.slow
 def test_a_failed_job_stops_the_sweep_unless_tolerated(tmp_path: Path) -> None:
-    stopped = run_example(tmp_path / "a", "hydra.sweeper.n_trials=3", "x=abc")
+    stopped = run_app("quadratic", tmp_path / "a", "hydra.sweeper.n_trials=3", "x=abc")
     assert stopped.returncode != 0
-    tolerated = run_example(tmp_path / "b", "hydra.sweeper.n_trials=3",
-                            "hydra.sweeper.max_failure_rate=1.0", "x=abc")
+    tolerated = run_app(
+        "quadratic",
+        tmp_path / "b",
+        "hydra.sweeper.n_trials=3",
+        "hydra.sweeper.max_failure_rate=1.0",
+        "x=abc",
+    )
     assert tolerated.returncode == 0, tolerated.stderr
-    results = OmegaConf.load(tmp_path / "b" / "optimization_results.yaml")
-    assert results.best_value is None and results.n_trials == 3
+    returned = results(tmp_path / "b")
+    assert returned.best_value is None and returned.n_trials == 3

@@ -62,9 +62,8 @@ class Nsga2Options:
         check_range(self, "swapping_prob", 0.0, 1.0)
 
 
-def job_value(job: JobReturn) -> float:
-    """The job's return value as a finite float; raises the job's error or a ValueError."""
-    value = job.return_value
+def finite(value: Any) -> float:
+    """``value`` as a finite float, or a ValueError naming it."""
     try:
         number = float(value)
     except (TypeError, ValueError):
@@ -75,16 +74,17 @@ def job_value(job: JobReturn) -> float:
 
 
 def job_values(job: JobReturn, n_objectives: int) -> list[float]:
-    """The job's ``n_objectives`` return values (one number, or a list or tuple of them)."""
-    if n_objectives == 1:
-        return [job_value(job)]
+    """The job's ``n_objectives`` return values (one number, or a list or tuple of them);
+    raises the job's error or a ValueError."""
     values = job.return_value
+    if n_objectives == 1:
+        return [finite(values)]
     if not isinstance(values, list | tuple | ListConfig) or len(values) != n_objectives:
         raise ValueError(
             f"the task function must return a list or tuple of {n_objectives} numbers "
             f"(one per hydra.sweeper.direction), got {values!r}"
         )
-    return [job_value(JobReturn(return_value=value)) for value in values]
+    return [finite(value) for value in values]
 
 
 def directions_of(direction: Any) -> list[str]:
@@ -136,7 +136,6 @@ def extender_sampler(initial_random: int) -> Callable[[int], Any]:
     return lambda seed: optuna.samplers.TPESampler(
         n_startup_trials=initial_random,
         multivariate=False,
-        warn_independent_sampling=False,
         seed=seed,
     )
 
@@ -337,7 +336,7 @@ class MortiSweeperImpl(Sweeper):
                 n_jobs,
                 self.max_failure_rate,
             )
-            job_value(failures[0])
+            job_values(failures[0], len(self.directions))
 
     def _save(self, study: Any, n_done: int) -> None:
         completed = study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
