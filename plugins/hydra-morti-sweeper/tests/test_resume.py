@@ -74,7 +74,7 @@ def test_trials_running_when_the_sweep_stopped_are_proposed_anew(
         sweep_in_process("sphere", sweep_dir, interrupted_at(3), *common)
     stopped = load_study(storage, "sphere").trials
     assert [t.state for t in stopped] == [TrialState.COMPLETE] * 2 + [TrialState.RUNNING] * 2
-    sweep_in_process("sphere", sweep_dir, SPHERE, *common)
+    sweep_in_process("sphere", sweep_dir, SPHERE, *common, "hydra.sweeper.n_jobs=3")
     trials = load_study(storage, "sphere").trials
     assert [t.user_attrs["morti:job"] for t in trials] == list(range(8))
     assert [t.user_attrs.get("morti:interrupted", False) for t in trials] == [

@@ -266,17 +266,31 @@ class MortiSweeperImpl(Sweeper):
         """Propose ``n`` trials (``proposals`` first), launch them, tell the study and the
         optimiser; the finished jobs' values. Raises when more jobs failed than
         ``max_failure_rate`` allows."""
-        points = [{s.key: s.encode(p[s.key]) for s in swept} for p in proposals]
-        if optimizer is not None and n > len(proposals):
-            asked = optimizer.ask(n - len(proposals))
-            points += asked
-            proposals += [{s.key: s.study_value(p[s.key]) for s in swept} for p in asked]
-        trials = [self._trial(study, swept, fixed, proposals, i) for i in range(n)]
+        points: list[dict[str, float] | None] = [None] * n
+        if optimizer is not None:
+            points = [{s.key: s.encode(p[s.key]) for s in swept} for p in proposals]
+            if n > len(proposals):
+                asked = optimizer.ask(n - len(proposals))
+                points += asked
+                proposals += [{s.key: s.study_value(p[s.key]) for s in swept} for p in asked]
+        fixed_values = {
+            o.get_key_element(): o.get_value_element_as_str()
+            for o in OverridesParser.create().parse_overrides(fixed)
+        }
+        trials = [
+            self._trial(
+                study,
+                swept,
+                {**fixed_values, JOB_ATTR: self.job_idx + i},
+                proposals[i] if i < len(proposals) else None,
+            )
+            for i in range(n)
+        ]
         batch = [self._overrides(trial, swept, fixed) for trial in trials]
         jobs = self.launcher.launch(batch, initial_job_idx=self.job_idx)
         self.job_idx += len(jobs)
         told_points, costs, returns, failures = [], [], [], []
-        for trial, point, job in zip(trials, points or [None] * n, jobs, strict=True):
+        for trial, point, job in zip(trials, points, jobs, strict=True):
             try:
                 values = job_values(job, len(self.directions))
             except Exception as error:  # a failed job is recorded, then left out
@@ -298,22 +312,20 @@ class MortiSweeperImpl(Sweeper):
         self,
         study: Any,
         swept: list[SweptKey],
-        fixed: list[str],
-        proposals: list[dict[str, Any]],
-        index: int,
+        attrs: dict[str, Any],
+        proposal: dict[str, Any] | None,
     ) -> Any:
-        """A running trial of the study: the proposal's values (or the sampler's), then the
-        parameters ``custom_search_space`` adds."""
-        job = {JOB_ATTR: self.job_idx + index}
-        if index < len(proposals):
-            study.enqueue_trial(proposals[index], user_attrs=job)
+        """A running trial of the study with ``proposal``'s values (None: the sampler's), then
+        the parameters ``custom_search_space`` adds; ``attrs`` become its user attributes."""
+        if proposal is not None:
+            study.enqueue_trial(proposal, user_attrs=attrs)
         trial = study.ask({s.key: s.distribution() for s in swept})
-        trial.set_user_attr(JOB_ATTR, job[JOB_ATTR])
-        for override in OverridesParser.create().parse_overrides(fixed):
-            trial.set_user_attr(override.get_key_element(), override.get_value_element_as_str())
+        if proposal is None:
+            for name, value in attrs.items():
+                trial.set_user_attr(name, value)
         if self.extend_space is not None:
             self.extend_space(self.config, trial)
-        overlap = sorted(trial.params.keys() & {line.split("=", 1)[0] for line in fixed})
+        overlap = sorted(trial.params.keys() & attrs.keys())
         if overlap:
             raise ValueError(
                 f"{', '.join(overlap)}: both fixed and in the search space (custom_search_space)"

@@ -19,19 +19,19 @@ class MortiSweeperConf:
 
     # The morti-lab optimiser (`morti-lab task=plugins` lists them): skopt_gp, tpe, cmaes, gp,
     # random, ... It starts from the options of morti-lab's preset conf/optimizer/<name>.yaml
-    # where there is one (those of `morti-lab optimizer=<name>`).
+    # where there is one (those of `morti-lab optimizer=<name>`). nsga2: Optuna's NSGA-II.
     optimizer: str = "skopt_gp"
 
     # Options over the preset's, e.g. {n_points: 500} (`+hydra.sweeper.optimizer_options.x=v`).
     optimizer_options: dict[str, Any] = field(default_factory=dict)
 
-    # Total number of trials (jobs); with a storage, a resumed sweep runs only those missing.
+    # Trials (jobs) in all; a resumed sweep runs only those its study is missing.
     n_trials: int = 20
 
     # Jobs asked for at once and launched together through the configured launcher.
     n_jobs: int = 1
 
-    # The former name of n_jobs, still accepted (null: use n_jobs).
+    # The former name of n_jobs, still accepted (null: n_jobs decides).
     batch_size: int | None = None
 
     # Seeds the optimiser (a resumed sweep derives a new seed from it and the trials done).
@@ -40,15 +40,13 @@ class MortiSweeperConf:
     # Jobs drawn at random before a model-based optimiser (GP, TPE, ...) models the value.
     initial_random: int = 5
 
-    # minimize or maximize the return value, or a list of them, one per value the task returns
-    # (a list or tuple): several need optimizer nsga2, tpe or random.
+    # minimize or maximize, or a list of them for a task returning several (nsga2, tpe, random).
     direction: Any = "minimize"
 
-    # Optuna storage URL (e.g. sqlite:///sweep.db) of the study that records every trial;
-    # null: in memory. With a storage, running the sweep again resumes it.
+    # Optuna storage URL of the study that records every trial (null: in memory); resumable.
     storage: str | None = None
 
-    # Name of the study in the storage (null: a new generated name on every run).
+    # The study's name in the storage (null: a new generated name, so no resume).
     study_name: str | None = None
 
     # Share of failed jobs (an error, or a return value that is not a finite number) tolerated
@@ -59,8 +57,7 @@ class MortiSweeperConf:
     # overrides on the command line add to it and win over it.
     params: dict[str, str] | None = None
 
-    # Dotpath of a function f(cfg, trial) that adds parameters with trial.suggest_* (they may
-    # depend on trial.params); Optuna's TPE draws them beside a morti-lab optimiser.
+    # Dotpath of f(cfg, trial) adding (conditional) parameters with Optuna's trial.suggest_*.
     custom_search_space: str | None = None
 
 

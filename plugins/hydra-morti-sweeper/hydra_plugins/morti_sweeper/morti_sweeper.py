@@ -15,7 +15,7 @@ from omegaconf import DictConfig
 
 
 class MortiSweeper(Sweeper):
-    """Asks a morti-lab optimiser for ``batch_size`` points, launches them as jobs, tells it
+    """Asks a morti-lab optimiser for ``n_jobs`` points, launches them as jobs, tells it
     their return values, until ``n_trials`` jobs have run."""
 
     def __init__(self, **options: Any) -> None:
