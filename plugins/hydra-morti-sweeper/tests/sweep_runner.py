@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import importlib.util
 import os
+import signal
 import subprocess
 import sys
 from collections.abc import Callable
@@ -16,15 +17,29 @@ from typing import Any
 import optuna
 from hydra._internal.hydra import Hydra
 from hydra.core.global_hydra import GlobalHydra
+from hydra.experimental.callback import Callback
 from omegaconf import DictConfig, OmegaConf
 
 PLUGIN_ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = PLUGIN_ROOT / "example"
+TESTS = Path(__file__).resolve().parent
+
+
+class KillAtJob(Callback):
+    """Kills its own process with SIGKILL when Hydra starts job ``job``: a sweep stopped with
+    trials in flight (``+hydra.callbacks.kill._target_=sweep_runner.KillAtJob``)."""
+
+    def __init__(self, job: int) -> None:
+        self.job = job
+
+    def on_job_start(self, config: DictConfig, **kwargs: Any) -> None:
+        if config.hydra.job.num == self.job:
+            os.kill(os.getpid(), signal.SIGKILL)
 
 
 def run_app(app: str, sweep_dir: Path, *overrides: str) -> subprocess.CompletedProcess[str]:
     """``python example/<app>.py -m hydra.sweep.dir=<sweep_dir> <overrides>``."""
-    path = os.pathsep.join([str(PLUGIN_ROOT), os.environ.get("PYTHONPATH", "")])
+    path = os.pathsep.join([str(PLUGIN_ROOT), str(TESTS), os.environ.get("PYTHONPATH", "")])
     return subprocess.run(
         [
             sys.executable,

@@ -5,6 +5,7 @@ running when it stopped are proposed anew, and a changed search space or directi
 from __future__ import annotations
 
 import re
+import signal
 from pathlib import Path
 
 import pytest
@@ -59,12 +60,17 @@ def interrupted_at(job: int):
     return task
 
 
-@pytest.mark.parametrize("optimizer", ["tpe", "nsga2"])
+@pytest.mark.parametrize("optimizer", ["skopt_gp", "nsga2"])
 def test_trials_running_when_the_sweep_stopped_are_proposed_anew(
     optimizer: str, tmp_path: Path
 ) -> None:
+    """Stopped (Ctrl-C) while job 3 starts; resumed with batches of 3: the GP is rebuilt from
+    the 2 completed trials (NSGA-II reads the study), jobs 2 and 3 run anew as jobs 4 and 5."""
     sweep_dir, storage = tmp_path / "sweep", f"sqlite:///{tmp_path / 'sphere.db'}"
+    options = ["+hydra.sweeper.optimizer_options.n_points=200"] if optimizer == "skopt_gp" else []
     common = [
+        *options,
+        "hydra.sweeper.initial_random=2",
         f"hydra.sweeper.optimizer={optimizer}",
         f"hydra.sweeper.storage={storage}",
         "hydra.sweeper.n_jobs=2",
@@ -77,21 +83,44 @@ def test_trials_running_when_the_sweep_stopped_are_proposed_anew(
     sweep_in_process("sphere", sweep_dir, SPHERE, *common, "hydra.sweeper.n_jobs=3")
     trials = load_study(storage, "sphere").trials
     assert [t.user_attrs["morti:job"] for t in trials] == list(range(8))
-    assert [t.user_attrs.get("morti:interrupted", False) for t in trials] == [
-        False,
-        False,
-        True,
-        True,
-        False,
-        False,
-        False,
-        False,
-    ]
+    interrupted = [t.user_attrs.get("morti:interrupted", False) for t in trials]
+    assert interrupted == [False] * 2 + [True] * 2 + [False] * 4
     assert [t.state for t in trials[2:4]] == [TrialState.FAIL] * 2
     assert [t.params for t in trials[4:6]] == [t.params for t in trials[2:4]]
     assert sum(t.state == TrialState.COMPLETE for t in trials) == 6
     assert results(sweep_dir).n_trials == 6
     assert job_dirs(sweep_dir) == list(range(8))
+
+
+@pytest.mark.slow
+def test_a_killed_sweep_resumes_with_its_trials_in_flight_proposed_anew(tmp_path: Path) -> None:
+    """SIGKILL while job 3 of a batch of 2 starts: jobs 2 and 3 are in flight; run again, they
+    are run anew as jobs 4 and 5, and the study reaches n_trials completed trials."""
+    sweep_dir, storage = tmp_path / "sweep", f"sqlite:///{tmp_path / 'sphere.db'}"
+    common = [
+        "hydra.sweeper.optimizer=random",
+        f"hydra.sweeper.storage={storage}",
+        "hydra.sweeper.n_jobs=2",
+        "hydra.sweeper.n_trials=6",
+    ]
+    killed = run_app(
+        "sphere",
+        sweep_dir,
+        *common,
+        "+hydra.callbacks.kill._target_=sweep_runner.KillAtJob",
+        "+hydra.callbacks.kill.job=3",
+    )
+    assert killed.returncode == -signal.SIGKILL
+    running = load_study(storage, "sphere").get_trials(states=(TrialState.RUNNING,))
+    assert [t.user_attrs["morti:job"] for t in running] == [2, 3]
+    again = run_app("sphere", sweep_dir, *common)
+    assert again.returncode == 0, again.stderr
+    trials = load_study(storage, "sphere").trials
+    assert [t.params for t in trials[4:6]] == [t.params for t in running]
+    assert [t.state for t in trials] == [TrialState.COMPLETE] * 2 + [TrialState.FAIL] * 2 + [
+        TrialState.COMPLETE
+    ] * 4
+    assert results(sweep_dir).n_trials == 6 and job_dirs(sweep_dir) == list(range(8))
 
 
 @pytest.mark.parametrize(
