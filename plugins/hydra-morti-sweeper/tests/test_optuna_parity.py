@@ -8,10 +8,12 @@ from pathlib import Path
 
 import optuna
 import pytest
-from hydra_plugins.morti_sweeper._impl import MortiSweeperImpl
+from hydra_plugins.morti_sweeper._impl import MortiSweeperImpl, study_sampler
 from omegaconf import DictConfig
 from optuna.trial import TrialState
 from sweep_runner import example, job_dirs, load_study, results, run_app, sweep_in_process
+
+from morti_lab.config import ConfigError
 
 SPHERE = example("sphere").sphere
 
@@ -125,6 +127,15 @@ def test_a_single_objective_optimizer_refuses_several_directions() -> None:
     assert several.in_study and isinstance(several.sampler(0), optuna.samplers.TPESampler)
     with pytest.raises(ValueError, match="direction=sideways"):
         sweeper(direction="sideways")
+
+
+def test_nsga2_options_are_checked() -> None:
+    sampler = study_sampler("nsga2", {"population_size": 10}, 2)(0)
+    assert isinstance(sampler, optuna.samplers.NSGAIISampler)
+    with pytest.raises(ConfigError, match="hydra.sweeper.optimizer_options.populaton_size"):
+        study_sampler("nsga2", {"populaton_size": 10}, 2)
+    with pytest.raises(ConfigError, match="population_size=1: must lie in"):
+        study_sampler("nsga2", {"population_size": 1}, 2)
 
 
 def test_batch_size_is_the_old_name_of_n_jobs() -> None:

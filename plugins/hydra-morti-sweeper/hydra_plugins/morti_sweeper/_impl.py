@@ -214,6 +214,11 @@ class MortiSweeperImpl(Sweeper):
                 "hydra/sweeper=morti needs a search space: a sweep override such as "
                 "'x=interval(0,1)' or hydra.sweeper.params"
             )
+        if self.storage is not None and self.study_name is None:
+            log.warning(
+                "hydra.sweeper.storage without hydra.sweeper.study_name: a new study on every "
+                "run; name the study to resume the sweep"
+            )
         study = open_study(self.storage, self.study_name, self.directions, self.sampler(self.seed))
         check_resumable(study, self.directions, space_description(swept, self.custom_search_space))
         state = resume(study)
