@@ -19,26 +19,35 @@ class MortiSweeperConf:
 
     # The morti-lab optimiser (`morti-lab task=plugins` lists them): skopt_gp, tpe, cmaes, gp,
     # random, ... It starts from the options of morti-lab's preset conf/optimizer/<name>.yaml
-    # where there is one (those of `morti-lab optimizer=<name>`).
+    # where there is one (those of `morti-lab optimizer=<name>`). nsga2: Optuna's NSGA-II.
     optimizer: str = "skopt_gp"
 
     # Options over the preset's, e.g. {n_points: 500} (`+hydra.sweeper.optimizer_options.x=v`).
     optimizer_options: dict[str, Any] = field(default_factory=dict)
 
-    # Total number of jobs (function evaluations).
+    # Trials (jobs) in all; a resumed sweep runs only those its study is missing.
     n_trials: int = 20
 
     # Jobs asked for at once and launched together through the configured launcher.
-    batch_size: int = 1
+    n_jobs: int = 1
 
-    # Seeds the optimiser.
+    # The former name of n_jobs, still accepted (null: n_jobs decides).
+    batch_size: int | None = None
+
+    # Seeds the optimiser (a resumed sweep derives a new seed from it and the trials done).
     seed: int = 0
 
     # Jobs drawn at random before a model-based optimiser (GP, TPE, ...) models the value.
     initial_random: int = 5
 
-    # minimize or maximize the task function's return value.
-    direction: str = "minimize"
+    # minimize or maximize, or a list of them for a task returning several (nsga2, tpe, random).
+    direction: Any = "minimize"
+
+    # Optuna storage URL of the study that records every trial (null: in memory); resumable.
+    storage: str | None = None
+
+    # The study's name in the storage (null: a new generated name, so no resume).
+    study_name: str | None = None
 
     # Share of failed jobs (an error, or a return value that is not a finite number) tolerated
     # in one batch before the sweep stops with the first job's error.
@@ -47,6 +56,9 @@ class MortiSweeperConf:
     # The search space as `key: sweep expression`, e.g. {x: "interval(-5, 5)"}; sweep
     # overrides on the command line add to it and win over it.
     params: dict[str, str] | None = None
+
+    # Dotpath of f(cfg, trial) adding (conditional) parameters with Optuna's trial.suggest_*.
+    custom_search_space: str | None = None
 
 
 ConfigStore.instance().store(
