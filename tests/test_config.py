@@ -162,3 +162,43 @@ def test_command_line_cpg_run_writes_its_trace(tmp_path: Path) -> None:
     assert list(frame.columns) == expected
     assert len(frame) == 1000
     assert frame["t"].iloc[-1] == pytest.approx(2.0)
+
+
+@pytest.mark.parametrize(
+    ("override", "message"),
+    [
+        ("params.hip_amplitude=nan", "params.hip_amplitude=nan: must be a finite number"),
+        ("control.hip_pid.kp=inf", "control.hip_pid.kp=inf: must be a finite number"),
+        ("cost.failure_penalty=-inf", "cost.failure_penalty=-inf: must be a finite number"),
+    ],
+)
+def test_a_non_finite_number_anywhere_is_refused(override: str, message: str) -> None:
+    with pytest.raises(ConfigError) as caught:
+        preflight("morti_lab.conf", ["task=rollout", override])
+    assert message in str(caught.value)
+
+
+@pytest.mark.parametrize(
+    ("content", "message"),
+    [
+        (None, "no such file"),
+        ("root:x:0:0:root:/root:/bin/bash\n", "not a mapping of params.* names to values"),
+        ("{unclosed", "not a YAML file of parameters"),
+        ("knee_phas_shift: 0.1\n", "unknown parameter 'knee_phas_shift' (did you mean"),
+        ("hip_amplitude: .nan\n", "hip_amplitude is not a finite number"),
+        ("hip_amplitude: secret\n", "hip_amplitude is not a finite number"),
+        ("hip_amplitude: 90\n", "params.hip_amplitude=90.0: must lie in [0, 45]"),
+    ],
+)
+@pytest.mark.parametrize("task", ["rollout", "parity", "calibrate"])
+def test_a_bad_params_file_is_refused_naming_only_the_file_and_key(
+    tmp_path: Path, content: str | None, message: str, task: str
+) -> None:
+    path = tmp_path / "best_params.yaml"
+    if content is not None:
+        path.write_text(content)
+    with pytest.raises(ConfigError) as caught:
+        preflight("morti_lab.conf", [f"task={task}", f"task.params_file={path}"])
+    text = str(caught.value)
+    assert text.startswith(f"task.params_file={path}: ") and message in text
+    assert "\n" not in text and "root:x" not in text and "secret" not in text

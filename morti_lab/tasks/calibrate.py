@@ -28,6 +28,7 @@ from morti_lab.results.rollout_result import RolloutResult, json_safe
 from morti_lab.results.trace import Trace
 from morti_lab.tasks.campaign import Campaign, check_campaign, run_search
 from morti_lab.tasks.rollout import (
+    check_params_file,
     evaluate_with_trace,
     failed_result,
     load_params_file,
@@ -64,11 +65,7 @@ class CalibrateOptions:
             load_target(self.target, self.weights, self.entrainment_s)
         except ValueError as error:
             raise RangeError("target", self.target, str(error)) from None
-        if self.params_file is not None:
-            try:
-                load_params_file(self.params_file)
-            except (OSError, ValueError) as error:
-                raise RangeError("params_file", self.params_file, str(error)) from None
+        check_params_file(self)
 
     def check_run(self, run: dict[str, Any]) -> None:
         """Cross-checks with the rest of the run: the free keys exist and may be free."""

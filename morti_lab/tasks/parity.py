@@ -17,7 +17,7 @@ from omegaconf import OmegaConf
 from morti_lab import registry
 from morti_lab.config import RangeError, check_range, to_container
 from morti_lab.results.rollout_result import RolloutResult
-from morti_lab.tasks.rollout import clear_cache, evaluate, rollout_inputs
+from morti_lab.tasks.rollout import check_params_file, clear_cache, evaluate, rollout_inputs
 from morti_lab.tasks.spec import RunSpec
 
 PARITY_FILE = "parity.csv"
@@ -42,6 +42,7 @@ class ParityOptions:
             if name not in known:
                 raise RangeError("backends", self.backends,
                                  f"unknown backend {name!r}; known: {', '.join(known)}")
+        check_params_file(self)
 
 
 def backend_section(cfg: dict[str, Any], name: str) -> dict[str, Any]:

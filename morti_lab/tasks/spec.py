@@ -9,6 +9,7 @@ Hydra job). Components get their own validated options; nothing downstream reads
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -85,6 +86,9 @@ def validate_run(cfg: DictConfig | dict[str, Any]) -> RunSpec:
     for key in REQUIRED_KEYS:
         if key not in values:
             raise ConfigError(key, None, "missing section")
+    for key in values:
+        if key != "hydra":
+            _check_finite(to_container(values[key]), key)
     task = Section(*build_plugin_config("task", values["task"], "task"))
     backend = Section(*build_plugin_config("backend", values["backend"], "backend"))
     spec = RunSpec(
@@ -106,6 +110,18 @@ def validate_run(cfg: DictConfig | dict[str, Any]) -> RunSpec:
     if check_run is not None:
         check_run({key: to_container(values[key]) for key in values if key != "hydra"})
     return spec
+
+
+def _check_finite(value: Any, key: str) -> None:
+    """Raise :class:`ConfigError` at the first NaN or infinite number under ``key``."""
+    if isinstance(value, float) and not math.isfinite(value):
+        raise ConfigError(key, value, "must be a finite number")
+    if isinstance(value, dict):
+        for name, item in value.items():
+            _check_finite(item, f"{key}.{name}")
+    elif isinstance(value, list | tuple):
+        for index, item in enumerate(value):
+            _check_finite(item, f"{key}[{index}]")
 
 
 def _perturbations(node: Any, backend: Section) -> dict[str, Section]:
