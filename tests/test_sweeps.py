@@ -325,3 +325,16 @@ def test_project_setup_installs_a_discoverable_sweeper() -> None:
         cwd=TESTS,
     )
     assert "MortiSweeper" in result.stdout, "install: pip install ./plugins/hydra-morti-sweeper"
+
+
+def test_best_cost_curves_leave_out_the_failure_penalty(tmp_path):
+    import numpy as np
+
+    from morti_lab.tasks.compare import Choice, plot_best_cost, walking_best
+
+    curve = np.array([100.0, 100.0, 7.5, 4.0, 4.0, 2.6])
+    shown = walking_best(curve, 100.0)
+    assert np.isnan(shown[:2]).all() and list(shown[2:]) == [7.5, 4.0, 4.0, 2.6]
+    choice = Choice(label="optimizer=x", rows=[], curves=[curve, np.full(6, 100.0)])
+    paths = plot_best_cost([choice], "minmax", tmp_path, penalty=100.0)
+    assert [p.suffix for p in paths] == [".png", ".pdf"] and all(p.is_file() for p in paths)

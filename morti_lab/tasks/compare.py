@@ -7,6 +7,7 @@ median wall time. Writes summary.csv, comparison.csv and best_cost_vs_rollouts.p
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -135,8 +136,17 @@ def verdict(table: pd.DataFrame) -> list[str]:
     return lines
 
 
-def plot_best_cost(choices: list[Choice], band: str, out_dir: Path) -> list[Path]:
-    """Best cost against rollouts, one median line per choice with its seeds' band."""
+def walking_best(curve: np.ndarray, penalty: float) -> np.ndarray:
+    """A running best with the rollouts before the first that walked (best ≥ ``penalty``, the
+    failure penalty) as NaN: they are not drawn, so the penalty does not set the axis."""
+    return np.where(curve >= penalty, np.nan, curve)
+
+
+def plot_best_cost(choices: list[Choice], band: str, out_dir: Path,
+                   penalty: float = 100.0) -> list[Path]:
+    """Best cost against rollouts, one median line per choice with its seeds' band, on a log
+    axis; while a seed has not yet had a rollout that walked (its best is the failure
+    ``penalty``) it is left out of the median and the band."""
     from morti_lab.plots.figure import pyplot, save_figure
 
     plt = pyplot()
@@ -146,18 +156,24 @@ def plot_best_cost(choices: list[Choice], band: str, out_dir: Path) -> list[Path
         if not curves:
             continue
         length = min(len(c) for c in curves)
-        stack = np.vstack([c[:length] for c in curves])
+        stack = np.vstack([walking_best(c[:length], penalty) for c in curves])
+        if np.isnan(stack).all():
+            continue
         x = np.arange(1, length + 1)
-        low, high = (
-            (stack.min(axis=0), stack.max(axis=0))
-            if band == "minmax"
-            else (np.quantile(stack, 0.25, axis=0), np.quantile(stack, 0.75, axis=0))
-        )
+        with warnings.catch_warnings():  # a column where no seed walked yet is all NaN
+            warnings.simplefilter("ignore", RuntimeWarning)
+            low, high = (
+                (np.nanmin(stack, axis=0), np.nanmax(stack, axis=0))
+                if band == "minmax"
+                else (np.nanquantile(stack, 0.25, axis=0), np.nanquantile(stack, 0.75, axis=0))
+            )
+            middle = np.nanmedian(stack, axis=0)
         label = f"{choice.label} (n={len(stack)})"
-        (line,) = ax.plot(x, np.median(stack, axis=0), drawstyle="steps-post", label=label)
+        (line,) = ax.plot(x, middle, drawstyle="steps-post", label=label)
         ax.fill_between(x, low, high, step="post", color=line.get_color(), alpha=0.2, linewidth=0)
+    ax.set_yscale("log")
     ax.set_xlabel("rollout")
-    ax.set_ylabel("best cost so far")
+    ax.set_ylabel(f"best cost so far (log; before a rollout under {penalty:g} walked: not drawn)")
     ax.set_title(f"Best cost against rollouts (median, {band} band across seeds)")
     ax.legend(fontsize="x-small")
     return save_figure(fig, out_dir, FIGURE_STEM)
@@ -190,7 +206,7 @@ def run_compare(spec: Any, cfg: Any, run_dir: Path) -> None:
         print(line)
     table.to_csv(sweep / COMPARISON_FILE, index=False)
     if any(choice.campaign_curves for choice in choices):
-        for path in plot_best_cost(choices, options.band, sweep):
+        for path in plot_best_cost(choices, options.band, sweep, spec.cost.failure_penalty):
             print(f"wrote {path}")
     if ablation.is_ablation(rows):
         report_ablation(rows, sweep, options.push_trace)
