@@ -134,6 +134,14 @@ def written(path, *costs: float) -> str:
             "line 1: no column term_pitch",
         ),
         (
+            lambda lines: [lines[0] + ",a,b"] + [line + ",1,2" for line in lines[1:]],
+            "line 1: columns a, b not written by this campaign",
+        ),
+        (
+            lambda lines: [lines[0] + ",cost"] + [line + ",1" for line in lines[1:]],
+            "line 1: column cost twice",
+        ),
+        (
             lambda lines: lines[:1] + [lines[1].replace(",false,", ",maybe,")] + lines[2:],
             "line 2, column failed: 'maybe' is not true or false",
         ),
