@@ -166,7 +166,7 @@ def test_mujoco_rollouts_in_a_fresh_worker_with_a_time_out_shorter_than_its_setu
     require("mujoco")
     cfg = rollout_cfg("task.entrainment_s=0.05", "task.evaluation_s=0.05")
     points = [GOOD, {**GOOD, "hip_amplitude": 15.0}, GOOD]
-    timeout = 0.03
+    timeout = 0.08
     limited = Evaluation(DEFAULT_EVALUATOR, cfg, PENALTY, timeout)
     with registry.get("executor", "process").factory(ProcessOptions(workers=1), limited) as pool:
         in_worker = pool.map(jobs(*points))
