@@ -85,7 +85,7 @@ def check_campaign(spec: RunSpec) -> None:
     resume = spec.task.options.resume
     if not resume:
         return
-    run_dir, stored_spec, _ = _resumed(Path(resume), {"executor": None}, keep_executor=True)
+    run_dir, stored_spec, _ = _resumed(Path(resume))
     rows = checked_rows(run_dir / JOURNAL_FILE, _columns(stored_spec))
     _check_budget(run_dir, stored_spec, len(rows))
     check_writable(run_dir, OUTPUT_FILES)
@@ -293,13 +293,14 @@ def _plain(cfg: Any) -> dict[str, Any]:
 
 
 def _resumed(
-    run_dir: Path, current: dict[str, Any], keep_executor: bool = False
+    run_dir: Path, current: dict[str, Any] | None = None
 ) -> tuple[Path, RunSpec, dict[str, Any]]:
-    """The stored config of the campaign in ``run_dir``, with the current ``executor`` section
-    (a campaign may continue elsewhere, e.g. on a Ray cluster); everything else is as stored."""
+    """The stored config of the campaign in ``run_dir``, with the ``executor`` section of
+    ``current`` where given (a campaign may continue elsewhere, e.g. on a Ray cluster);
+    everything else is as stored."""
     stored_file = run_dir / CONFIG_FILE
     stored = _stored_config(run_dir)
-    if not keep_executor:
+    if current is not None:
         stored["executor"] = current["executor"]
     try:
         spec = validate_run(OmegaConf.create(stored))
