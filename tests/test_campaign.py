@@ -294,6 +294,14 @@ def lower_budget(run_dir: Path) -> None:
     (run_dir / CONFIG_FILE).write_text(yaml.safe_dump(values, sort_keys=False))
 
 
+def lower_budget_and_cut_the_last_newline(run_dir: Path) -> None:
+    values = stored(run_dir)
+    values["task"]["rollouts"] = 5
+    (run_dir / CONFIG_FILE).write_text(yaml.safe_dump(values, sort_keys=False))
+    journal = run_dir / "rollouts.csv"
+    journal.write_text(journal.read_text()[:-1])  # the sixth row, complete, counts
+
+
 DAMAGES = {
     "non-numeric cost": (
         lambda d: set_cell(d / "rollouts.csv", 3, "cost", "abc"),
@@ -320,6 +328,10 @@ DAMAGES = {
     "budget below the rows": (
         lower_budget,
         rf"{CONFIG_FILE}: task.rollouts=4 is below the 6 rollouts already in rollouts.csv",
+    ),
+    "budget below the rows, the last without its newline": (
+        lower_budget_and_cut_the_last_newline,
+        rf"{CONFIG_FILE}: task.rollouts=5 is below the 6 rollouts already in rollouts.csv",
     ),
 }
 

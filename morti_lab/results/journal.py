@@ -144,7 +144,7 @@ def checked_rows(path: Path, columns: Sequence[str]) -> list[dict[str, Any]]:
     ``columns`` (in any order) and every row parses. Reads only: for checks before a campaign
     opens it."""
     path = Path(path)
-    header, rows = _parse_file(path, columns)
+    header, rows = _parse_file(path, columns, complete_tail=True)
     if not header:
         raise JournalError(
             path, "is empty (not even a header); remove it to start the campaign anew"
@@ -172,13 +172,16 @@ def _check_header(path: Path, header: list[str], columns: list[str]) -> None:
 
 
 def _parse_file(
-    path: Path, columns: Sequence[str] | None = None
+    path: Path, columns: Sequence[str] | None = None, complete_tail: bool = False
 ) -> tuple[list[str], list[dict[str, Any]]]:
     """The header and the typed rows; with ``columns``, the header is checked against them
-    before any row (a wrong header is the first thing to report)."""
+    before any row (a wrong header is the first thing to report). A last line without its
+    newline is left out, or read where ``complete_tail`` and it is a whole row."""
     text = path.read_text(encoding="utf-8")
     if not text.endswith("\n"):
-        text = text[: text.rfind("\n") + 1]
+        keep = text.rfind("\n") + 1
+        whole = complete_tail and keep > 0 and _complete(text[:keep].encode(), text[keep:].encode())
+        text = text + "\n" if whole else text[:keep]
     reader = csv.reader(io.StringIO(text, newline=""))
     header = next(reader, [])
     if header:

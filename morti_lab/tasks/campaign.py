@@ -163,12 +163,10 @@ class Campaign:
         self.plain = plain
         self.run_dir = run_dir
         self.space = SearchSpace.from_config(self.options.space)
-        self.journal = Journal(run_dir / JOURNAL_FILE, _columns(spec))
-        try:
-            _check_budget(run_dir, spec, len(self.journal))
-        except FileError:
-            self.journal.close()
-            raise
+        journal = run_dir / JOURNAL_FILE
+        if journal.exists():  # checked before the journal is opened (and its tail repaired)
+            _check_budget(run_dir, spec, len(checked_rows(journal, _columns(spec))))
+        self.journal = Journal(journal, _columns(spec))
 
     def run(self) -> float:
         started = time.perf_counter()
