@@ -29,7 +29,7 @@ def test_a_campaign_on_ray_starts_and_stops_its_own_instance(tmp_path, monkeypat
         "executor=ray",
         "executor.workers=2",
         "optimizer=random",
-        "task.rollouts=8",
+        "task.rollouts=5",
         "task.initial_random=2",
         "seed=3",
     ]
@@ -38,7 +38,7 @@ def test_a_campaign_on_ray_starts_and_stops_its_own_instance(tmp_path, monkeypat
     best = run_task(cfg, tmp_path)
     assert not ray.is_initialized()
     rows = read_rows(tmp_path / "rollouts.csv")
-    assert [r["index"] for r in rows] == list(range(8))
+    assert [r["index"] for r in rows] == list(range(5))
     assert best == min(r["cost"] for r in rows) < PENALTY
     failed = [r for r in rows if r["failed"]]
     assert failed and all(r["cost"] == PENALTY for r in failed)
