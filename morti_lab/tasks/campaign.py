@@ -89,9 +89,7 @@ def check_campaign(spec: RunSpec) -> None:
     resume = spec.task.options.resume
     if not resume:
         return
-    run_dir, stored_spec, _ = _resumed(
-        Path(resume), {"executor": None}, spec.task.name, keep_executor=True
-    )
+    run_dir, stored_spec, _ = _resumed(Path(resume), task=spec.task.name)
     rows = checked_rows(run_dir / JOURNAL_FILE, _columns(stored_spec))
     _check_budget(run_dir, stored_spec, len(rows))
     check_writable(run_dir, OUTPUT_FILES)
@@ -176,12 +174,10 @@ class Campaign:
         self.plain = plain
         self.run_dir = run_dir
         self.space = self.options.search_space(spec)
-        self.journal = Journal(run_dir / JOURNAL_FILE, _columns(spec))
-        try:
-            _check_budget(run_dir, spec, len(self.journal))
-        except FileError:
-            self.journal.close()
-            raise
+        journal = run_dir / JOURNAL_FILE
+        if journal.exists():  # checked before the journal is opened (and its tail repaired)
+            _check_budget(run_dir, spec, len(checked_rows(journal, _columns(spec))))
+        self.journal = Journal(journal, _columns(spec))
 
     def run(self) -> float:
         started = time.perf_counter()
@@ -312,14 +308,14 @@ def _plain(cfg: Any) -> dict[str, Any]:
 
 
 def _resumed(
-    run_dir: Path, current: dict[str, Any], task: str = "campaign", keep_executor: bool = False
+    run_dir: Path, current: dict[str, Any] | None = None, task: str = "campaign"
 ) -> tuple[Path, RunSpec, dict[str, Any]]:
-    """The stored config of the search in ``run_dir`` (a ``task`` run), with the current
-    ``executor`` section (a campaign may continue elsewhere, e.g. on a Ray cluster); everything
-    else is as stored."""
+    """The stored config of the search in ``run_dir`` (a ``task`` run), with the ``executor``
+    section of ``current`` where given (a campaign may continue elsewhere, e.g. on a Ray
+    cluster); everything else is as stored."""
     stored_file = run_dir / CONFIG_FILE
     stored = _stored_config(run_dir)
-    if not keep_executor:
+    if current is not None:
         stored["executor"] = current["executor"]
     try:
         spec = validate_run(OmegaConf.create(stored))
