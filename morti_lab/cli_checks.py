@@ -74,21 +74,26 @@ def preflight(config_module: str, argv: list[str]) -> None:
 
 
 def identical_seeds_warning(overrides: list[str], parsed: list[Any]) -> str | None:
-    """A warning when a rollout sweep varies ``seed`` (on the command line or in a preset's
-    ``hydra.sweeper.params``) while the run's other overrides switch no random input on."""
+    """A warning when a rollout sweep varies ``seed`` (on the command line, in a preset's
+    ``hydra.sweeper.params`` or as ``task.seeds``) while no random input is switched on."""
     from morti_lab.tasks.spec import random_inputs, validate_run
 
     plain = [o.input_line for o in parsed if not o.is_sweep_override()]
     swept = {o.key_or_group for o in parsed if o.is_sweep_override()}
     cfg = compose(config_name="config", overrides=plain, return_hydra_config=True)
     preset = OmegaConf.select(cfg, "hydra.sweeper.params", default=None) or {}
-    if "seed" not in swept and "seed" not in preset:
-        return None
     spec = validate_run({k: v for k, v in cfg.items() if k != "hydra"})
     if spec.task.name != "rollout" or random_inputs(spec):
         return None
-    return ("seed is swept but no random input is on (robot.initial.perturbation, "
-            "robot.foot.pressure_noise, a random perturbation): the jobs will be identical")
+    seeds = getattr(spec.task.options, "seeds", None) or ()
+    if "seed" in swept or "seed" in preset:
+        varied = "seed is swept"
+    elif len(seeds) > 1:
+        varied = "task.seeds names several seeds"
+    else:
+        return None
+    return (f"{varied} but no random input is on (robot.initial.perturbation, "
+            "robot.foot.pressure_noise, a random perturbation): the rollouts will be identical")
 
 
 

@@ -278,6 +278,8 @@ def test_a_seed_sweep_without_random_inputs_warns_in_one_line():
     assert warning_for(["task=rollout", "reflexes=all,none"]) is None
     assert warning_for(["task=campaign", "seed=0,1"]) is None  # the seed drives the optimiser
     assert warning_for(["experiment=reflex_ablation"]) is None  # its preset turns noise on
+    seeds = warning_for(["task=rollout", "task.seeds=[0,1]"])
+    assert seeds is not None and seeds.startswith("task.seeds names several seeds")
     assert warning_for(["experiment=reflex_ablation", "robot.initial.perturbation=0",
                         "robot.foot.pressure_noise=0"]) is not None
 

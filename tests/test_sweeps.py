@@ -338,3 +338,34 @@ def test_best_cost_curves_leave_out_the_failure_penalty(tmp_path):
     choice = Choice(label="optimizer=x", rows=[], curves=[curve, np.full(6, 100.0)])
     paths = plot_best_cost([choice], "minmax", tmp_path, penalty=100.0)
     assert [p.suffix for p in paths] == [".png", ".pdf"] and all(p.is_file() for p in paths)
+
+
+@pytest.mark.slow
+def test_a_job_with_task_seeds_gives_one_summary_row_per_seed(tmp_path: Path) -> None:
+    """task.seeds rolls out each seed into seed_<s>/ with one backend; summary.csv reads one row
+    per seed, as if each seed had been a job of its own (the ablation study's 30 jobs)."""
+    import json
+    import subprocess
+    import sys
+
+    from morti_lab.results.summary import collect
+
+    sweep = tmp_path / "sweep"
+    done = subprocess.run(
+        [sys.executable, "-m", "morti_lab.app", "-m", "task=rollout", "reflexes=all,none",
+         "task.seeds=[3,1]", "robot.initial.perturbation=2", "task.entrainment_s=1",
+         "task.evaluation_s=1", "task.write_trace=false", f"hydra.sweep.dir={sweep}"],
+        capture_output=True, text=True, timeout=300, cwd=tmp_path,
+    )
+    assert done.returncode == 0, done.stderr
+    rows = collect(sweep)
+    assert [(r.overrides["reflexes"], r.overrides["seed"]) for r in rows] == [
+        ("all", "1"), ("all", "3"), ("none", "1"), ("none", "3")]
+    for row in rows:
+        seed_dir = row.job_dir / f"seed_{row.overrides['seed']}"
+        result = json.loads((seed_dir / "result.json").read_text())
+        assert row.figures["cost"] == result["cost"]
+        assert row.dir_name == f"{row.job_dir.name}/seed_{row.overrides['seed']}"
+    assert rows[0].figures["x_body_m"] != rows[1].figures["x_body_m"]  # the seeds differ
+    text = (sweep / "summary.csv").read_text()
+    assert text.count("\n") == 5 and "seed" in text.splitlines()[0]

@@ -8,3 +8,4 @@ write_trace: true  # write trace.csv beside result.json
 render: false  # write rollout.mp4 (MuJoCo's offscreen renderer, headless: EGL or OSMesa)
 render_fps: 30  # frames per simulated second of rollout.mp4
 viewer: false  # show the rollout in MuJoCo's interactive viewer (needs a desktop)
+seeds: null  # a list of seeds to roll out one after another in this job, each into seed_<s>/ (null: the run's seed)

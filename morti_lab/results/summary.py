@@ -30,6 +30,8 @@ FIRST_FIGURES = (
 )
 """Figures shown first, in this order; the others follow in file order."""
 RESERVED_COLUMNS = ("job", "status", "return_value", "dir")
+SEED_PREFIX = "seed_"
+"""Directory name prefix of a seed's rollout inside a job that rolled out several."""
 
 
 @dataclass
@@ -42,6 +44,9 @@ class JobRow:
     overrides: dict[str, str] = field(default_factory=dict)
     figures: dict[str, Any] = field(default_factory=dict)
     return_value: float | None = None
+    dir_name: str = ""
+    """The ``dir`` column: the job directory's name, ``<job dir>/seed_<s>`` for a seed of a job
+    that rolled out several (``task.seeds``); empty: the job directory's name."""
 
 
 def find_job_dirs(sweep_dir: Path) -> list[Path]:
@@ -53,9 +58,39 @@ def find_job_dirs(sweep_dir: Path) -> list[Path]:
 
 
 def collect(sweep_dir: Path) -> list[JobRow]:
-    """Every job of the sweep at ``sweep_dir``, ordered by job number."""
-    rows = [read_job(job_dir, index) for index, job_dir in enumerate(find_job_dirs(sweep_dir))]
-    return sorted(rows, key=lambda row: row.job)
+    """Every job of the sweep at ``sweep_dir``, ordered by job number; a job that rolled out
+    several seeds (``task.seeds``: ``seed_<s>/result.json`` in its directory) gives one row per
+    seed, with ``seed`` among its overrides."""
+    rows = []
+    for index, job_dir in enumerate(find_job_dirs(sweep_dir)):
+        rows += seed_rows(read_job(job_dir, index))
+    return sorted(rows, key=lambda row: (row.job, _seed_order(row)))
+
+
+def seed_rows(row: JobRow) -> list[JobRow]:
+    """``row`` itself, or one row per ``seed_<s>/`` of its job directory."""
+    found = sorted(
+        (int(d.name.removeprefix(SEED_PREFIX)), d)
+        for d in row.job_dir.glob(f"{SEED_PREFIX}*")
+        if d.name.removeprefix(SEED_PREFIX).isdigit() and (d / "result.json").is_file()
+    )
+    if not found:
+        return [row]
+    return [
+        JobRow(
+            job=row.job, status=row.status, job_dir=row.job_dir,
+            overrides={**row.overrides, "seed": str(seed)},
+            figures={**headline_figures(seed_dir),
+                     **{k: v for k, v in row.figures.items() if k == "job_wall_time_s"}},
+            return_value=row.return_value, dir_name=f"{row.job_dir.name}/{seed_dir.name}",
+        )
+        for seed, seed_dir in found
+    ]
+
+
+def _seed_order(row: JobRow) -> int:
+    seed = row.overrides.get("seed", "")
+    return int(seed) if seed.lstrip("-").isdigit() else 0
 
 
 def read_job(job_dir: Path, fallback_number: int = 0) -> JobRow:
@@ -124,7 +159,7 @@ def table(rows: list[JobRow]) -> tuple[list[str], list[dict[str, Any]]]:
         record.update({key: row.overrides.get(key, "") for key in override_columns})
         record.update({key: row.figures.get(key, "") for key in figure_columns})
         record["return_value"] = "" if row.return_value is None else row.return_value
-        record["dir"] = row.job_dir.name
+        record["dir"] = row.dir_name or row.job_dir.name
         records.append(record)
     return columns, records
 

@@ -265,11 +265,11 @@ def push_traces(rows: list[summary.JobRow]) -> dict[str, Any]:
             return {}
         cfg = OmegaConf.load(candidates[0].job_dir / ".hydra" / "config.yaml")
         plain, params = rollout_inputs(cfg, None)
+        seed = int(candidates[0].overrides.get("seed", plain["seed"]))  # a job's task.seeds too
         try:
-            setup = setup_for(plain, plain["seed"])
+            setup = setup_for(plain, seed)
             cpg = build(CpgParams, params, "params")
-            traces[label] = simulate(setup, make_controller(setup, cpg), plain["seed"],
-                                     cpg.frequency)[0]
+            traces[label] = simulate(setup, make_controller(setup, cpg), seed, cpg.frequency)[0]
         finally:
             clear_cache()
     return traces

@@ -24,6 +24,7 @@ from morti_lab.executors.timeout import stepping, times_stepping_only
 from morti_lab.registry import did_you_mean
 from morti_lab.results.recorder import Recorder
 from morti_lab.results.rollout_result import RolloutResult
+from morti_lab.results.summary import SEED_PREFIX
 from morti_lab.results.trace import REFLEXES, Trace
 from morti_lab.robots.world import build_world
 from morti_lab.tasks.spec import RunSpec, validate_run
@@ -44,12 +45,19 @@ class RolloutOptions:
     render: bool = False  # write rollout.mp4 (MuJoCo's offscreen renderer, headless)
     render_fps: int = 30  # frames per simulated second of rollout.mp4
     viewer: bool = False  # show the rollout in MuJoCo's interactive viewer (needs a desktop)
+    seeds: tuple[int, ...] | None = None  # roll out each of these seeds into seed_<s>/ (not `seed`)
 
     def __post_init__(self) -> None:
         check_range(self, "entrainment_s", 0.0, 600.0)
         check_range(self, "evaluation_s", 0.01, 600.0)
         check_range(self, "render_fps", 1, 240)
         check_params_file(self)
+        if self.seeds is not None:
+            if not self.seeds or len(set(self.seeds)) != len(self.seeds):
+                raise RangeError("seeds", list(self.seeds), "name distinct seeds, at least one")
+            if self.render or self.viewer:
+                raise RangeError("seeds", list(self.seeds),
+                                 "render one seed at a time (task.render, task.viewer)")
 
 
 @dataclass(frozen=True)
@@ -392,11 +400,29 @@ def summary_lines(result: RolloutResult) -> list[str]:
     return lines
 
 
+def run_seeds(plain: dict[str, Any], params: dict[str, float], seeds: tuple[int, ...],
+              run_dir: Path) -> float:
+    """One rollout per seed into ``run_dir/seed_<s>/`` (summary.csv reads them as one row per
+    seed), the backend built once; returns the mean cost."""
+    try:
+        costs = []
+        for seed in seeds:
+            result = evaluate(plain, params, seed, run_dir / f"{SEED_PREFIX}{seed}")
+            costs.append(result.cost)
+            fell = "" if result.fell_at_s is None else f", fell at {result.fell_at_s:.2f} s"
+            print(f"seed {seed}: cost {result.cost:.4g}, {result.distance_m:.3f} m{fell}")
+        return float(sum(costs) / len(costs))
+    finally:
+        clear_cache()
+
+
 @registry.register("task", "rollout", schema=RolloutOptions)
 def run_rollout(spec: RunSpec, cfg: Any, run_dir: Path) -> float:
     """One rollout of the composed config: result.json and trace.csv in the run directory."""
     options: RolloutOptions = spec.task.options
     plain, params = rollout_inputs(cfg, options.params_file)
+    if options.seeds is not None:
+        return run_seeds(plain, params, options.seeds, run_dir)
     try:
         from morti_lab.plots.video import watch
 
