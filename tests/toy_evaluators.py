@@ -111,3 +111,18 @@ def slow_setup(
         if params["hip_offset"] > BAD_HIP_OFFSET:
             time.sleep(600)
         return quadratic(cfg, params, seed, run_dir)
+
+
+def tradeoff(
+    cfg: dict[str, Any], params: dict[str, float], seed: int, run_dir: Path | None = None
+) -> RolloutResult:
+    """Cost and normalised torque in conflict: the torque grows with the hip amplitude, which
+    lowers the cost; raises for the bad points (a failed rollout)."""
+    if params["hip_offset"] > BAD_HIP_OFFSET:
+        raise RuntimeError("simulated rollout error")
+    result = quadratic(cfg, params, seed, run_dir)
+    low, high = cfg["task"]["space"]["hip_amplitude"]
+    share = (params["hip_amplitude"] - low) / (high - low)
+    result.cost += 4.0 * (1.0 - share) ** 2
+    result.normalized_torque = 1.0 + 3.0 * share**2
+    return result

@@ -1,4 +1,4 @@
-# Optuna's tree-structured Parzen estimator.
+# Optuna's tree-structured Parzen estimator (multi-objective too: task.objectives).
 name: tpe
 n_ei_candidates: 24  # candidates scored by expected improvement per proposal
 multivariate: true  # model the parameters jointly instead of one by one

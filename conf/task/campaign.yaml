@@ -16,3 +16,5 @@ resume: null  # run directory of a stopped campaign to continue (its stored conf
 entrainment_s: 10.0  # s, each rollout's entrainment from standing still, not evaluated
 evaluation_s: 10.0  # s, each rollout's evaluated window
 stop_at_fall: true  # end a rollout's simulation at a fall (the cost evaluates up to it)
+objectives: [cost]  # journal columns optimised, each minimised (more than one: a Pareto front; needs optimizer=nsga2 or tpe)
+maximize: []  # objectives maximised instead (e.g. [distance_m]); each must be in objectives

@@ -4,6 +4,11 @@ A plugin factory is ``factory(options, space: SearchSpace, seed: int, initial_ra
 ``ask(n)`` proposes ``n`` points (dicts ``name -> value``) that may be evaluated in parallel;
 ``tell(points, costs)`` records finished ones. Telling points that were never asked (the rows of
 a journal) rebuilds the state of a resumed campaign. Costs are minimised and must be finite.
+
+Multi-objective optimisers (class attribute ``multi_objective = True``, the plugin registered
+with ``multi_objective=True``) also take ``use_objectives(n)`` once, before anything is told,
+and then ``tell_vectors(points, vectors)``: per point a sequence of ``n`` finite values, each
+minimised, or None for a failed rollout (no objective values, never on the front).
 """
 
 from __future__ import annotations
@@ -29,6 +34,58 @@ class Optimizer(ABC):
         self.initial_random = initial_random
         self.overhead_s = 0.0
         self.n_told = 0
+        self.n_objectives = 1
+
+    multi_objective = False
+    """Whether :meth:`use_objectives` and :meth:`tell_vectors` are supported."""
+
+    def use_objectives(self, n: int) -> None:
+        """Optimise ``n`` objectives, told by :meth:`tell_vectors`; before any ask or tell."""
+        if not self.multi_objective:
+            raise ValueError(f"{type(self).__name__} optimises a single cost")
+        if n < 1:
+            raise ValueError(f"use_objectives(n) needs n >= 1, got {n}")
+        if self.n_told:
+            raise ValueError("use_objectives must come before anything is told")
+        self._use_objectives(n)
+        self.n_objectives = n
+
+    def tell_vectors(
+        self, points: Sequence[Mapping[str, float]], vectors: Sequence[Sequence[float] | None]
+    ) -> None:
+        """Record the objective vectors of evaluated points (None: a failed rollout)."""
+        if len(points) != len(vectors):
+            raise ValueError(f"tell_vectors got {len(points)} points but {len(vectors)} vectors")
+        if not self.multi_objective:
+            raise ValueError(f"{type(self).__name__} optimises a single cost")
+        checked: list[list[float] | None] = []
+        for vector in vectors:
+            if vector is None:
+                checked.append(None)
+                continue
+            if len(vector) != self.n_objectives or not all(math.isfinite(v) for v in vector):
+                raise ValueError(
+                    f"tell_vectors needs {self.n_objectives} finite values per point, "
+                    f"got {list(vector)!r}"
+                )
+            checked.append([float(v) for v in vector])
+        if not points:
+            return
+        values = [self.space.to_values(p) for p in points]
+        start = time.perf_counter()
+        try:
+            self._tell_vectors(values, checked)
+        finally:
+            self.overhead_s += time.perf_counter() - start
+        self.n_told += len(points)
+
+    def _use_objectives(self, n: int) -> None:
+        """Prepare for ``n`` objectives (multi-objective optimisers override it)."""
+        raise NotImplementedError
+
+    def _tell_vectors(self, values: list[list[float]], vectors: list[list[float] | None]) -> None:
+        """Incorporate evaluated points with objective vectors (None: failed)."""
+        raise NotImplementedError
 
     def ask(self, n: int = 1) -> list[dict[str, float]]:
         """``n`` new points to evaluate, distinct from each other and from pending ones."""

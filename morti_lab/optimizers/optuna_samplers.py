@@ -1,9 +1,11 @@
-"""``optimizer=tpe|cmaes|gp``: Optuna samplers behind the ask/tell interface.
+"""``optimizer=tpe|cmaes|gp|nsga2``: Optuna samplers behind the ask/tell interface.
 
 Each proposal is an Optuna trial asked with the search space as fixed float distributions;
 telling a proposed point completes its trial, telling an unknown one (a journal row) adds a
 finished trial. The first ``initial_random`` trials are sampled independently at random.
 ``gp`` (Optuna's GPSampler) needs torch, an optional extra: ``pip install 'morti-lab[gp]'``.
+``tpe`` and ``nsga2`` (Optuna's NSGA-II) are multi-objective too (``task.objectives``): the
+study then has one minimised value per objective and a failed rollout is a failed trial.
 """
 
 from __future__ import annotations
@@ -28,11 +30,18 @@ class OptunaOptimizer(Optimizer):
     """An Optuna study driven through ``ask``/``tell``; running trials are the pending points."""
 
     def __init__(
-        self, make_sampler: Callable[[], Any], space: SearchSpace, seed: int, initial_random: int
+        self,
+        make_sampler: Callable[[], Any],
+        space: SearchSpace,
+        seed: int,
+        initial_random: int,
+        multi_objective: bool = False,
     ) -> None:
         import optuna
 
         super().__init__(space, seed, initial_random)
+        self.multi_objective = multi_objective
+        self._make_sampler = make_sampler
         optuna.logging.set_verbosity(optuna.logging.WARNING)
         self._optuna = optuna
         self._distributions = {
@@ -40,6 +49,7 @@ class OptunaOptimizer(Optimizer):
         }
         self._study = optuna.create_study(direction="minimize", sampler=make_sampler())
         self._running: dict[tuple[float, ...], list[Any]] = {}
+        self._replayed_generation = (0, 0)  # NSGA-II: (generation, trials completed in it)
 
     def _ask(self, n: int) -> list[list[float]]:
         values = []
@@ -66,6 +76,52 @@ class OptunaOptimizer(Optimizer):
                 )
             )
 
+    def _use_objectives(self, n: int) -> None:
+        self._study = self._optuna.create_study(
+            directions=["minimize"] * n, sampler=self._make_sampler()
+        )
+
+    def _tell_vectors(self, values: list[list[float]], vectors: list[list[float] | None]) -> None:
+        fail = self._optuna.trial.TrialState.FAIL
+        for value, vector in zip(values, vectors, strict=True):
+            trials = self._running.get(tuple(value))
+            if trials:
+                trial = trials.pop(0)
+                if not trials:
+                    del self._running[tuple(value)]
+                if vector is None:
+                    self._study.tell(trial, state=fail)
+                else:
+                    self._study.tell(trial, vector)
+                continue
+            self._study.add_trial(
+                self._optuna.trial.create_trial(
+                    params=dict(zip(self.space.names, value, strict=True)),
+                    distributions=self._distributions,
+                    values=vector,
+                    state=fail if vector is None else self._optuna.trial.TrialState.COMPLETE,
+                    system_attrs=self._replayed_attrs(vector is None),
+                )
+            )
+
+    def _replayed_attrs(self, failed: bool) -> dict[str, Any]:
+        """System attributes of a trial rebuilt from a journal row. NSGA-II: its generation,
+        counted as a serial run counts it (a generation is full once ``population_size`` of its
+        trials completed; failed ones do not count)."""
+        sampler = self._study.sampler
+        population = getattr(sampler, "population_size", None)
+        key_of = getattr(sampler, "_get_generation_key", None)
+        if not isinstance(sampler, self._optuna.samplers.NSGAIISampler) or not population \
+                or key_of is None:
+            return {}
+        generation, completed = self._replayed_generation
+        if not failed:
+            completed += 1
+        self._replayed_generation = (
+            (generation + 1, 0) if completed >= population else (generation, completed)
+        )
+        return {key_of(): generation}
+
 
 @dataclass(frozen=True)
 class TpeOptions:
@@ -88,6 +144,20 @@ class CmaesOptions:
 
 
 @dataclass(frozen=True)
+class Nsga2Options:
+    population_size: int | None = None  # trials per generation (None: task.initial_random)
+    mutation_prob: float | None = None  # per-parameter mutation probability (None: 1/dimensions)
+    crossover_prob: float = 0.9  # probability that a child is a crossover of two parents
+    swapping_prob: float = 0.5  # uniform crossover: probability of taking each gene from a parent
+
+    def __post_init__(self) -> None:
+        check_range(self, "population_size", 2)
+        check_range(self, "mutation_prob", 0.0, 1.0)
+        check_range(self, "crossover_prob", 0.0, 1.0)
+        check_range(self, "swapping_prob", 0.0, 1.0)
+
+
+@dataclass(frozen=True)
 class GpOptions:
     deterministic_objective: bool = False  # true: no noise term in the GP (repeatable rollouts)
 
@@ -96,7 +166,7 @@ class GpOptions:
             raise RangeError("name", "gp", TORCH_HINT)
 
 
-@registry.register("optimizer", "tpe", schema=TpeOptions)
+@registry.register("optimizer", "tpe", schema=TpeOptions, multi_objective=True)
 def make_tpe(
     options: TpeOptions, space: SearchSpace, seed: int, initial_random: int
 ) -> OptunaOptimizer:
@@ -112,7 +182,28 @@ def make_tpe(
             seed=seed,
         )
 
-    return OptunaOptimizer(sampler, space, seed, initial_random)
+    return OptunaOptimizer(sampler, space, seed, initial_random, multi_objective=True)
+
+
+@registry.register("optimizer", "nsga2", schema=Nsga2Options, multi_objective=True)
+def make_nsga2(
+    options: Nsga2Options, space: SearchSpace, seed: int, initial_random: int
+) -> OptunaOptimizer:
+    """Optuna's NSGA-II, a multi-objective genetic algorithm (the first generation random)."""
+    import optuna
+
+    population = options.population_size or max(initial_random, 2)
+
+    def sampler() -> Any:
+        return optuna.samplers.NSGAIISampler(
+            population_size=population,
+            mutation_prob=options.mutation_prob,
+            crossover_prob=options.crossover_prob,
+            swapping_prob=options.swapping_prob,
+            seed=seed,
+        )
+
+    return OptunaOptimizer(sampler, space, seed, initial_random, multi_objective=True)
 
 
 @registry.register("optimizer", "cmaes", schema=CmaesOptions)

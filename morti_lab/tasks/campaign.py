@@ -32,6 +32,7 @@ from morti_lab.executors.base import Evaluation, Executor, Job, load_evaluator
 from morti_lab.executors.ray_executor import RAYLET_LOGGER
 from morti_lab.optimizers.base import Optimizer
 from morti_lab.optimizers.space import PAPER_SPACE, SearchSpace
+from morti_lab.registry import did_you_mean
 from morti_lab.results.journal import (
     JOURNAL_FILE,
     Journal,
@@ -39,6 +40,7 @@ from morti_lab.results.journal import (
     journal_columns,
     outcome_row,
 )
+from morti_lab.results.pareto import objective_columns, objective_vector, pareto_front
 from morti_lab.results.progress import Progress
 from morti_lab.tasks.spec import RunSpec, validate_run
 
@@ -66,9 +68,12 @@ class CampaignOptions:
     entrainment_s: float = 10.0  # s, rollout entrainment from standing still, not evaluated
     evaluation_s: float = 10.0  # s, the evaluated window of each rollout
     stop_at_fall: bool = True  # end a rollout's simulation at a fall
+    objectives: tuple[str, ...] = ("cost",)  # journal columns optimised (more than one: a front)
+    maximize: tuple[str, ...] = ()  # objectives maximised instead of minimised
 
     def __post_init__(self) -> None:
         SearchSpace.from_config(self.space)
+        _check_objectives(self)
         check_range(self, "rollouts", 1)
         check_range(self, "initial_random", 1, self.rollouts)
         check_range(self, "rollout_timeout_s", 0.001)
@@ -81,6 +86,51 @@ class CampaignOptions:
     def search_space(self, spec: RunSpec) -> SearchSpace:
         """What the optimiser searches: the CPG parameters of ``task.space``."""
         return SearchSpace.from_config(self.space)
+
+    @property
+    def multi_objective(self) -> bool:
+        """Whether the optimiser is told objective vectors instead of the cost."""
+        return tuple(self.objectives) != ("cost",) or bool(self.maximize)
+
+    def check_run(self, run: dict[str, Any]) -> None:
+        """Cross-checks with the rest of the run: the objectives are journal columns, and
+        anything but the plain cost needs a multi-objective optimiser."""
+        if not self.multi_objective:
+            return
+        terms = list((run.get("cost") or {}).get("terms") or {})
+        perturbations = (run.get("perturbations") or {}).values()
+        perturbed = any(isinstance(v, dict) and v.get("enabled") for v in perturbations)
+        columns = journal_columns([], terms, registry.names("reflex"), recovery=perturbed)
+        allowed = objective_columns(columns, list(self.space))
+        for name in self.objectives:
+            if name not in allowed:
+                raise ConfigError(
+                    "task.objectives", name,
+                    f"is no journal column to optimise{did_you_mean(name, allowed)}; "
+                    f"allowed: {', '.join(allowed)}",
+                )
+        name = str((run.get("optimizer") or {}).get("name"))
+        capable = [n for n in registry.names("optimizer")
+                   if registry.get("optimizer", n).extra.get("multi_objective")]
+        if name not in capable:
+            raise ConfigError(
+                "task.objectives", list(self.objectives),
+                f"optimizer={name} optimises the cost alone; for objectives other than [cost] "
+                f"choose optimizer={' or optimizer='.join(capable)}",
+            )
+
+
+def _check_objectives(options: CampaignOptions) -> None:
+    objectives = list(options.objectives)
+    if not objectives:
+        raise RangeError("objectives", objectives, "must name at least one journal column")
+    for name in objectives:
+        if objectives.count(name) > 1:
+            raise RangeError("objectives", objectives, f"names {name!r} twice")
+    for name in options.maximize:
+        if name not in objectives:
+            raise RangeError("maximize", list(options.maximize),
+                             f"{name!r} is not in task.objectives {objectives}")
 
 
 def check_campaign(spec: RunSpec) -> None:
@@ -212,11 +262,22 @@ class Campaign:
         so a resumed campaign draws new points instead of repeating the first run's."""
         seed = int(np.random.SeedSequence([self.spec.seed, resumed]).generate_state(1)[0])
         optimizer = self.spec.optimizer.create(self.space, seed, self.options.initial_random)
+        if _multi(self.options):
+            optimizer.use_objectives(len(self.options.objectives))
         rows = self.journal.rows
-        optimizer.tell(
-            [{n: row[n] for n in self.space.names} for row in rows], [row["cost"] for row in rows]
-        )
+        self._tell(optimizer, [{n: row[n] for n in self.space.names} for row in rows], rows)
         return optimizer
+
+    def _tell(
+        self, optimizer: Optimizer, points: list[dict[str, float]], rows: list[dict[str, Any]]
+    ) -> None:
+        """Tell the optimiser the journal rows of ``points``: their cost, or in a
+        multi-objective campaign their objective vectors (see :mod:`morti_lab.results.pareto`)."""
+        if not _multi(self.options):
+            optimizer.tell(points, [row["cost"] for row in rows])
+            return
+        objectives, maximize = self.options.objectives, self.options.maximize
+        optimizer.tell_vectors(points, [objective_vector(r, objectives, maximize) for r in rows])
 
     def _evaluation(self) -> Evaluation:
         return Evaluation(
@@ -244,7 +305,7 @@ class Campaign:
             if outcome.result.failed:
                 reason = outcome.result.failure_reason
                 log.info("rollout %d (job %d) failed: %s", row["index"], outcome.job.key, reason)
-            optimizer.tell([outcome.job.params], [outcome.result.cost])
+            self._tell(optimizer, [outcome.job.params], [row])
             progress.update(len(self.journal), *self._best_and_failed())
 
     def _best_and_failed(self) -> tuple[float | None, int]:
@@ -280,6 +341,12 @@ class Campaign:
             "wall_time_s": wall_s,
             "optimizer_overhead_s": optimizer.overhead_s,
         }
+        if _multi(self.options):
+            summary["objectives"] = list(self.options.objectives)
+            summary["maximize"] = list(self.options.maximize)
+            summary["pareto_front"] = pareto_front(
+                rows, self.options.objectives, self.options.maximize, self.space.names
+            )
         self._write_results(best, summary)
         return float(best["cost"])
 
@@ -299,6 +366,12 @@ class Campaign:
             f"best cost {best['cost']:.4g} (rollout {best['index']}); replay it with: "
             f"morti-lab task=rollout task.params_file={self.run_dir / BEST_PARAMS_FILE}"
         )
+
+
+def _multi(options: Any) -> bool:
+    """Whether the search's options ask for objectives other than the cost (a calibration's
+    have none)."""
+    return bool(getattr(options, "multi_objective", False))
 
 
 def _plain(cfg: Any) -> dict[str, Any]:
