@@ -245,3 +245,73 @@ def _value(value: float | None, unit: str) -> str:
     if value is None or (isinstance(value, float) and math.isnan(value)):
         return "–"
     return f"{value:.2f}{unit}"
+
+
+PAPER_OBJECTIVES = {"cost": 2.59, **{f"term_{t}": v for t, v in PAPER_TERMS_AT_OPTIMUM.items()}}
+"""Journal columns with a value at the paper's simulated optimum (its best cost, its weighted
+terms); the others (normalised torque among them: the paper's is on another scale) have none."""
+
+
+def pareto(rollouts: pd.DataFrame, objectives: list[str], maximize: list[str],
+           out_dir: Path) -> Plotted:
+    """The Pareto front of a multi-objective campaign: every rollout that did not fail (grey),
+    the non-dominated ones (red, connected); with more than two objectives one panel per pair
+    (the front is the one of all objectives). The paper's optimum is marked on the objectives
+    of :data:`PAPER_OBJECTIVES` (a point when both axes have a value, a dashed line when one
+    has); the figure names the objectives without a paper value."""
+    from morti_lab.results.pareto import non_dominated, objective_vector
+
+    records = rollouts.to_dict("records")
+    vectors = [objective_vector(r, objectives, maximize) for r in records]
+    ok = [i for i, v in enumerate(vectors) if v is not None]
+    values = rollouts.iloc[ok][list(objectives)].to_numpy(dtype=float)
+    front = non_dominated(np.array([vectors[i] for i in ok])) if ok else np.zeros(0, bool)
+    index = rollouts["index"].to_numpy()[ok]
+    pairs = [(a, b) for i, a in enumerate(objectives) for b in objectives[i + 1:]]
+    paper = {name: PAPER_OBJECTIVES[name] for name in objectives if name in PAPER_OBJECTIVES}
+    missing = [name for name in objectives if name not in PAPER_OBJECTIVES]
+    plt = pyplot()
+    columns = min(3, len(pairs))
+    rows = math.ceil(len(pairs) / columns)
+    fig, axes = plt.subplots(rows, columns, figsize=(5.0 * columns, 4.2 * rows), squeeze=False)
+    for ax, (a, b) in zip(axes.flat, pairs, strict=False):
+        x, y = values[:, objectives.index(a)], values[:, objectives.index(b)]
+        ax.plot(x, y, "o", color="0.6", markersize=3, label="rollout")
+        order = np.argsort(x[front], kind="stable")
+        ax.plot(x[front][order], y[front][order], "o-", color="tab:red", markersize=5,
+                linewidth=1, label="non-dominated")
+        if a in paper and b in paper:
+            ax.plot([paper[a]], [paper[b]], "*", color="k", markersize=12,
+                    label="paper's simulated optimum")
+        elif a in paper:
+            ax.axvline(paper[a], color="k", linestyle="--", linewidth=0.8,
+                       label=f"paper's optimum: {a} {paper[a]:g}")
+        elif b in paper:
+            ax.axhline(paper[b], color="k", linestyle="--", linewidth=0.8,
+                       label=f"paper's optimum: {b} {paper[b]:g}")
+        ax.set_xlabel(_objective_label(a, maximize))
+        ax.set_ylabel(_objective_label(b, maximize))
+        ax.legend(fontsize="x-small", loc="best")
+    for ax in list(axes.flat)[len(pairs):]:
+        ax.set_visible(False)
+    failed = len(records) - len(ok)
+    fig.suptitle(f"Pareto front: {int(front.sum())} non-dominated of {len(ok)} rollouts "
+                 f"({failed} failed, not drawn)")
+    notes = [_no_paper_value(name) for name in missing]
+    if notes:
+        fig.text(0.5, 0.005, "; ".join(notes), ha="center", va="bottom", fontsize="small")
+    fig.tight_layout(rect=(0, 0.04 if notes else 0, 1, 0.95))
+    series = {"objectives": list(objectives), "index": index, "values": values,
+              "front_index": index[front], "pairs": pairs, "paper": paper,
+              "no_paper_value": missing, "notes": notes}
+    return Plotted(save_figure(fig, out_dir, "pareto_front"), series)
+
+
+def _objective_label(name: str, maximize: list[str]) -> str:
+    return f"{name} ({'maximised' if name in maximize else 'minimised'})"
+
+
+def _no_paper_value(name: str) -> str:
+    if name == "normalized_torque":
+        return "normalised torque: no paper value on our scale"
+    return f"{name}: no paper value"

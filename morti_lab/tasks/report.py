@@ -143,6 +143,9 @@ def campaign_figures(campaign_dir: Path, options: ReportOptions) -> list[ReportS
                            plots.normalized_torque(rollouts, campaign_dir).paths, campaign_dir)
     lines += _figure_lines("Weighted feedback term per rollout, first and last 30 (medians)",
                            plots.feedback(rollouts, campaign_dir).paths, campaign_dir)
+    objectives, maximize = campaign_objectives(config)
+    if objectives != ["cost"] or maximize:
+        lines += pareto_lines(rollouts, objectives, maximize, campaign_dir)
     best = plots.best_row(rollouts)
     params = best_params(campaign_dir, rollouts, config)
     if best is None:
@@ -158,6 +161,33 @@ def campaign_figures(campaign_dir: Path, options: ReportOptions) -> list[ReportS
     table_lines = [f"([{TABLE_FILE}]({TABLE_FILE}))", "", table.rstrip()]
     return [ReportSection("Campaign", lines),
             ReportSection("Table S6: best parameters", table_lines), *rollout_sections]
+
+
+def campaign_objectives(config: dict[str, Any] | None) -> tuple[list[str], list[str]]:
+    """A campaign's ``task.objectives`` and ``task.maximize`` (a config without them: the cost)."""
+    task = (config or {}).get("task") or {}
+    return list(task.get("objectives") or ["cost"]), list(task.get("maximize") or [])
+
+
+def pareto_lines(rollouts: pd.DataFrame, objectives: list[str], maximize: list[str],
+                 campaign_dir: Path) -> list[str]:
+    """The Pareto-front figure of a multi-objective campaign and the table of its front."""
+    from morti_lab.plots import campaign as plots
+
+    plotted = plots.pareto(rollouts, objectives, maximize, campaign_dir)
+    caption = ("Pareto front of " + " and ".join(objectives)
+               + (f" ({', '.join(maximize)} maximised)" if maximize else "")
+               + ": rollouts, non-dominated ones connected, the paper's optimum where known")
+    lines = _figure_lines(caption, plotted.paths, campaign_dir)
+    lines += [*(f"{note.capitalize()}." for note in plotted.series["notes"]), ""]
+    lines += ["| Rollout | " + " | ".join(objectives) + " |",
+              "|---" * (len(objectives) + 1) + "|"]
+    by_index = rollouts.set_index("index")
+    for index in plotted.series["front_index"]:
+        row = by_index.loc[index]
+        lines.append(f"| {int(index)} | "
+                     + " | ".join(_fmt(float(row[name]), 4) for name in objectives) + " |")
+    return [*lines, ""]
 
 
 def best_rollout_section(campaign_dir: Path, best: pd.Series, params: dict[str, float],
