@@ -5,3 +5,4 @@ tolerance: 0.05  # a campaign has converged once its best is within this share o
 band: minmax  # seeds' spread around the median line: minmax or quartiles (25-75 %)
 repeat_keys: [seed]  # overrides that repeat a choice rather than define it (drawn as its band)
 push_trace: true  # ablation sweeps: re-run one push with and without reflexes and draw its trace
+reference_point: null  # multi-objective sweeps: hypervolume reference, one value per objective in its units (null: 10% of the range beyond the worst)

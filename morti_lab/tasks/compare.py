@@ -2,10 +2,16 @@
 cost against rollouts per choice (seeds as a band around their median), with convergence figures
 per choice: median best cost, median rollouts to come within ``tolerance`` of the final best,
 median wall time. Writes summary.csv, comparison.csv and best_cost_vs_rollouts.png/.pdf there.
+
+Multi-objective campaigns (``task.objectives``) add the hypervolume of each campaign's rollouts
+so far against rollouts (hypervolume_vs_rollouts.png/.pdf) and its median final value per
+choice, all against one reference point (``task.reference_point``, or one derived from the
+sweep: :func:`default_reference`).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import warnings
 from dataclasses import dataclass
@@ -16,12 +22,17 @@ import numpy as np
 import pandas as pd
 
 from morti_lab import registry
-from morti_lab.config import RangeError, check_choice, check_range
+from morti_lab.config import ConfigError, RangeError, check_choice, check_range
 from morti_lab.results import ablation, summary
+from morti_lab.results.pareto import hypervolume_curve, objective_vector
 
 ROLLOUTS_FILE = "rollouts.csv"
 COMPARISON_FILE = "comparison.csv"
 FIGURE_STEM = "best_cost_vs_rollouts"
+HYPERVOLUME_STEM = "hypervolume_vs_rollouts"
+CONFIG_FILE = "campaign_config.yaml"
+REFERENCE_MARGIN = 0.1
+"""The default reference point lies this share of each objective's range beyond its worst."""
 BANDS = ("minmax", "quartiles")
 TABLE_FIGURES = (
     "best_cost", "cost", "failed", "distance_m", "normalized_torque", "wall_time_s",
@@ -39,6 +50,7 @@ class CompareOptions:
     band: str = "minmax"  # seeds' spread around the median: minmax or quartiles (25-75 %)
     repeat_keys: tuple[str, ...] = ("seed",)  # overrides that repeat a choice (drawn as its band)
     push_trace: bool = True  # ablation sweeps: re-run a push with and without reflexes, draw it
+    reference_point: tuple[float, ...] | None = None  # hypervolume reference, one per objective
 
     def __post_init__(self) -> None:
         check_range(self, "tolerance", 0.0, 1.0)
@@ -59,6 +71,8 @@ class Choice:
     rows: list[summary.JobRow]
     curves: list[np.ndarray | None]
     """Per row: the running minimum of its campaign's cost per rollout (None: no rollouts.csv)."""
+    volumes: list[np.ndarray] = dataclasses.field(default_factory=list)
+    """Per multi-objective campaign: its hypervolume after each rollout (:func:`hypervolumes`)."""
 
     @property
     def campaign_curves(self) -> list[np.ndarray]:
@@ -112,6 +126,8 @@ def convergence(choices: list[Choice], tolerance: float) -> pd.DataFrame:
             "median_best_cost": _median(best),
             f"median_rollouts_to_{round(100 * tolerance)}pct": _median(steps),
             "median_wall_time_s": _median(wall),
+            **({"median_hypervolume": _median([float(v[-1]) for v in choice.volumes if len(v)])}
+               if choice.volumes else {}),
             **{
                 f"median_{name}": _median([_number(row.figures.get(name)) for row in choice.rows])
                 for name in ROLLOUT_FIGURES
@@ -127,12 +143,13 @@ def verdict(table: pd.DataFrame) -> list[str]:
     steps = next((c for c in table.columns if c.startswith("median_rollouts_to_")), None)
     lines = []
     for column, what in (("median_best_cost", "lowest median best cost"),
-                         (steps, "fewest rollouts to converge")):
-        if len(table) < 2 or column is None or table[column].isna().all():
+                         (steps, "fewest rollouts to converge"),
+                         ("median_hypervolume", "largest median hypervolume")):
+        if len(table) < 2 or column not in table or table[column].isna().all():
             continue
-        lowest = table[column].min()
-        tied = table.loc[np.isclose(table[column], lowest), "choice"]
-        lines.append(f"{what}: {', '.join(tied)} ({lowest:.4g})")
+        extreme = table[column].max() if column == "median_hypervolume" else table[column].min()
+        tied = table.loc[np.isclose(table[column], extreme), "choice"]
+        lines.append(f"{what}: {', '.join(tied)} ({extreme:.4g})")
     return lines
 
 
@@ -179,6 +196,101 @@ def plot_best_cost(choices: list[Choice], band: str, out_dir: Path,
     return save_figure(fig, out_dir, FIGURE_STEM)
 
 
+Objectives = tuple[tuple[str, ...], tuple[str, ...]]
+"""A campaign's ``(task.objectives, task.maximize)``."""
+
+
+def job_objectives(row: summary.JobRow) -> Objectives | None:
+    """The objectives of a job's multi-objective campaign (its campaign_config.yaml), or None
+    (no campaign, or the plain cost)."""
+    import yaml
+
+    path = row.job_dir / CONFIG_FILE
+    if not path.is_file() or not (row.job_dir / ROLLOUTS_FILE).is_file():
+        return None
+    task = (yaml.safe_load(path.read_text(encoding="utf-8")) or {}).get("task") or {}
+    objectives = tuple(task.get("objectives") or ("cost",))
+    maximize = tuple(task.get("maximize") or ())
+    if objectives == ("cost",) and not maximize:
+        return None
+    return objectives, maximize
+
+
+def sweep_objectives(rows: list[summary.JobRow]) -> Objectives | None:
+    """The objectives the sweep's multi-objective campaigns share (None: it has none);
+    :class:`ConfigError` on ``task.sweep`` when they differ (no common hypervolume)."""
+    found = {o for o in (job_objectives(row) for row in rows) if o is not None}
+    if len(found) > 1:
+        described = "; ".join(f"objectives={list(o)} maximize={list(m)}" for o, m in sorted(found))
+        raise ConfigError("task.sweep", None, f"its campaigns optimise different objectives "
+                          f"({described}): no common hypervolume")
+    return found.pop() if found else None
+
+
+def job_vectors(row: summary.JobRow, objectives: tuple[str, ...],
+                maximize: tuple[str, ...]) -> list[list[float] | None]:
+    """The campaign's objective vectors (minimised) in rollout order (None: failed)."""
+    table = pd.read_csv(row.job_dir / ROLLOUTS_FILE)
+    if "index" in table:
+        table = table.sort_values("index")
+    return [objective_vector(r, objectives, maximize) for r in table.to_dict("records")]
+
+
+def default_reference(vectors: list[list[float]]) -> list[float]:
+    """The reference point when none is given: per objective (minimised) the worst value of
+    every successful rollout of the sweep, moved :data:`REFERENCE_MARGIN` of the objective's
+    range beyond it (by 1 where the range is 0), so that every rollout on a front counts."""
+    stack = np.asarray(vectors, dtype=float)
+    worst, best = stack.max(axis=0), stack.min(axis=0)
+    span = np.where(worst > best, worst - best, 1.0)
+    return [float(v) for v in worst + REFERENCE_MARGIN * span]
+
+
+def reference_in_minimised(given: tuple[float, ...] | None, objectives: tuple[str, ...],
+                           maximize: tuple[str, ...],
+                           vectors: dict[int, list[list[float] | None]]) -> list[float]:
+    """The reference point as values to minimise: ``task.reference_point`` (in the objectives'
+    own units, a maximised one negated) or :func:`default_reference`."""
+    if given is not None:
+        if len(given) != len(objectives):
+            raise ConfigError("task.reference_point", list(given),
+                              f"needs one value per objective: {', '.join(objectives)}")
+        return [-float(v) if name in maximize else float(v)
+                for name, v in zip(objectives, given, strict=True)]
+    found = [v for job in vectors.values() for v in job if v is not None]
+    if not found:
+        return [0.0] * len(objectives)
+    return default_reference(found)
+
+
+def plot_hypervolume(choices: list[Choice], band: str, out_dir: Path,
+                     objectives: tuple[str, ...]) -> list[Path]:
+    """Hypervolume of the rollouts so far against rollouts, one median line per choice with
+    its seeds' band."""
+    from morti_lab.plots.figure import pyplot, save_figure
+
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(6.0, 4.0))
+    for choice in choices:
+        if not choice.volumes:
+            continue
+        length = min(len(v) for v in choice.volumes)
+        stack = np.vstack([v[:length] for v in choice.volumes])
+        x = np.arange(1, length + 1)
+        low, high = (
+            (stack.min(axis=0), stack.max(axis=0)) if band == "minmax"
+            else (np.quantile(stack, 0.25, axis=0), np.quantile(stack, 0.75, axis=0))
+        )
+        (line,) = ax.plot(x, np.median(stack, axis=0), drawstyle="steps-post",
+                          label=f"{choice.label} (n={len(stack)})")
+        ax.fill_between(x, low, high, step="post", color=line.get_color(), alpha=0.2, linewidth=0)
+    ax.set_xlabel("rollout")
+    ax.set_ylabel("hypervolume of the rollouts so far")
+    ax.set_title(f"Hypervolume of {', '.join(objectives)} (median, {band} band across seeds)")
+    ax.legend(fontsize="x-small")
+    return save_figure(fig, out_dir, HYPERVOLUME_STEM)
+
+
 def job_table(rows: list[summary.JobRow]) -> pd.DataFrame:
     """The printed table: job, status, the overrides that vary, and the headline figures."""
     columns, records = summary.table(rows)
@@ -195,8 +307,18 @@ def run_compare(spec: Any, cfg: Any, run_dir: Path) -> None:
     options: CompareOptions = spec.task.options
     sweep = Path(options.sweep)
     rows = summary.collect(sweep)
+    objectives = sweep_objectives(rows)
+    vectors: dict[int, list[list[float] | None]] = {}
+    reference: list[float] = []
+    if objectives is not None:
+        vectors = {row.job: job_vectors(row, *objectives) for row in rows
+                   if job_objectives(row) == objectives}
+        reference = reference_in_minimised(options.reference_point, *objectives, vectors)
     summary.write_summary(sweep)
     choices = group_choices(rows, options.repeat_keys)
+    for choice in choices:
+        choice.volumes = [hypervolume_curve(vectors[row.job], reference)
+                          for row in choice.rows if row.job in vectors]
     table = convergence(choices, options.tolerance)
     with pd.option_context("display.width", 200, "display.max_columns", 40):
         print(job_table(rows).to_string(index=False))
@@ -207,6 +329,13 @@ def run_compare(spec: Any, cfg: Any, run_dir: Path) -> None:
     table.to_csv(sweep / COMPARISON_FILE, index=False)
     if any(choice.campaign_curves for choice in choices):
         for path in plot_best_cost(choices, options.band, sweep, spec.cost.failure_penalty):
+            print(f"wrote {path}")
+    if objectives is not None:
+        shown = [-r if name in objectives[1] else r for name, r in zip(objectives[0], reference,
+                                                                        strict=True)]
+        print("hypervolume of " + ", ".join(objectives[0]) + " against the reference point "
+              + ", ".join(f"{name}={r:.6g}" for name, r in zip(objectives[0], shown, strict=True)))
+        for path in plot_hypervolume(choices, options.band, sweep, objectives[0]):
             print(f"wrote {path}")
     if ablation.is_ablation(rows):
         report_ablation(rows, sweep, options.push_trace)
