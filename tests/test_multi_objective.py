@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import math
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -212,6 +213,13 @@ def test_report_draws_the_front_and_marks_the_paper_where_it_has_values(tmp_path
     assert three.series["no_paper_value"] == ["normalized_torque"]
 
 
+@pytest.fixture(scope="module")
+def swept(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    sweep = tmp_path_factory.mktemp("sweep")
+    make_sweep(sweep)
+    return sweep
+
+
 def make_sweep(sweep: Path, *overrides: str) -> None:
     for job, (optimizer, seed) in enumerate([("nsga2", 0), ("nsga2", 1), ("tpe", 0)]):
         job_dir = sweep / str(job)
@@ -223,8 +231,9 @@ def make_sweep(sweep: Path, *overrides: str) -> None:
                  evaluator="tradeoff")
 
 
-def test_compare_gives_the_hypervolume_of_multi_objective_sweeps(tmp_path, capsys):
-    make_sweep(tmp_path)
+def test_compare_gives_the_hypervolume_of_multi_objective_sweeps(swept, tmp_path, capsys):
+    tmp_path = tmp_path / "sweep"
+    shutil.copytree(swept, tmp_path)
     reference = "task.reference_point=[20.0,5.0]"
     run_task(composed("task=compare", f"task.sweep={tmp_path}", reference), tmp_path / "c")
     out = capsys.readouterr().out
@@ -240,17 +249,40 @@ def test_compare_gives_the_hypervolume_of_multi_objective_sweeps(tmp_path, capsy
     assert (tmp_path / "hypervolume_vs_rollouts.png").stat().st_size > 0
 
 
-def test_compare_refuses_a_reference_point_of_the_wrong_length(tmp_path):
-    make_sweep(tmp_path)
+@pytest.mark.slow
+def test_a_wrong_reference_point_on_the_command_line_is_one_line_nothing_written(swept, tmp_path):
+    process = cli(tmp_path / "c", "task=compare", f"task.sweep={swept}",
+                  "task.reference_point=[1,2,3]")
+    out, err = process.communicate(timeout=120)
+    assert process.returncode == 2
+    assert err == ("morti-lab: error: task.reference_point=[1.0, 2.0, 3.0]: needs one value per "
+                   "objective: cost, normalized_torque\n")
+    assert not (tmp_path / "c").exists() and not (swept / "summary.csv").exists()
+
+
+def test_compare_refuses_a_reference_point_of_the_wrong_length(swept, tmp_path):
     with pytest.raises(ConfigError, match=r"task\.reference_point=\[1\.0\]: needs one value per "
                        "objective: cost, normalized_torque"):
-        run_task(composed("task=compare", f"task.sweep={tmp_path}", "task.reference_point=[1]"),
+        run_task(composed("task=compare", f"task.sweep={swept}", "task.reference_point=[1]"),
                  tmp_path / "c")
-    assert not (tmp_path / "summary.csv").exists()
+    assert not (swept / "summary.csv").exists()
 
 
-def test_the_default_reference_lies_beyond_the_worst_rollout(tmp_path, capsys):
-    make_sweep(tmp_path)
+def test_compare_refuses_campaigns_of_different_objectives(swept, tmp_path):
+    sweep = tmp_path / "sweep"
+    shutil.copytree(swept, sweep)
+    config_file = sweep / "2" / "campaign_config.yaml"
+    config = yaml.safe_load(config_file.read_text())
+    config["task"]["objectives"] = ["cost", "distance_m"]
+    config_file.write_text(yaml.safe_dump(config))
+    with pytest.raises(ConfigError, match=f"task.sweep={sweep}: its campaigns optimise differ"):
+        run_task(composed("task=compare", f"task.sweep={sweep}"), tmp_path / "c")
+    assert not (sweep / "summary.csv").exists()
+
+
+def test_the_default_reference_lies_beyond_the_worst_rollout(swept, tmp_path, capsys):
+    tmp_path = tmp_path / "sweep"
+    shutil.copytree(swept, tmp_path)
     run_task(composed("task=compare", f"task.sweep={tmp_path}"), tmp_path / "c")
     worst = pd.concat(
         pd.read_csv(tmp_path / j / "rollouts.csv").query("not failed") for j in ("0", "1", "2")

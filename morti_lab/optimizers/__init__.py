@@ -1,6 +1,6 @@
 """Optimisers: the ask/tell interface and its plugins (kind ``optimizer``).
 
-Importing this package registers skopt_gp, tpe, cmaes, gp and random; the optimiser libraries
+Importing this package registers skopt_gp, tpe, cmaes, gp, nsga2 and random; the optimiser libraries
 themselves (scikit-optimize, Optuna) are imported only when an optimiser is built.
 """
 

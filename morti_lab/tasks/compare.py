@@ -216,15 +216,30 @@ def job_objectives(row: summary.JobRow) -> Objectives | None:
     return objectives, maximize
 
 
-def sweep_objectives(rows: list[summary.JobRow]) -> Objectives | None:
+def sweep_objectives(sweep: Path, rows: list[summary.JobRow],
+                     reference_point: tuple[float, ...] | None = None) -> Objectives | None:
     """The objectives the sweep's multi-objective campaigns share (None: it has none);
-    :class:`ConfigError` on ``task.sweep`` when they differ (no common hypervolume)."""
+    :class:`ConfigError` on ``task.sweep`` when they differ (no common hypervolume), on
+    ``task.reference_point`` when it has not one value per objective."""
     found = {o for o in (job_objectives(row) for row in rows) if o is not None}
     if len(found) > 1:
         described = "; ".join(f"objectives={list(o)} maximize={list(m)}" for o, m in sorted(found))
-        raise ConfigError("task.sweep", None, f"its campaigns optimise different objectives "
+        raise ConfigError("task.sweep", str(sweep), f"its campaigns optimise different objectives "
                           f"({described}): no common hypervolume")
-    return found.pop() if found else None
+    objectives = found.pop() if found else None
+    if objectives is not None and reference_point is not None \
+            and len(reference_point) != len(objectives[0]):
+        raise ConfigError("task.reference_point", list(reference_point),
+                          f"needs one value per objective: {', '.join(objectives[0])}")
+    return objectives
+
+
+def check_compare(spec: Any) -> None:
+    """The checks of the sweep's campaigns before anything is written (the command's
+    preflight): one set of objectives, a reference point that fits it."""
+    options: CompareOptions = spec.task.options
+    sweep = Path(options.sweep)
+    sweep_objectives(sweep, summary.collect(sweep), options.reference_point)
 
 
 def job_vectors(row: summary.JobRow, objectives: tuple[str, ...],
@@ -252,9 +267,6 @@ def reference_in_minimised(given: tuple[float, ...] | None, objectives: tuple[st
     """The reference point as values to minimise: ``task.reference_point`` (in the objectives'
     own units, a maximised one negated) or :func:`default_reference`."""
     if given is not None:
-        if len(given) != len(objectives):
-            raise ConfigError("task.reference_point", list(given),
-                              f"needs one value per objective: {', '.join(objectives)}")
         return [-float(v) if name in maximize else float(v)
                 for name, v in zip(objectives, given, strict=True)]
     found = [v for job in vectors.values() for v in job if v is not None]
@@ -301,13 +313,13 @@ def job_table(rows: list[summary.JobRow]) -> pd.DataFrame:
     return frame[list(dict.fromkeys(shown))]
 
 
-@registry.register("task", "compare", schema=CompareOptions)
+@registry.register("task", "compare", schema=CompareOptions, preflight=check_compare)
 def run_compare(spec: Any, cfg: Any, run_dir: Path) -> None:
     """Print a multirun's table and convergence per choice; draw best cost against rollouts."""
     options: CompareOptions = spec.task.options
     sweep = Path(options.sweep)
     rows = summary.collect(sweep)
-    objectives = sweep_objectives(rows)
+    objectives = sweep_objectives(sweep, rows, options.reference_point)
     vectors: dict[int, list[list[float] | None]] = {}
     reference: list[float] = []
     if objectives is not None:
