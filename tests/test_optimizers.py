@@ -156,7 +156,7 @@ def test_gp_without_torch_is_a_one_line_error():
 def test_beats_random_search_at_the_same_budget(name):
     """Median best cost over three seeds on a shifted sphere in the Table S6 box."""
     seeds = range(3)
-    budget = 60 if name == "cmaes" else 25
+    budget = 60 if name in ("cmaes", "nsga2") else 25  # evolutionary: generations of 8
     mine = statistics.median(minimise(make(name, seed=s, initial=8), budget) for s in seeds)
     baseline = statistics.median(minimise(make("random", seed=s, initial=8), budget) for s in seeds)
     assert mine < 0.5 * baseline
