@@ -17,15 +17,19 @@ from omegaconf import DictConfig
 
 from morti_lab import registry
 from morti_lab.cli_checks import ConfigError, preflight, resume_overrides
-from morti_lab.tasks.spec import validate_run
+from morti_lab.tasks.campaign import command_line_overrides, resolve_run
 
 CONFIG_MODULE = "morti_lab.conf"
 
 
-def run_task(cfg: DictConfig, run_dir: Path) -> Any:
+def run_task(cfg: DictConfig, run_dir: Path, overrides: list[str] | None = None) -> Any:
     """Validate ``cfg`` and run its task in ``run_dir``; the task's return value is passed on
-    (a float for sweepers). Resources are released by the task in ``finally`` blocks."""
-    spec = validate_run(cfg)
+    (a float for sweepers). Resources are released by the task in ``finally`` blocks. A resume
+    (``task.resume``) runs its stored config, checked against the command line's ``overrides``
+    (default: those that composed ``cfg``)."""
+    if overrides is None:
+        overrides = command_line_overrides(cfg)
+    cfg, spec = resolve_run(cfg, overrides)
     return spec.task.plugin.factory(spec, cfg, run_dir)
 
 
@@ -33,7 +37,7 @@ def run_task(cfg: DictConfig, run_dir: Path) -> Any:
 def _hydra_entry(cfg: DictConfig) -> Any:
     run_dir = Path(HydraConfig.get().runtime.output_dir)
     try:
-        return run_task(cfg, run_dir)
+        return run_task(cfg, run_dir, list(HydraConfig.get().overrides.task))
     except ConfigError as error:
         _exit_with(error)
 

@@ -171,13 +171,13 @@ def _variants(parsed: list[Any]) -> list[list[str]]:
 
 
 def _check(overrides: list[str]) -> None:
-    from morti_lab.tasks.spec import validate_run
+    from morti_lab.tasks.campaign import resolve_run
 
     try:
         cfg = compose(config_name="config", overrides=overrides)
     except (HydraException, OmegaConfBaseException) as error:
         raise _explain(overrides, error) from None
-    spec = validate_run(cfg)
+    _, spec = resolve_run(cfg, overrides)  # a resume: the stored config it will run
     check = spec.task.plugin.extra.get("preflight")  # a task's checks of files it will use
     if check is not None:
         check(spec)

@@ -473,3 +473,133 @@ def test_a_resume_into_its_own_run_dir_keeps_the_hydra_config(finished, tmp_path
     assert (run_dir / ".hydra" / "config.yaml").read_bytes() == original
     (resumed,) = (run_dir / ".hydra").glob("resume-*/config.yaml")
     assert yaml.safe_load(resumed.read_text())["task"]["resume"] == str(run_dir)
+
+
+def resume_cfg(run_dir: Path, *overrides: str):
+    """A resume's config as the command line composes it (with its overrides in ``hydra``)."""
+    with initialize_config_module("morti_lab.conf", version_base="1.3"):
+        return compose(
+            "config", overrides=[f"task.resume={run_dir}", *overrides], return_hydra_config=True
+        )
+
+
+def test_task_rollouts_extends_a_finished_campaign(finished, tmp_path):
+    run_dir = tmp_path / "run"
+    shutil.copytree(finished, run_dir)
+    preflight("morti_lab.conf", [f"task.resume={run_dir}", "task.rollouts=9"])
+    run_task(resume_cfg(run_dir, "task.rollouts=9", "executor=serial"), tmp_path / "other")
+    rows = journal_rows(run_dir)
+    assert [r["index"] for r in rows] == list(range(9)) and rows[:6] == journal_rows(finished)
+    summary = json.loads((run_dir / SUMMARY_FILE).read_text())
+    assert summary["n_rollouts"] == 9 and summary["resumed_rows"] == 6
+    assert stored(run_dir)["task"]["rollouts"] == 9  # a later plain resume keeps the budget
+    run_task(resume_cfg(run_dir, "executor=serial"), tmp_path / "again")
+    assert len(journal_rows(run_dir)) == 9
+
+
+def test_preflight_checks_the_config_the_resume_runs(finished, tmp_path):
+    """The stored initial_random=2 counts, not the default 15, against task.rollouts=7."""
+    run_dir = tmp_path / "run"
+    shutil.copytree(finished, run_dir)
+    preflight("morti_lab.conf", [f"task.resume={run_dir}", "task.rollouts=7"])
+    with pytest.raises(ConfigError, match=r"^task.rollouts=5: is below the 6 rollouts already"):
+        preflight("morti_lab.conf", [f"task.resume={run_dir}", "task.rollouts=5"])
+
+
+CHANGED = {
+    "optimizer=tpe": r"optimizer.name=tpe: .* ran with optimizer.name=random",
+    "seed=3": r"seed=3: .* ran with seed=0 ",
+    "task.space.hip_offset=[-1,1]": r"task.space.hip_offset=\[-1, 1\]: .* ran with "
+    r"task.space.hip_offset=\[-5.0, 5.0\]",
+    "cost.failure_penalty=50": r"cost.failure_penalty=50: .* ran with cost.failure_penalty=100.0",
+    "gait=pace": r"gait.name=pace: .* ran with gait.name=trot",
+    "reflexes=none": r"reflexes.ltd.* ran with reflexes.ltd",
+    "task.initial_random=3": r"task.initial_random=3: .* ran with task.initial_random=2 ",
+}
+
+
+@pytest.mark.parametrize("override", list(CHANGED))
+def test_a_resume_that_changes_a_key_is_one_line_before_anything_is_written(
+    finished, tmp_path, override
+):
+    run_dir = tmp_path / "run"
+    shutil.copytree(finished, run_dir)
+    before = snapshot(run_dir)
+    with pytest.raises(ConfigError, match=CHANGED[override]) as checked:
+        preflight("morti_lab.conf", [f"task.resume={run_dir}", override])
+    assert "\n" not in str(checked.value) and "may change only task.rollouts" in str(checked.value)
+    with pytest.raises(ConfigError, match=CHANGED[override]):
+        run_task(resume_cfg(run_dir, override, "executor=serial"), tmp_path / "other")
+    assert snapshot(run_dir) == before and not (tmp_path / "other").exists()
+
+
+def test_a_key_given_with_its_stored_value_and_changed_defaults_resume(finished, tmp_path):
+    """Only command-line keys are compared: a stored value that is no longer the default
+    (seed=0 against seed=7 here) does not stop a plain resume."""
+    run_dir = tmp_path / "run"
+    shutil.copytree(finished, run_dir)
+    values = stored(run_dir)
+    values["seed"] = 7  # as if the default had changed since the campaign started
+    (run_dir / CONFIG_FILE).write_text(yaml.safe_dump(values, sort_keys=False))
+    preflight("morti_lab.conf", [f"task.resume={run_dir}", "optimizer=random", "seed=7"])
+    run_task(resume_cfg(run_dir, "optimizer=random", "executor=serial"), tmp_path / "other")
+    assert json.loads((run_dir / SUMMARY_FILE).read_text())["n_rollouts"] == 6
+
+
+TIGHT_KNEE = ["task.space.knee_phase_shift=[0.6,0.628]", "task.space.overswing=[-0.628,0.0]"]
+"""A space where about a third of the points leave the knee no room (CpgParams rejects them)."""
+
+
+def knee_rejects(point: dict) -> bool:
+    from morti_lab.cpg.params import CpgParams
+
+    values = {**composed().params, **point}
+    try:
+        CpgParams(**{k: values[k] for k in ("knee_phase_shift", "overswing")})
+    except ValueError as error:
+        assert "no room to flex and extend" in str(error)
+        return True
+    return False
+
+
+def rejected_rows(run_dir: Path) -> list[dict]:
+    import csv
+
+    with (run_dir / "rejected.csv").open() as file:
+        return list(csv.DictReader(file))
+
+
+@pytest.mark.parametrize("optimizer", ["random", "tpe"])
+def test_points_the_cpg_rejects_cost_no_rollout_and_are_counted_apart(
+    tmp_path, capsys, optimizer
+):
+    campaign(
+        tmp_path, f"optimizer={optimizer}", "task.rollouts=12", "task.initial_random=3",
+        *TIGHT_KNEE,
+    )
+    rows = journal_rows(tmp_path)
+    assert len(rows) == 12 and not any(r["failed"] for r in rows)
+    assert not any(knee_rejects(r) for r in rows)  # the journal holds rollouts only
+    rejected = rejected_rows(tmp_path)
+    assert rejected and all("no room to flex" in r["reason"] for r in rejected)
+    assert all(knee_rejects({k: float(r[k]) for k in ("knee_phase_shift", "overswing")})
+               for r in rejected)
+    summary = json.loads((tmp_path / SUMMARY_FILE).read_text())
+    assert summary["n_rejected"] == len(rejected) and summary["n_failed"] == 0
+    assert f"rejected {len(rejected)}" in capsys.readouterr().err
+    assert "proposal rejected before its rollout" in (tmp_path / "campaign.log").read_text()
+    # a resume learns of them from rejected.csv and goes on counting
+    run_task(resume_cfg(tmp_path, "task.rollouts=16", "executor=serial"), tmp_path / "other")
+    again = json.loads((tmp_path / SUMMARY_FILE).read_text())
+    assert again["n_rejected"] == len(rejected_rows(tmp_path)) >= len(rejected)
+    assert len(journal_rows(tmp_path)) == 16
+
+
+def test_a_space_the_cpg_rejects_everywhere_stops_with_one_line(tmp_path):
+    with pytest.raises(ConfigError, match=r"^task.space=.*500 points in a row that the CPG "
+                       r"rejects \(the last: params.knee_phase_shift=.*no room"):
+        campaign(
+            tmp_path, "optimizer=random", "task.rollouts=3", "task.initial_random=1",
+            "task.space.knee_phase_shift=[0.62,0.628]", "task.space.overswing=[-0.628,-0.6]",
+        )
+    assert journal_rows(tmp_path) == []

@@ -16,3 +16,5 @@ resume: null  # run directory of a stopped campaign to continue (its stored conf
 entrainment_s: 10.0  # s, each rollout's entrainment from standing still, not evaluated
 evaluation_s: 10.0  # s, each rollout's evaluated window
 stop_at_fall: true  # end a rollout's simulation at a fall (the cost evaluates up to it)
+storage: null  # Optuna storage mirroring every journal row (sqlite:///<file>, or a journal file path)
+study_name: null  # the study in task.storage (null: the run directory's name)

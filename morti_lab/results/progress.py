@@ -27,28 +27,33 @@ class Progress:
         self._last_print = -float("inf")
         self._interactive = bool(getattr(self.stream, "isatty", lambda: False)())
 
-    def update(self, done: int, best: float | None, failed: int) -> None:
+    def update(self, done: int, best: float | None, failed: int, rejected: int = 0) -> None:
         now = time.monotonic()
         finished = done >= self.total
         if not self._interactive and not finished and now - self._last_print < self.interval_s:
             return
         self._last_print = now
-        line = self.line(done, best, failed, now)
+        line = self.line(done, best, failed, now, rejected)
         if self._interactive:
             self.stream.write("\r" + line + "\x1b[K" + ("\n" if finished else ""))
         else:
             self.stream.write(line + "\n")
         self.stream.flush()
 
-    def line(self, done: int, best: float | None, failed: int, now: float | None = None) -> str:
-        """``campaign  37/150 [######------] best 3.41  failed 2  left 0:41``."""
+    def line(
+        self, done: int, best: float | None, failed: int, now: float | None = None,
+        rejected: int = 0,
+    ) -> str:
+        """``campaign  37/150 [######------] best 3.41  failed 2  left 0:41``; with points the
+        CPG rejected before a rollout, ``rejected 3`` after ``failed``."""
         now = time.monotonic() if now is None else now
         filled = int(BAR_WIDTH * done / self.total) if self.total else BAR_WIDTH
         bar = "#" * filled + "-" * (BAR_WIDTH - filled)
         best_text = "-" if best is None else f"{best:.4g}"
         return (
             f"{self.label} {done:>{len(str(self.total))}}/{self.total} [{bar}] best {best_text}  "
-            f"failed {failed}  left {self._left(done, now)}"
+            f"failed {failed}  {f'rejected {rejected}  ' if rejected else ''}"
+            f"left {self._left(done, now)}"
         )
 
     def _left(self, done: int, now: float) -> str:

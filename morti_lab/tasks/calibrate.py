@@ -92,6 +92,10 @@ def run_calibrate(spec: RunSpec, cfg: Any, run_dir: Path) -> float:
 class Calibration(Campaign):
     """A campaign over the free robot keys, scored against a target."""
 
+    def rejection(self, point: dict[str, float]) -> str | None:
+        """None: the CPG parameters are fixed (checked before the first rollout)."""
+        return None
+
     def _write_results(self, best: dict[str, Any], summary: dict[str, Any]) -> None:
         point = summary["best_params"]
         result, trace, run = calibration_rollout(self.plain, point, self.spec.seed)

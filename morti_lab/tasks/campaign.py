@@ -9,6 +9,9 @@ run directory stops the campaign before its first rollout with one line naming t
 
 from __future__ import annotations
 
+import copy
+import csv
+import io
 import json
 import logging
 import os
@@ -16,7 +19,7 @@ import signal
 import sys
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -27,7 +30,15 @@ import yaml
 from omegaconf import DictConfig, OmegaConf
 
 from morti_lab import registry
-from morti_lab.config import ConfigError, FileError, RangeError, check_range, to_container
+from morti_lab.config import (
+    ConfigError,
+    FileError,
+    RangeError,
+    build,
+    check_range,
+    to_container,
+)
+from morti_lab.cpg.params import CpgParams
 from morti_lab.executors.base import Evaluation, Executor, Job, load_evaluator
 from morti_lab.executors.ray_executor import RAYLET_LOGGER
 from morti_lab.optimizers.base import Optimizer
@@ -40,6 +51,7 @@ from morti_lab.results.journal import (
     outcome_row,
 )
 from morti_lab.results.progress import Progress
+from morti_lab.results.study import StudyMirror, check_storage
 from morti_lab.tasks.spec import RunSpec, validate_run
 
 log = logging.getLogger(__name__)
@@ -48,9 +60,15 @@ CONFIG_FILE = "campaign_config.yaml"
 SUMMARY_FILE = "campaign.json"
 BEST_PARAMS_FILE = "best_params.yaml"
 LOG_FILE = "campaign.log"
-OUTPUT_FILES = (JOURNAL_FILE, CONFIG_FILE, LOG_FILE, SUMMARY_FILE, BEST_PARAMS_FILE)
+REJECTED_FILE = "rejected.csv"
+"""Points the CPG rejected before a rollout was spent on them (not rollouts: not journalled)."""
+OUTPUT_FILES = (
+    JOURNAL_FILE, CONFIG_FILE, LOG_FILE, SUMMARY_FILE, BEST_PARAMS_FILE, REJECTED_FILE
+)
 """Every file a campaign writes in its run directory."""
 DEFAULT_EVALUATOR = "morti_lab.tasks.rollout:evaluate"
+MAX_REJECTED_IN_A_ROW = 500
+"""Proposals the CPG rejects one after another before the campaign gives up on its space."""
 
 
 @dataclass(frozen=True)
@@ -66,9 +84,12 @@ class CampaignOptions:
     entrainment_s: float = 10.0  # s, rollout entrainment from standing still, not evaluated
     evaluation_s: float = 10.0  # s, the evaluated window of each rollout
     stop_at_fall: bool = True  # end a rollout's simulation at a fall
+    storage: str | None = None  # Optuna storage mirroring the journal: sqlite:///<file>, a path
+    study_name: str | None = None  # the study in task.storage (None: the run directory's name)
 
     def __post_init__(self) -> None:
         SearchSpace.from_config(self.space)
+        check_storage(self.storage)
         check_range(self, "rollouts", 1)
         check_range(self, "initial_random", 1, self.rollouts)
         check_range(self, "rollout_timeout_s", 0.001)
@@ -84,15 +105,165 @@ class CampaignOptions:
 
 
 def check_campaign(spec: RunSpec) -> None:
-    """The checks a resume needs before anything is written (run by the command's preflight):
-    the stored config, the journal's rows and header, the budget, every output file writable."""
+    """The checks a resume needs before anything is written (run by the command's preflight on
+    the config the resume will run, :func:`resumed_config`): the journal's rows and header, the
+    budget, every output file writable."""
     resume = spec.task.options.resume
     if not resume:
         return
-    run_dir, stored_spec, _ = _resumed(Path(resume), task=spec.task.name)
-    rows = checked_rows(run_dir / JOURNAL_FILE, _columns(stored_spec))
-    _check_budget(run_dir, stored_spec, len(rows))
+    run_dir = Path(resume)
+    rows = checked_rows(run_dir / JOURNAL_FILE, _columns(spec))
+    _check_budget(run_dir, spec, len(rows))
     check_writable(run_dir, OUTPUT_FILES)
+
+
+TAKEN_ON_RESUME = ("task.rollouts", "task.storage", "task.study_name")
+"""Keys a resume takes from its command line where given: the budget may grow, the journal
+may be mirrored to another Optuna storage (the study is filled from the journal)."""
+MAY_CHANGE_ON_RESUME = ("task.resume", "executor", *TAKEN_ON_RESUME)
+"""Keys (and sections) a resume's command line may set to other values than the stored ones
+(``executor``: the rollouts may run elsewhere). ``hydra.*`` is never compared."""
+_ABSENT = object()
+
+
+def resumed_config(current: dict[str, Any], overrides: Sequence[str]) -> dict[str, Any]:
+    """The config a resume of ``current["task"]["resume"]`` really runs: the stored
+    campaign_config.yaml with ``executor`` and (where given) ``task.rollouts`` of ``current``.
+
+    Only the keys the command line sets (``overrides``, Hydra's override strings) are compared
+    with the stored config; a config-group choice (``optimizer=tpe``) is compared by its
+    ``name`` where the section has one, else as the whole section. Any other key that differs
+    raises :class:`ConfigError` naming the key, the stored value and the given one. Keys left at
+    their defaults are taken from the stored config, even where the defaults changed since."""
+    run_dir = Path(current["task"]["resume"])
+    stored = _stored_config(run_dir)
+    stored_task = stored.get("task")
+    task = current["task"].get("name")
+    if isinstance(stored_task, dict) and stored_task.get("name") not in (None, task):
+        raise ConfigError(
+            "task.resume", str(run_dir), f"holds a task={stored_task['name']} run, not task={task}"
+        )
+    given = _given_keys(overrides)
+    for key, is_choice in given:
+        new = _select(current, key)
+        old = _select(stored, key)
+        if is_choice and isinstance(new, dict) and "name" in new:
+            key, new, old = f"{key}.name", new["name"], _select(stored, f"{key}.name")
+        difference = _first_difference(key, old, new)
+        if difference is not None:
+            where, old_value, new_value = difference
+            raise ConfigError(
+                where,
+                _shown(new_value),
+                f"the campaign in {run_dir} ran with {where}={_shown(old_value)} "
+                f"({CONFIG_FILE}); a resume may change only task.rollouts, task.storage, "
+                "task.study_name and executor.*",
+            )
+    resumed = copy.deepcopy(stored)
+    resumed["executor"] = copy.deepcopy(current["executor"])
+    if isinstance(stored_task, dict):
+        resumed["task"]["resume"] = str(run_dir)
+        given_all = {key for key, _ in given_overrides_keys(overrides)}
+        for key in TAKEN_ON_RESUME:
+            name = key.split(".", 1)[1]
+            if key in given_all and name in current["task"]:
+                resumed["task"][name] = current["task"][name]
+    return resumed
+
+
+def resolve_run(cfg: Any, overrides: Sequence[str]) -> tuple[Any, RunSpec]:
+    """The config a run really runs and its spec: ``cfg`` itself, or for a resume
+    (``task.resume`` set) its :func:`resumed_config`. ``overrides``: the command line's."""
+    if isinstance(cfg, DictConfig):
+        resume = OmegaConf.select(cfg, "task.resume", default=None)
+    else:
+        resume = (cfg.get("task") or {}).get("resume") if isinstance(cfg, dict) else None
+    if not resume:
+        return cfg, validate_run(cfg)
+    resumed = resumed_config(_plain(cfg), overrides)
+    try:
+        spec = validate_run(OmegaConf.create(resumed))
+    except ConfigError as error:
+        if error.key == "task.rollouts" or error.key.startswith("executor"):
+            raise  # a value of the command line
+        problem = f"{error.key}: {error.allowed}" if error.value is None else str(error)
+        raise FileError(Path(resume) / CONFIG_FILE, problem) from None
+    return resumed, spec
+
+
+def command_line_overrides(cfg: Any) -> list[str]:
+    """The override strings of the command line that composed ``cfg``: its ``hydra`` section's
+    (``compose(..., return_hydra_config=True)``) where it has one, else none."""
+    if isinstance(cfg, DictConfig) and "hydra" in cfg:
+        return list(OmegaConf.select(cfg, "hydra.overrides.task", default=None) or [])
+    return []
+
+
+def given_overrides_keys(overrides: Sequence[str]) -> list[tuple[str, bool]]:
+    """``(key, is_group_choice)`` of each non-``hydra`` override in ``overrides``."""
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    keys = []
+    for override in OverridesParser.create().parse_overrides(list(overrides)):
+        key = override.key_or_group
+        if key == "hydra" or key.startswith(("hydra.", "hydra/")):
+            continue
+        value = override.value()
+        keys.append((key.replace("/", "."), override.is_add() is False and _is_choice(value)))
+    return keys
+
+
+def _is_choice(value: Any) -> bool:
+    """Whether an override's value names config-group options (``tpe``, ``[push, step]``)
+    rather than a value; confirmed by the composed value being a section (see
+    :func:`resumed_config`)."""
+    if isinstance(value, str):
+        return True
+    return isinstance(value, list) and all(isinstance(v, str) for v in value)
+
+
+def _given_keys(overrides: Sequence[str]) -> list[tuple[str, bool]]:
+    """The command line's keys a resume compares (those of :data:`MAY_CHANGE_ON_RESUME` left
+    out)."""
+    return [
+        (key, choice)
+        for key, choice in given_overrides_keys(overrides)
+        if not any(key == k or key.startswith(k + ".") for k in MAY_CHANGE_ON_RESUME)
+    ]
+
+
+def _select(values: Any, key: str) -> Any:
+    for part in key.split("."):
+        if not isinstance(values, dict) or part not in values:
+            return _ABSENT
+        values = values[part]
+    return values
+
+
+def _first_difference(key: str, old: Any, new: Any) -> tuple[str, Any, Any] | None:
+    """The first leaf (dotted key, stored value, given value) where ``old`` and ``new``
+    differ; None where they are equal."""
+    if isinstance(old, dict) and isinstance(new, dict):
+        for name in [*old, *(k for k in new if k not in old)]:
+            found = _first_difference(
+                f"{key}.{name}", old.get(name, _ABSENT), new.get(name, _ABSENT)
+            )
+            if found is not None:
+                return found
+        return None
+    if old is _ABSENT and new is _ABSENT:
+        return None
+    if isinstance(old, bool) != isinstance(new, bool) or old != new:
+        return key, old, new
+    return None
+
+
+def _shown(value: Any) -> Any:
+    if value is _ABSENT:
+        return "(not set)"
+    if isinstance(value, dict | list):
+        return json.dumps(value)
+    return value
 
 
 @registry.register("task", "campaign", schema=CampaignOptions, preflight=check_campaign)
@@ -104,9 +275,10 @@ def run_campaign(spec: RunSpec, cfg: Any, run_dir: Path) -> float:
 def run_search(kind: type[Campaign], spec: RunSpec, cfg: Any, run_dir: Path) -> float:
     """Run (or, with ``task.resume``, continue) a search of class ``kind`` in ``run_dir``."""
     plain = _plain(cfg)
-    resume = spec.task.options.resume
+    resume = spec.task.options.resume  # a resume's spec and cfg are its resumed_config
     if resume:
-        run_dir, spec, plain = _resumed(Path(resume), plain, spec.task.name)
+        run_dir = Path(resume)
+        plain["task"]["resume"] = None  # as stored
     elif (run_dir / JOURNAL_FILE).exists():
         raise ConfigError(
             "hydra.run.dir",
@@ -118,6 +290,9 @@ def run_search(kind: type[Campaign], spec: RunSpec, cfg: Any, run_dir: Path) -> 
     check_writable(run_dir, OUTPUT_FILES)
     if not resume:
         (run_dir / CONFIG_FILE).write_text(yaml.safe_dump(plain, sort_keys=False))
+    elif _stored_config(run_dir)["task"] != plain["task"]:  # the keys of TAKEN_ON_RESUME
+        _replace(run_dir / CONFIG_FILE, yaml.safe_dump(plain, sort_keys=False))
+        log.info("%s of %s updated from the command line", CONFIG_FILE, run_dir)
     campaign = kind(spec, plain, run_dir)
     handler = _log_to(run_dir / LOG_FILE)
     try:
@@ -149,8 +324,24 @@ def _check_evaluator(options: CampaignOptions) -> None:
         raise ConfigError("task.evaluator", options.evaluator, str(error)) from None
 
 
+def _replace(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` atomically (a temporary file beside it, renamed over it)."""
+    temporary = path.with_name(path.name + ".tmp")
+    with temporary.open("w", encoding="utf-8") as file:
+        file.write(text)
+        file.flush()
+        os.fsync(file.fileno())
+    temporary.replace(path)
+
+
 def _check_budget(run_dir: Path, spec: RunSpec, rows: int) -> None:
     budget = spec.task.options.rollouts
+    if rows > budget and _stored_config(run_dir).get("task", {}).get("rollouts") != budget:
+        raise ConfigError(
+            "task.rollouts",
+            budget,
+            f"is below the {rows} rollouts already in {run_dir / JOURNAL_FILE}",
+        )
     if rows > budget:
         raise FileError(
             run_dir / CONFIG_FILE,
@@ -178,6 +369,8 @@ class Campaign:
         if journal.exists():  # checked before the journal is opened (and its tail repaired)
             _check_budget(run_dir, spec, len(checked_rows(journal, _columns(spec))))
         self.journal = Journal(journal, _columns(spec))
+        self.rejected = RejectedPoints(run_dir / REJECTED_FILE, self.space.names)
+        self.mirror: StudyMirror | None = None
 
     def run(self) -> float:
         started = time.perf_counter()
@@ -186,6 +379,7 @@ class Campaign:
         with _stop_signals() as stop:
             try:
                 optimizer = self._optimizer(resumed)
+                self._open_mirror()
                 if resumed < self.options.rollouts:
                     log.info(
                         "%s in %s: %d of %d rollouts done",
@@ -205,6 +399,7 @@ class Campaign:
                 if executor is not None:
                     executor.close()
                 self.journal.close()
+                self.rejected.close()
             return self._finish(optimizer, executor, resumed, time.perf_counter() - started)
 
     def _optimizer(self, resumed: int) -> Optimizer:
@@ -216,7 +411,54 @@ class Campaign:
         optimizer.tell(
             [{n: row[n] for n in self.space.names} for row in rows], [row["cost"] for row in rows]
         )
+        rejected = self.rejected.points()
+        optimizer.tell(rejected, [self.spec.cost.failure_penalty] * len(rejected))
         return optimizer
+
+    def _open_mirror(self) -> None:
+        """With ``task.storage``: the study that mirrors the journal, given the rows it lacks."""
+        storage = getattr(self.options, "storage", None)
+        if not storage:
+            return
+        name = getattr(self.options, "study_name", None) or self.run_dir.resolve().name
+        self.mirror = StudyMirror(storage, name, self.space)
+        added = self.mirror.sync(self.journal.rows)
+        log.info("journal mirrored to study %r in %s (%d rows added)", name, storage, added)
+
+    def rejection(self, point: dict[str, float]) -> str | None:
+        """Why the CPG rejects ``point`` (with the run's other ``params``), or None: such a
+        point is told to the optimiser at the failure penalty without a rollout."""
+        try:
+            build(CpgParams, {**dict(self.plain.get("params") or {}), **point}, "params")
+        except ConfigError as error:
+            return str(error)
+        return None
+
+    def _ask(self, optimizer: Optimizer, n: int) -> list[dict[str, float]]:
+        """``n`` points the CPG accepts; each rejected proposal is recorded and told to the
+        optimiser at the failure penalty, and it is asked again (at most
+        :data:`MAX_REJECTED_IN_A_ROW` times in a row)."""
+        points: list[dict[str, float]] = []
+        in_a_row = 0
+        while len(points) < n:
+            for point in optimizer.ask(n - len(points)):
+                reason = self.rejection(point)
+                if reason is None:
+                    points.append(point)
+                    in_a_row = 0
+                    continue
+                in_a_row += 1
+                self.rejected.append(point, reason)
+                log.info("proposal rejected before its rollout: %s", reason)
+                optimizer.tell([point], [self.spec.cost.failure_penalty])
+            if in_a_row >= MAX_REJECTED_IN_A_ROW:
+                raise ConfigError(
+                    "task.space",
+                    _shown(self.options.space),
+                    f"the optimiser proposed {in_a_row} points in a row that the CPG rejects "
+                    f"(the last: {reason}); narrow the space",
+                )
+        return points
 
     def _evaluation(self) -> Evaluation:
         return Evaluation(
@@ -234,18 +476,20 @@ class Campaign:
         while len(self.journal) < budget:
             free = min(executor.workers, budget - len(self.journal)) - executor.pending
             if free > 0:
-                for point in optimizer.ask(free):
+                for point in self._ask(optimizer, free):
                     executor.submit(Job(key, point, self.spec.seed))
                     key += 1
             outcome = executor.next_done()
             row = self.journal.append(
                 outcome_row(outcome.result, outcome.job.params, outcome.worker, outcome.wall_time_s)
             )
+            if self.mirror is not None:
+                self.mirror.add_quietly(row)
             if outcome.result.failed:
                 reason = outcome.result.failure_reason
                 log.info("rollout %d (job %d) failed: %s", row["index"], outcome.job.key, reason)
             optimizer.tell([outcome.job.params], [outcome.result.cost])
-            progress.update(len(self.journal), *self._best_and_failed())
+            progress.update(len(self.journal), *self._best_and_failed(), len(self.rejected))
 
     def _best_and_failed(self) -> tuple[float | None, int]:
         rows = self.journal.rows
@@ -273,6 +517,7 @@ class Campaign:
             "best_index": best["index"],
             "n_rollouts": len(rows),
             "n_failed": sum(bool(row["failed"]) for row in rows),
+            "n_rejected": len(self.rejected),
             "optimizer": self.spec.optimizer.name,
             "executor": self.spec.executor.name,
             "workers": executor.workers if executor is not None else None,
@@ -301,32 +546,61 @@ class Campaign:
         )
 
 
+class RejectedPoints:
+    """``rejected.csv``: the proposals the CPG rejected, one row each (the search space's
+    parameters and the reason), appended and fsynced as they come. A resume tells them to the
+    optimiser again at the failure penalty; a torn last row (a kill) is left out."""
+
+    def __init__(self, path: Path, names: Sequence[str]) -> None:
+        self.path = path
+        self.names = list(names)
+        self._rows = self._read()
+        self._file: Any = None
+
+    def __len__(self) -> int:
+        return len(self._rows)
+
+    def points(self) -> list[dict[str, float]]:
+        return [dict(point) for point in self._rows]
+
+    def append(self, point: dict[str, float], reason: str) -> None:
+        if self._file is None:
+            new = not self.path.exists() or self.path.stat().st_size == 0
+            self._file = self.path.open("a", encoding="utf-8", newline="")
+            if new:
+                csv.writer(self._file, lineterminator="\n").writerow([*self.names, "reason"])
+        cells = [repr(float(point[n])) for n in self.names]
+        csv.writer(self._file, lineterminator="\n").writerow([*cells, reason])
+        self._file.flush()
+        os.fsync(self._file.fileno())
+        self._rows.append({n: float(point[n]) for n in self.names})
+
+    def close(self) -> None:
+        if self._file is not None:
+            self._file.close()
+            self._file = None
+
+    def _read(self) -> list[dict[str, float]]:
+        if not self.path.is_file():
+            return []
+        text = self.path.read_text(encoding="utf-8")
+        complete = text if text.endswith("\n") else text[: text.rfind("\n") + 1]
+        rows = []
+        for line_number, row in enumerate(csv.DictReader(io.StringIO(complete)), start=2):
+            try:
+                rows.append({n: float(row[n]) for n in self.names})
+            except (KeyError, TypeError, ValueError):
+                raise FileError(
+                    self.path, f"line {line_number} is not a point of {', '.join(self.names)}"
+                ) from None
+        return rows
+
+
 def _plain(cfg: Any) -> dict[str, Any]:
     """The composed config as plain containers, without the ``hydra`` section."""
-    values = to_container(cfg) if isinstance(cfg, DictConfig) else dict(cfg)
-    return {k: v for k, v in values.items() if k != "hydra"}
-
-
-def _resumed(
-    run_dir: Path, current: dict[str, Any] | None = None, task: str = "campaign"
-) -> tuple[Path, RunSpec, dict[str, Any]]:
-    """The stored config of the search in ``run_dir`` (a ``task`` run), with the ``executor``
-    section of ``current`` where given (a campaign may continue elsewhere, e.g. on a Ray
-    cluster); everything else is as stored."""
-    stored_file = run_dir / CONFIG_FILE
-    stored = _stored_config(run_dir)
-    if current is not None:
-        stored["executor"] = current["executor"]
-    try:
-        spec = validate_run(OmegaConf.create(stored))
-    except ConfigError as error:
-        problem = f"{error.key}: {error.allowed}" if error.value is None else str(error)
-        raise FileError(stored_file, problem) from None
-    if spec.task.name != task:
-        raise ConfigError(
-            "task.resume", str(run_dir), f"holds a task={spec.task.name} run, not task={task}"
-        )
-    return run_dir, spec, stored
+    if isinstance(cfg, DictConfig):  # the hydra section is left unresolved
+        return {str(k): to_container(cfg[k]) for k in cfg if k != "hydra"}
+    return {k: v for k, v in dict(cfg).items() if k != "hydra"}
 
 
 def _stored_config(run_dir: Path) -> dict[str, Any]:
