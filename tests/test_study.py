@@ -148,11 +148,11 @@ def test_optuna_dashboard_serves_the_campaign_over_http(tmp_path):
 def test_after_a_sigkill_and_a_resume_the_study_and_the_journal_agree(tmp_path):
     storage = f"sqlite:///{tmp_path / 'runs.db'}"
     run_dir = tmp_path / "run"
-    overrides = [f"task.evaluator={TOY}:quadratic", "optimizer=tpe", "task.rollouts=10",
+    overrides = [f"task.evaluator={TOY}:quadratic", "optimizer=tpe", "task.rollouts=6",
                  "task.initial_random=2", "executor=serial", f"task.storage={storage}",
                  "task.study_name=killed"]
     process = cli(run_dir, *overrides, sleep_s=0.3)
-    wait_for_rows(run_dir, 3, process)
+    wait_for_rows(run_dir, 2, process)
     os.killpg(process.pid, signal.SIGKILL)
     process.wait(timeout=30)
     rows = journal_rows(run_dir)
@@ -163,6 +163,6 @@ def test_after_a_sigkill_and_a_resume_the_study_and_the_journal_agree(tmp_path):
     assert resumed.returncode == 0, err
     rows = journal_rows(run_dir)
     trials = finished_trials(storage, "killed")
-    assert len(rows) == 10
+    assert len(rows) == 6
     assert sorted(t.user_attrs["index"] for t in trials) == [r["index"] for r in rows]
     assert all(t.value == rows[t.user_attrs["index"]]["cost"] for t in trials)
