@@ -603,3 +603,18 @@ def test_a_space_the_cpg_rejects_everywhere_stops_with_one_line(tmp_path):
             "task.space.knee_phase_shift=[0.62,0.628]", "task.space.overswing=[-0.628,-0.6]",
         )
     assert journal_rows(tmp_path) == []
+
+
+@pytest.mark.slow
+def test_a_changed_key_on_the_resume_command_line_is_one_line_and_exit_2(finished, tmp_path):
+    run_dir = tmp_path / "run"
+    shutil.copytree(finished, run_dir)
+    before = snapshot(run_dir)
+    process = cli(tmp_path / "other", f"task.resume={run_dir}", "seed=3")
+    out, err = process.communicate(timeout=120)
+    assert process.returncode == 2
+    assert err == (
+        f"morti-lab: error: seed=3: the campaign in {run_dir} ran with seed=0 ({CONFIG_FILE}); "
+        "a resume may change only task.rollouts, task.storage, task.study_name and executor.*\n"
+    )
+    assert snapshot(run_dir) == before and not (tmp_path / "other").exists()
