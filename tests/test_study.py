@@ -15,6 +15,7 @@ from pathlib import Path
 
 import optuna
 import pytest
+from conftest import require
 from hydra import compose, initialize_config_module
 from test_campaign import FAST_SKOPT, TOY, cli, journal_rows, wait_for_rows
 
@@ -102,7 +103,7 @@ def get_json(url: str) -> dict:
 
 @pytest.mark.slow
 def test_optuna_dashboard_serves_the_campaign_over_http(tmp_path):
-    pytest.importorskip("optuna_dashboard")
+    require("optuna_dashboard", "dashboard")
     storage = f"sqlite:///{tmp_path / 'runs.db'}"
     run_dir = tmp_path / "run"
     campaign(run_dir, "optimizer=tpe", "task.rollouts=5", "task.initial_random=2",
