@@ -18,3 +18,5 @@ evaluation_s: 10.0  # s, each rollout's evaluated window
 stop_at_fall: true  # end a rollout's simulation at a fall (the cost evaluates up to it)
 objectives: [cost]  # journal columns optimised, each minimised (more than one: a Pareto front; needs optimizer=nsga2 or tpe)
 maximize: []  # objectives maximised instead (e.g. [distance_m]); each must be in objectives
+storage: null  # Optuna storage mirroring every journal row (sqlite:///<file>, or a journal file path)
+study_name: null  # the study in task.storage (null: the run directory's name)
