@@ -65,7 +65,7 @@ def compose_with_hydra(overrides: list[str]):
     ("experiment", "task", "swept"),
     [
         ("paper_campaign", "campaign", {"seed"}),
-        ("reflex_ablation", "rollout", {"reflexes", "perturbations", "seed"}),
+        ("reflex_ablation", "rollout", {"reflexes", "perturbations"}),  # seeds: task.seeds
         ("optimizer_comparison", "campaign", {"optimizer", "seed"}),
     ],
 )
@@ -79,6 +79,13 @@ def test_experiment_presets_compose_and_every_swept_value_validates(
     for key, values in params.items():
         for value in str(values).split(","):
             validate_run(compose_with_hydra([f"experiment={experiment}", f"{key}={value}"]))
+
+
+def test_reflex_ablation_preset_rolls_out_ten_seeds_per_job() -> None:
+    cfg = compose_with_hydra(["experiment=reflex_ablation"])
+    assert list(cfg.task.seeds) == list(range(10))
+    assert len(str(cfg.hydra.sweeper.params.reflexes).split(",")) == 6
+    assert len(str(cfg.hydra.sweeper.params.perturbations).split(",")) == 5
 
 
 def test_paper_campaign_preset_has_the_papers_budget() -> None:
