@@ -34,6 +34,14 @@ class Recorder:
     def __len__(self) -> int:
         return self._count
 
+    @property
+    def rows(self) -> np.ndarray:
+        """The ticks recorded so far, (ticks, columns) in the order of ``columns``: a read-only
+        view (angles still in radians), for observers such as the video's overlay."""
+        view = self._rows[: self._count]
+        view.flags.writeable = False
+        return view
+
     def record(self, obs: Any, controller: Any) -> None:
         """Append one tick: ``obs`` an Observation, ``controller`` with ``phase``, ``hip_des``,
         ``knee_des`` and ``reflex_active`` (arrays over the legs, updated in place)."""

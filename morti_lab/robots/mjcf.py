@@ -4,7 +4,9 @@ Names the backend relies on: joints ``rail_x``, ``rail_z``, ``pitch`` and ``<leg
 ``<leg>_knee``, ``<leg>_ankle``; actuators ``<leg>_hip_motor``, ``<leg>_knee_motor`` (control =
 motor current in A); touch sensors ``<leg>_foot_touch``; tendons ``<leg>_biarticular``.
 Collisions are explicit ``<pair>`` elements, :func:`colliders` against ``floor`` (no broadphase);
-the robot is one kinematic tree, so constraint islands are off.
+the robot is one kinematic tree, so constraint islands are off. The floor wears a checker
+material (:data:`FLOOR_MATERIAL`, 0.1 m squares, a line every 0.2 m) and the scene a sky
+gradient, both visual only: the video reads motion against them, the physics never sees them.
 """
 
 from __future__ import annotations
@@ -25,6 +27,20 @@ PITCH_AXIS = "0 -1 0"
 FLOOR_BITS = 'contype="0" conaffinity="0"'  # collisions come from the <contact> pairs only
 COLLIDER_BITS = 'contype="0" conaffinity="0"'
 VISUAL_BITS = 'contype="0" conaffinity="0" group="1"'
+FLOOR_MATERIAL = "floor_checker"
+"""The floor's material (a checker texture); pieces with their own friction wear
+:data:`PATCH_MATERIAL`, the same checker tinted blue."""
+PATCH_MATERIAL = "floor_patch"
+VISUAL_ASSETS = f"""  <asset>
+    <texture name="floor_checker" type="2d" builtin="checker" width="256" height="256"
+             rgb1="0.80 0.80 0.78" rgb2="0.62 0.62 0.60" mark="edge" markrgb="0.30 0.30 0.30"/>
+    <material name="{FLOOR_MATERIAL}" texture="floor_checker" texrepeat="5 5" texuniform="true"/>
+    <material name="{PATCH_MATERIAL}" texture="floor_checker" texrepeat="5 5" texuniform="true"
+              rgba="0.65 0.80 1.0 1"/>
+    <texture name="sky" type="skybox" builtin="gradient" width="256" height="256"
+             rgb1="0.60 0.75 0.92" rgb2="0.97 0.97 1.0"/>
+  </asset>"""
+"""Textures and materials only: geoms refer to them for their colour, the physics ignores them."""
 TORSIONAL_FRICTION = 0.005  # torsional and rolling friction of the domes (MuJoCo's defaults)
 ROLLING_FRICTION = 0.0001
 
@@ -62,6 +78,7 @@ def morti_mjcf(robot: RobotModel, physics: PhysicsSettings | None = None) -> str
     <flag energy="disable" island="disable"/>
   </option>
   <size memory="1M"/>
+{VISUAL_ASSETS}
   <default>
     <geom solref="{_join(physics.contact_solref)}" solimp="{_join(physics.contact_solimp)}"
           friction="{robot.options.foot.friction} {TORSIONAL_FRICTION} {ROLLING_FRICTION}"
@@ -129,17 +146,20 @@ def floor_geoms(robot: RobotModel) -> list[tuple[str, float]]:
 
 
 def _floor_xml(robot: RobotModel) -> str:
-    """The plane at z = 0, or a box per floor piece (top at its height)."""
+    """The plane at z = 0, or a box per floor piece (top at its height), in the checker
+    material (tinted where the piece has its own friction)."""
     world = robot.world
     if world.flat:
-        return f'    <geom name="floor" type="plane" size="0 0 0.1" {FLOOR_BITS}/>'
+        return (f'    <geom name="floor" type="plane" size="0 0 0.1" material="{FLOOR_MATERIAL}" '
+                f'{FLOOR_BITS}/>')
     bottom = world.bottom
     boxes = []
     for i, piece in enumerate(world.pieces):
         half = (0.5 * (piece.end - piece.start), 1.0, 0.5 * (piece.height - bottom))
         centre = (0.5 * (piece.start + piece.end), 0.0, 0.5 * (piece.height + bottom))
+        material = FLOOR_MATERIAL if piece.friction is None else PATCH_MATERIAL
         boxes.append(f'    <geom name="floor_{i}" type="box" size="{_join(half)}" '
-                     f'pos="{_join(centre)}" rgba="0.6 0.6 0.6 1" {FLOOR_BITS}/>')
+                     f'pos="{_join(centre)}" material="{material}" {FLOOR_BITS}/>')
     return "\n".join(boxes)
 
 

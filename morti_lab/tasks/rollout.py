@@ -402,7 +402,8 @@ def run_rollout(spec: RunSpec, cfg: Any, run_dir: Path) -> float:
 
         setup = setup_for(plain)
         video = run_dir / VIDEO_FILE if options.render else None
-        with watch(setup.backend, video, options.render_fps, options.viewer) as observers:
+        with watch(setup.backend, video, options.render_fps, options.viewer,
+                   recorder=setup.recorder) as observers:
             setup.observers[:] = observers
             result = evaluate(plain, params, spec.seed, run_dir)
         for line in summary_lines(result):
