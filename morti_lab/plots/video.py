@@ -180,18 +180,22 @@ def reflex_rgba() -> dict[str, tuple[float, float, float, float]]:
 
     from morti_lab.plots.figure import REFLEX_COLORS
 
-    return {name: tuple(float(c) for c in to_rgba(colour))  # type: ignore[misc]
-            for name, colour in REFLEX_COLORS.items()}
+    colours = {}
+    for name, colour in REFLEX_COLORS.items():
+        red, green, blue, alpha = to_rgba(colour)
+        colours[name] = (float(red), float(green), float(blue), float(alpha))
+    return colours
 
 
 class RolloutState:
     """The rollout's state at the latest recorded tick, read from a
     :class:`~morti_lab.results.recorder.Recorder` when a frame is due: per leg the phase, the
     measured contact and the reflex acting (the first active one in the recorder's order), and
-    the running cost terms: x_body from the start, the time-averaged reflex activity so far
-    (percent, averaged over legs, as ``reflex_activity`` of result.json) and the pitch range of
-    the last complete stride (between FL's last two phase wraps). Sums are kept between frames,
-    so a frame costs the rows recorded since the previous one."""
+    the running cost terms: x_body (body x since the first recorded tick), the time-averaged
+    reflex activity so far (percent, averaged over legs, as ``reflex_activity`` of result.json
+    but counted from the start, entrainment included) and the pitch range of the last complete
+    stride (between FL's last two phase wraps). Sums are kept between frames, so a frame costs
+    the rows recorded since the previous one."""
 
     def __init__(self, recorder: Any) -> None:
         self.recorder = recorder
@@ -201,6 +205,9 @@ class RolloutState:
         self._phase = [index[f"phase_{leg}"] for leg in LEGS]
         self._contact = [index[f"contact_{leg}"] for leg in LEGS]
         self._reflex = [[index[f"reflex_{r}_{leg}"] for leg in LEGS] for r in self.reflexes]
+        colours = reflex_rgba()
+        self.legend = (("stance", STANCE_RGBA), ("swing", SWING_RGBA),
+                       *((r.upper(), colours[r]) for r in self.reflexes if r in colours))
         self._reset()
 
     def _reset(self) -> None:
@@ -243,7 +250,6 @@ class RolloutState:
         labels, values = ["time"], [f"{time_s:6.2f} s"]
         if not len(rows):
             return Overlay(labels, values)
-        colours = reflex_rgba()
         for leg, (phase, contact, acting) in zip(LEGS, self.leg_states(), strict=True):
             labels.append(f"{leg} phase")
             values.append(f"{phase:4.2f}  {'stance' if contact else 'swing '}"
@@ -263,9 +269,7 @@ class RolloutState:
             values.append(f"{np.ptp(pitch):5.2f} deg  (stride {period:.2f} s)")
         else:
             values.append("no complete stride yet")
-        legend = (("stance", STANCE_RGBA), ("swing", SWING_RGBA),
-                  *((name.upper(), colours[name]) for name in self.reflexes if name in colours))
-        return Overlay(labels, values, legend)
+        return Overlay(labels, values, self.legend)
 
 
 class FootPainter:
