@@ -296,3 +296,29 @@ def test_feet_and_overlay_follow_contact_and_reflex(tmp_path):
     box = (slice(0, 180), slice(0, 400))
     assert np.abs(frame_a[box].astype(int) - frame_b[box].astype(int)).max() > 100
     assert (frame_a[box].min(axis=2) > 200).sum() > 100  # white text drawn
+
+
+@pytest.mark.parametrize("stepped", [False, True])
+def test_the_robot_is_in_view_on_flat_and_stepped_floors(stepped):
+    """A floor of boxes makes the model's extent 220 m, and MuJoCo's near clipping plane
+    (1 % of it) would hide everything within 2.2 m of the camera: the renderer caps it."""
+    import mujoco
+
+    from morti_lab.robots.world import HeightStep, build_world
+
+    model, _ = morti_model(build_world([HeightStep(0.5, 0.03)]) if stepped else None)
+    data = mujoco.MjData(model)
+    data.qpos[model.joint("rail_z").qposadr[0]] = 0.45
+    mujoco.mj_forward(model, data)
+    red = (1.0, 0.0, 0.0, 1.0)
+    model.geom_rgba[model.geom("FL_foot").id] = red
+    try:
+        renderer = video.OffscreenRenderer(model)
+    except video.GLUnavailableError as error:
+        missing(f"no OpenGL backend for offscreen rendering: {error}")
+    try:
+        frame = renderer.render(data)
+    finally:
+        renderer.close()
+    assert model.vis.map.znear * model.stat.extent <= video.CLIP_NEAR_M + 1e-12
+    assert colour_mask(frame, red, tolerance=80).sum() > 20

@@ -80,11 +80,19 @@ def _gl_context(backend: str, width: int, height: int) -> Any:
     return GLContext(width, height)
 
 
+CLIP_NEAR_M = 0.01
+"""m: the camera's near clipping plane at most this far (MuJoCo's default is 1 % of the model's
+extent, which a floor of boxes 220 m long makes 2.2 m: the robot would be clipped away)."""
+CLIP_FAR_M = 50.0
+"""m: the far clipping plane at most this far (the same default, 50 extents, is 11 km there)."""
+
+
 class OffscreenRenderer:
     """RGB frames (height, width, 3) of a model's state seen by a camera tracking one body from
     the side (the robot's sagittal plane is x-z). Visual settings only of ``model`` are touched:
-    the offscreen buffer grows to the frame size, and a model without lights gets a brighter
-    headlight."""
+    the offscreen buffer grows to the frame size, the clipping planes are at most
+    :data:`CLIP_NEAR_M` and :data:`CLIP_FAR_M` away, and a model without lights gets a
+    brighter headlight."""
 
     def __init__(
         self, model: Any, width: int = 640, height: int = 480, track_body: str | int = 1,
@@ -96,6 +104,9 @@ class OffscreenRenderer:
         self.model, self.width, self.height = model, width, height
         model.vis.global_.offwidth = max(model.vis.global_.offwidth, width)
         model.vis.global_.offheight = max(model.vis.global_.offheight, height)
+        extent = max(float(model.stat.extent), 1e-9)  # znear and zfar are in units of it
+        model.vis.map.znear = min(float(model.vis.map.znear), CLIP_NEAR_M / extent)
+        model.vis.map.zfar = min(float(model.vis.map.zfar), CLIP_FAR_M / extent)
         if model.nlight == 0:
             model.vis.headlight.ambient[:] = 0.4
             model.vis.headlight.diffuse[:] = 0.7
