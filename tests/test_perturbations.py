@@ -326,6 +326,11 @@ def test_the_ablation_table_gives_mean_sd_fall_rate_and_distance_lost():
         row(6, "none", "push", 0, 0.8, True), row(7, "none", "push", 1, 0.6, True),
     ]
     assert ablation.is_ablation(rows)
+    from morti_lab.results.summary import DISTANCE_LOST, add_distance_lost
+
+    add_distance_lost(rows)  # what summary.collect does for a sweep over perturbations
+    assert [r.figures[DISTANCE_LOST] for r in rows] == pytest.approx(
+        [0.0, 0.0, 0.5, 0.3, 0.0, 0.0, 0.2, 0.4])
     frame = ablation.job_frame(rows)
     assert frame["distance_lost_m"].tolist() == pytest.approx(
         [0.0, 0.0, 0.5, 0.3, 0.0, 0.0, 0.2, 0.4])
@@ -356,8 +361,10 @@ def test_compare_reports_an_ablation_sweep_with_figures_and_push_traces(tmp_path
     assert swept.returncode == 0, swept.stderr
     assert "identical" not in swept.stderr
     summary = pd.read_csv(sweep / "summary.csv")
-    assert {"recovery.fell", "recovery.footfall_relock_s", "recovery.reflex_after_etd"} <= set(
-        summary.columns)
+    assert {"recovery.fell", "recovery.footfall_relock_s", "recovery.reflex_after_etd",
+            "recovery.distance_lost_m"} <= set(summary.columns)
+    undisturbed = summary[summary["perturbations"] == "none"]
+    assert (undisturbed["recovery.distance_lost_m"] == 0).all()
     compared = morti_lab("task=compare", f"task.sweep={sweep}")
     assert compared.returncode == 0, compared.stderr
     assert "reflex ablation (mean ± sd" in compared.stdout

@@ -11,12 +11,9 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from morti_lab.results.summary import JobRow
+from morti_lab.results.summary import DISTANCE_LOST, PERTURBATION_KEY, UNDISTURBED, JobRow
 
 REFLEX_KEY = "reflexes"
-PERTURBATION_KEY = "perturbations"
-UNDISTURBED = ("none", "[]", "")
-"""Values of ``perturbations`` that mean no perturbation."""
 REFLEX_ORDER = ("all", "none", "no_ltd", "no_etd", "no_eto", "no_lto")
 PERTURBATION_ORDER = ("none", "push", "step", "rough", "friction", "sensor_dropout")
 FIGURES = (
@@ -59,16 +56,8 @@ def job_frame(rows: list[JobRow]) -> pd.DataFrame:
     frame = pd.DataFrame.from_records(records)
     if frame.empty:
         return frame
-    others = [k for k in _keys(rows) if k != PERTURBATION_KEY]
-    frame["_match"] = [
-        tuple(row.overrides.get(k, "") for k in others) for row in rows
-    ]
-    undisturbed = frame[frame["perturbation"] == "none"].set_index("_match")["distance_m"]
-    frame["distance_lost_m"] = [
-        undisturbed.get(match, math.nan) - distance
-        for match, distance in zip(frame["_match"], frame["distance_m"], strict=True)
-    ]
-    return frame.drop(columns="_match")
+    frame["distance_lost_m"] = [_number(row.figures.get(DISTANCE_LOST)) for row in rows]
+    return frame
 
 
 def ablation_table(frame: pd.DataFrame) -> pd.DataFrame:
@@ -147,10 +136,6 @@ def _ordered_groups(frame: pd.DataFrame) -> list[tuple[tuple[str, str], pd.DataF
 def _ordered(values: Any, order: tuple[str, ...]) -> list[str]:
     values = [str(v) for v in values]
     return [v for v in order if v in values] + sorted(v for v in values if v not in order)
-
-
-def _keys(rows: list[JobRow]) -> list[str]:
-    return list(dict.fromkeys(key for row in rows for key in row.overrides))
 
 
 def _fell(row: JobRow) -> bool:

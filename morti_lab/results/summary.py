@@ -30,6 +30,12 @@ FIRST_FIGURES = (
 )
 """Figures shown first, in this order; the others follow in file order."""
 RESERVED_COLUMNS = ("job", "status", "return_value", "dir")
+PERTURBATION_KEY = "perturbations"
+UNDISTURBED = ("none", "[]", "")
+"""Values of ``perturbations`` that mean no perturbation."""
+DISTANCE_LOST = "recovery.distance_lost_m"
+"""The figure a perturbed job gains in a sweep over ``perturbations``: the undisturbed job's
+``distance_m`` (same other overrides, the seed among them) minus its own."""
 SEED_PREFIX = "seed_"
 """Directory name prefix of a seed's rollout inside a job that rolled out several."""
 
@@ -64,7 +70,26 @@ def collect(sweep_dir: Path) -> list[JobRow]:
     rows = []
     for index, job_dir in enumerate(find_job_dirs(sweep_dir)):
         rows += seed_rows(read_job(job_dir, index))
+    add_distance_lost(rows)
     return sorted(rows, key=lambda row: (row.job, _seed_order(row)))
+
+
+def add_distance_lost(rows: list[JobRow]) -> None:
+    """Give each row of a sweep over ``perturbations`` its :data:`DISTANCE_LOST` (NaN where the
+    sweep has no undisturbed job with the same other overrides; 0 for an undisturbed one)."""
+    if not any(PERTURBATION_KEY in row.overrides for row in rows):
+        return
+    keys = [k for k in dict.fromkeys(k for r in rows for k in r.overrides) if k != PERTURBATION_KEY]
+
+    def match(row: JobRow) -> tuple[str, ...]:
+        return tuple(row.overrides.get(k, "") for k in keys)
+
+    undisturbed = {match(r): _as_float(r.figures.get("distance_m")) for r in rows
+                   if r.overrides.get(PERTURBATION_KEY, "none").strip() in UNDISTURBED}
+    for row in rows:
+        reference, own = undisturbed.get(match(row)), _as_float(row.figures.get("distance_m"))
+        lost = math.nan if reference is None or own is None else reference - own
+        row.figures[DISTANCE_LOST] = lost
 
 
 def seed_rows(row: JobRow) -> list[JobRow]:
