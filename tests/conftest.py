@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import importlib
 import os
+import subprocess
+import sys
+from pathlib import Path
 from types import ModuleType
 
 import pytest
@@ -31,3 +34,14 @@ def require(module: str, extra: str | None = None, required_in_ci: bool = True) 
         hint = f" (pip install 'morti-lab[{extra}]')" if extra else ""
         missing(f"{module} is not importable{hint}: {error}", required_in_ci)
         raise  # unreachable: missing() raises
+
+
+def pip_install_into(target: Path, source: Path) -> None:
+    """``pip install --no-deps --target target source``: a distribution installed into a plain
+    folder, as a user's ``pip install`` would lay it out (tests put it on ``PYTHONPATH``)."""
+    subprocess.run(
+        [sys.executable, "-m", "pip", "install", "--quiet", "--no-deps", "--target", str(target),
+         str(source)],
+        check=True, capture_output=True, text=True, timeout=240,
+        env={**os.environ, "PIP_DISABLE_PIP_VERSION_CHECK": "1"},
+    )

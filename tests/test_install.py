@@ -10,7 +10,7 @@ import sys
 from pathlib import Path
 
 import pytest
-from conftest import require
+from conftest import pip_install_into, require
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -33,22 +33,7 @@ def test_a_plain_install_finds_its_configs(tmp_path: Path) -> None:
         shutil.copy(ROOT / name, source / name)
     for name in ("conf", "morti_lab"):
         shutil.copytree(ROOT / name, source / name, ignore=shutil.ignore_patterns("__pycache__"))
-    subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "pip",
-            "install",
-            "--quiet",
-            "--no-deps",
-            "--target",
-            str(target),
-            str(source),
-        ],
-        check=True,
-        capture_output=True,
-        text=True,
-    )
+    pip_install_into(target, source)
     assert (target / "morti_lab" / "conf" / "gait" / "trot.yaml").is_file()
     env = {**os.environ, "PYTHONPATH": str(target)}
     result = subprocess.run(
