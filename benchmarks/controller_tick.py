@@ -23,6 +23,10 @@ from morti_lab.backends.base import Observation
 from morti_lab.config import Section
 from morti_lab.control import ControlConfig, Controller, MotorConstants
 from morti_lab.cpg.params import CpgParams
+from morti_lab.robots.morti import MortiOptions
+
+MOTOR = MotorConstants.from_robot(MortiOptions())
+"""Morti's motors and knee spring (conf/robot/morti.yaml)."""
 
 ALTERNATE = (
     CpgParams(),
@@ -47,7 +51,7 @@ def build_controller() -> Controller:
         for name in registry.names("reflex")
     }
     gait = registry.get("gait", "trot").factory()
-    return Controller(CpgParams(), gait, reflexes, ControlConfig(), MotorConstants())
+    return Controller(CpgParams(), gait, reflexes, ControlConfig(), MOTOR)
 
 
 def run(controller: Controller, ticks: int, regime: str, seed: int = 1) -> list[float]:

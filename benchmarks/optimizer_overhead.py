@@ -22,8 +22,9 @@ import yaml
 
 from morti_lab import registry
 from morti_lab.config import build
-from morti_lab.optimizers import PAPER_SPACE, SearchSpace
+from morti_lab.optimizers import SearchSpace
 from morti_lab.optimizers.benchmark_functions import HARTMANN6_MINIMUM, hartmann6
+from morti_lab.tasks.campaign import CampaignOptions
 
 
 def load_options(spec: str) -> tuple[str, dict]:
@@ -40,7 +41,7 @@ def run(spec: str, seed: int, budget: int, initial: int) -> tuple[float, float, 
     """(overhead wall seconds, CPU seconds, best cost) of one sequential campaign."""
     name, values = load_options(spec)
     plugin = registry.get("optimizer", name)
-    space = SearchSpace.from_config(PAPER_SPACE)
+    space = SearchSpace.from_config(CampaignOptions().space)
     optimizer = plugin.factory(build(plugin.schema, values, "optimizer"), space, seed, initial)
     best = float("inf")
     cpu = time.process_time()

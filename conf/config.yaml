@@ -29,6 +29,7 @@ params:
   duty_factor_front: 0.56  # D_front
   duty_factor_hind: 0.56  # D_hind
   overswing: 0.13  # δ_overSwing, rad
+  # per leg pair, +params.<name>_front=<value> (or _hind) overrides a value above (docs/cpg.md)
 
 hydra:
   job:

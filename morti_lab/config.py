@@ -7,10 +7,13 @@ one-line message names the key, the value and what is allowed.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
+import functools
+import importlib.resources
 import types
 import typing
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -85,6 +88,68 @@ def to_container(node: Any) -> Any:
 def load_yaml(path: Any) -> dict[str, Any]:
     """The plain mapping stored in the YAML file ``path`` (resolving ``${}``)."""
     return to_container(OmegaConf.load(path)) or {}
+
+
+SELECTOR_KEYS = ("name", "enabled", "defaults")
+"""Keys of a config file that choose a plugin, switch it on or compose others: not options."""
+
+
+def defaults_from(path: str, key: str | None = None, package: str = "morti_lab.conf"
+                  ) -> Callable[[type], type]:
+    """Class decorator, written under ``@dataclass``: every field's default is its value in the
+    config file ``path`` of ``package`` (at the dotted ``key``; ``???`` there: no default).
+
+    The config file is the one place a default is written: a field with a value in the class,
+    a field the file lacks and a key of the file that is not a field raise :class:`TypeError`
+    when the class is defined. One exception: an optional field the file leaves out may be
+    ``None`` in the class (not set, as CpgParams' per-pair overrides). ``schema.defaults_file``
+    names the file and key.
+    """
+
+    def apply(cls: type) -> type:
+        where = f"{path}:{key}" if key else path
+        values = _config_file(package, path)
+        for part in key.split(".") if key else ():
+            values = values.get(part) if isinstance(values, Mapping) else None
+        if not isinstance(values, Mapping):
+            raise TypeError(f"{cls.__name__}: {where} is not a mapping of its fields")
+        hints = typing.get_type_hints(cls)
+        names = [n for n in cls.__dict__.get("__annotations__", {})
+                 if typing.get_origin(hints[n]) is not typing.ClassVar]
+        for name in names:
+            if name in cls.__dict__:
+                unset = cls.__dict__[name] is None and type(None) in typing.get_args(hints[name])
+                if name in values or not unset:
+                    raise TypeError(f"{cls.__name__}.{name}: default written in the class; "
+                                    f"{where} gives the defaults")
+                continue
+            if name not in values:
+                raise TypeError(f"{where}: {name} missing; it gives every field of "
+                                f"{cls.__name__}")
+            if values[name] != "???":
+                setattr(cls, name, _default(coerce(hints[name], values[name], f"{where}.{name}")))
+        extra = [n for n in values if n not in names and n not in SELECTOR_KEYS]
+        if extra:
+            raise TypeError(f"{where}: {extra[0]} is not a field of {cls.__name__}")
+        cls.defaults_file = where
+        return cls
+
+    return apply
+
+
+@functools.cache
+def _config_file(package: str, path: str) -> dict[str, Any]:
+    with importlib.resources.as_file(importlib.resources.files(package) / path) as file:
+        return load_yaml(file)
+
+
+def _default(value: Any) -> Any:
+    """``value`` as a dataclass field default: itself if hashable, else a factory of copies."""
+    try:
+        hash(value)
+    except TypeError:
+        return dataclasses.field(default_factory=functools.partial(copy.deepcopy, value))
+    return value
 
 
 def build(schema: type, node: Any, key: str) -> Any:

@@ -158,7 +158,8 @@ def test_command_line_cpg_run_writes_its_trace(tmp_path: Path) -> None:
     assert result.returncode == 0, result.stderr
     assert "phase-lock error" in result.stdout
     frame = pd.read_csv(run_dir / "cpg_trace.csv")
-    expected = ["t", *(f"{c}_{leg}" for c in ("phase", "hip_des", "knee_des") for leg in LEGS)]
+    columns = ("phase", "hip_des", "knee_des", "hip_current", "knee_current")
+    expected = ["t", *(f"{c}_{leg}" for c in columns for leg in LEGS)]
     assert list(frame.columns) == expected
     assert len(frame) == 1000
     assert frame["t"].iloc[-1] == pytest.approx(2.0)

@@ -4,6 +4,7 @@ controller's config (conf/control/default.yaml against ControlConfig)."""
 from __future__ import annotations
 
 import math
+from dataclasses import asdict
 
 import numpy as np
 import pytest
@@ -13,9 +14,15 @@ from morti_lab.config import ConfigError, build
 from morti_lab.control.controller import ControlConfig
 from morti_lab.control.motor import MotorConstants
 from morti_lab.control.pid import JointPid, PidGains
+from morti_lab.robots.morti import MortiOptions
 
 DT = 0.002
-MOTOR = MotorConstants()
+MOTOR = MotorConstants.from_robot(MortiOptions())
+
+
+def gains(kp: float = 10.0, ki: float = 0.0, kd: float = 0.2, integral_limit: float = 0.2
+          ) -> PidGains:
+    return PidGains(kp=kp, ki=ki, kd=kd, integral_limit=integral_limit)
 
 
 def currents(pid: JointPid, desired, angle, velocity=(0.0,) * 4, enabled=None) -> np.ndarray:
@@ -25,14 +32,14 @@ def currents(pid: JointPid, desired, angle, velocity=(0.0,) * 4, enabled=None) -
 
 
 def test_proportional_current_is_joint_gain_over_torque_per_amp() -> None:
-    pid = JointPid(PidGains(kp=10.0, kd=0.0), MOTOR.hip_torque_per_amp, MOTOR.hip_max_current, DT)
+    pid = JointPid(gains(kp=10.0, kd=0.0), MOTOR.hip_torque_per_amp, MOTOR.hip_max_current, DT)
     pid.reset([0.1] * 4)
     out = currents(pid, [0.1] * 4, [0.0, 0.05, 0.1, 0.2])
     np.testing.assert_allclose(out, 10.0 * np.array([0.1, 0.05, 0.0, -0.1]) / (0.083 * 5.0))
 
 
 def test_derivative_uses_target_rate_and_measured_velocity_without_kick_after_reset() -> None:
-    pid = JointPid(PidGains(kp=0.0, kd=1.0), 1.0, 100.0, DT)
+    pid = JointPid(gains(kp=0.0, kd=1.0), 1.0, 100.0, DT)
     pid.reset([0.0] * 4)
     np.testing.assert_allclose(
         currents(pid, [0.0] * 4, [0.0] * 4, [1.0, 0.0, -2.0, 0.0]), [-1, 0, 2, 0]
@@ -41,7 +48,7 @@ def test_derivative_uses_target_rate_and_measured_velocity_without_kick_after_re
 
 
 def test_integral_is_bounded() -> None:
-    pid = JointPid(PidGains(kp=0.0, ki=1.0, kd=0.0, integral_limit=0.05), 1.0, 100.0, DT)
+    pid = JointPid(gains(kp=0.0, ki=1.0, kd=0.0, integral_limit=0.05), 1.0, 100.0, DT)
     pid.reset([1.0] * 4)
     for _ in range(1000):
         out = currents(pid, [1.0] * 4, [0.0] * 4)
@@ -49,9 +56,9 @@ def test_integral_is_bounded() -> None:
 
 
 def test_currents_are_clipped_and_the_knee_only_flexes() -> None:
-    hip = JointPid(PidGains(kp=100.0), MOTOR.hip_torque_per_amp, MOTOR.hip_max_current, DT)
+    hip = JointPid(gains(kp=100.0), MOTOR.hip_torque_per_amp, MOTOR.hip_max_current, DT)
     knee = JointPid(
-        PidGains(kp=100.0), MOTOR.knee_torque_per_amp, MOTOR.knee_max_current, DT, min_current=0.0
+        gains(kp=100.0), MOTOR.knee_torque_per_amp, MOTOR.knee_max_current, DT, min_current=0.0
     )
     hip.reset([0.0] * 4)
     knee.reset([0.0] * 4)
@@ -69,7 +76,7 @@ def test_knee_spring_feed_forward_uses_the_knee_angle() -> None:
     per_rad = 10890.0 * 0.03**2 / (0.083 * 12.0)
     assert MOTOR.knee_spring_current_per_rad == pytest.approx(per_rad)
     knee = JointPid(
-        PidGains(kp=0.0, kd=0.0),
+        gains(kp=0.0, kd=0.0),
         MOTOR.knee_torque_per_amp,
         100.0,
         DT,
@@ -81,32 +88,33 @@ def test_knee_spring_feed_forward_uses_the_knee_angle() -> None:
 
 
 def test_disabled_hip_gets_no_current() -> None:
-    pid = JointPid(PidGains(kp=10.0, ki=1.0), 1.0, 100.0, DT)
+    pid = JointPid(gains(kp=10.0, ki=1.0), 1.0, 100.0, DT)
     pid.reset([0.0] * 4)
     out = currents(pid, [0.3] * 4, [0.0] * 4, enabled=[True, False, True, False])
     assert out[1] == out[3] == 0.0 and out[0] > 0.0
 
 
 def test_motor_constants_from_mapping_names_a_misspelt_key() -> None:
-    made = MotorConstants.from_mapping({"hip_torque_constant": 0.1, "knee_gear": 10})
+    changed = {"hip_torque_constant": 0.1, "knee_gear": 10}
+    made = MotorConstants.from_mapping({**asdict(MOTOR), **changed})
     assert made.hip_torque_constant == 0.1 and made.knee_gear == 10.0
     assert made.hip_torque_per_amp == pytest.approx(0.5)
     with pytest.raises(ConfigError, match="did you mean 'knee_gear'"):
         MotorConstants.from_mapping({"knee_gears": 12})
     with pytest.raises(ConfigError, match="hip_gear"):
-        MotorConstants.from_mapping({"hip_gear": 0.0})
+        MotorConstants.from_mapping({**asdict(MOTOR), "hip_gear": 0.0})
 
 
-def test_control_yaml_matches_the_schema_defaults() -> None:
+def test_the_default_control_period_is_2_ms() -> None:
     with initialize_config_module("morti_lab.conf", version_base="1.3"):
         cfg = compose("config", overrides=["task=cpg"])
-    assert build(ControlConfig, cfg.control, "control") == ControlConfig()
-    assert ControlConfig().dt == pytest.approx(0.002)
+    assert build(ControlConfig, cfg.control, "control").dt == pytest.approx(0.002)
 
 
 def test_control_config_nested_errors_name_the_key() -> None:
     with pytest.raises(ConfigError, match=r"control\.hip_pid\.kp=-1"):
-        build(ControlConfig, {"hip_pid": {"kp": -1.0}}, "control")
+        build(ControlConfig, {"hip_pid": {"kp": -1.0, "ki": 0.0, "kd": 0.8, "integral_limit": 0.2}},
+              "control")
     with pytest.raises(
         ConfigError, match=r"control\.smoothing\.frequncy.*did you mean 'frequency'"
     ):

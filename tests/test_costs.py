@@ -3,7 +3,6 @@ each on a synthetic trace whose answer is known."""
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from importlib.resources import files
 from types import SimpleNamespace
@@ -258,7 +257,7 @@ def test_every_registered_term_accepts_its_defaults_on_a_nominal_trace():
         assert math.isfinite(plugin.factory(options, window, frequency=FREQUENCY)), name
 
 
-def test_the_paper_config_carries_table_s3_weights_and_matches_the_defaults():
+def test_the_paper_config_carries_table_s3_weights():
     cost = paper_cost()
     weights = {name: section.options.weight for name, section in cost.terms.items()}
     assert weights == pytest.approx(
@@ -270,9 +269,7 @@ def test_the_paper_config_carries_table_s3_weights_and_matches_the_defaults():
             "pitch": 180.0 / (5.0 * math.pi),
         }
     )
-    for name, section in cost.terms.items():
-        assert section.options == section.plugin.schema(), name
-    assert cost.failure == FailureRules() and cost.failure_penalty == 100.0
+    assert cost.failure_penalty == 100.0
 
 
 def test_the_composed_run_spec_carries_the_cost_and_evaluates():
@@ -451,19 +448,3 @@ def test_an_evaluated_window_of_two_rows_is_scored_and_of_one_is_not():
     assert "fewer than 2 rows" not in (two.failure_reason or "")
     one = evaluate_cost(make_trace(duration=ENTRAINMENT + DT), cost, FREQUENCY, ENTRAINMENT)
     assert one.failed and "fewer than 2 rows" in one.failure_reason
-
-
-def schema_defaults(schema: type) -> dict:
-    return {f.name: f.default for f in dataclasses.fields(schema)}
-
-
-def test_the_paper_cost_yaml_and_the_schemas_have_the_same_defaults() -> None:
-    """What ``cost=paper`` runs with and what each options class gives by itself agree."""
-    values = OmegaConf.to_container(OmegaConf.load(files("morti_lab.conf") / "cost" / "paper.yaml"))
-    assert values["failure"] == schema_defaults(FailureRules)
-    for name, options in values["terms"].items():
-        defaults = schema_defaults(registry.get("cost_term", name).schema)
-        assert options.keys() == defaults.keys(), name
-        for key, value in options.items():
-            expected = pytest.approx(defaults[key]) if key == "weight" else defaults[key]
-            assert (tuple(value) if isinstance(value, list) else value) == expected, (name, key)

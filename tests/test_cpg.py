@@ -5,11 +5,9 @@ from __future__ import annotations
 
 import math
 import tracemalloc
-from importlib.resources import files
 
 import numpy as np
 import pytest
-from omegaconf import OmegaConf
 
 from morti_lab import registry
 from morti_lab.backends.base import Observation
@@ -19,6 +17,7 @@ from morti_lab.cpg.gaits import GaitConfig
 from morti_lab.cpg.params import CpgParams
 from morti_lab.cpg.smoothing import Smoother
 from morti_lab.cpg.trajectories import TWO_PI, KneeTiming, Warp, hip_angle, knee_angle, warp_phase
+from morti_lab.robots.morti import MortiOptions
 from morti_lab.tasks.cpg import phase_lock_error, run_open_loop
 
 SETTLED = ControlConfig(
@@ -46,7 +45,7 @@ def make(
         gait_config,
         all_reflexes() if reflexes is None else reflexes,
         control,
-        MotorConstants(),
+        MotorConstants.from_robot(MortiOptions()),
     )
 
 
@@ -308,12 +307,6 @@ def test_paired_parameters_move_as_pairs() -> None:
         smoother.set_target("p", [1.0, 2.0, 2.0, 2.0])
 
 
-def test_the_config_params_are_the_schema_defaults() -> None:
-    """``params`` of conf/config.yaml (Table S6) and ``CpgParams()`` agree."""
-    values = OmegaConf.to_container(OmegaConf.load(files("morti_lab.conf") / "config.yaml"))
-    assert values["params"] == {name: getattr(CpgParams(), name) for name in values["params"]}
-
-
 @pytest.mark.parametrize(
     ("name", "low", "high"),
     [
@@ -355,3 +348,28 @@ def test_one_network_step_follows_s1_with_an_asymmetric_coupling() -> None:
     network.reset([TWO_PI - 1e-4, 1.0, 1.0, 1.0])
     assert network.step(dt, omega.tolist(), [1.0] * 4) is True
     assert network.wrapped == [True, False, False, False]
+
+
+def cpg_trace(tmp_path, *overrides: str):
+    import pandas as pd
+    from hydra import compose, initialize_config_module
+
+    from morti_lab.app import run_task
+
+    with initialize_config_module("morti_lab.conf", version_base="1.3"):
+        cfg = compose("config", overrides=["task=cpg", "task.duration=1", *overrides])
+    run_dir = tmp_path / "_".join(overrides or ["default"])
+    run_task(cfg, run_dir)
+    return pd.read_csv(run_dir / "cpg_trace.csv")
+
+
+def test_task_cpg_commands_through_the_robots_motors(tmp_path) -> None:
+    """``task=cpg`` turns torques into currents with ``robot.motors``: twice the knee gear, half
+    the knee current (feed-forward and PID alike); the CPG itself does not change."""
+    default = cpg_trace(tmp_path)
+    geared = cpg_trace(tmp_path, "robot.motors.knee_gear=24")
+    knee = [f"knee_current_{leg}" for leg in ("FL", "FR", "HL", "HR")]
+    assert default[knee].abs().max().max() > 0.1
+    np.testing.assert_allclose(geared[knee], default[knee] / 2.0, rtol=1e-4, atol=2e-5)
+    rest = [c for c in default.columns if c not in knee]
+    np.testing.assert_allclose(geared[rest], default[rest])

@@ -19,14 +19,14 @@ from morti_lab.app import run_task
 from morti_lab.config import ConfigError
 from morti_lab.optimizers.base import Optimizer
 from morti_lab.optimizers.optuna_samplers import Nsga2Options, TpeOptions, make_nsga2, make_tpe
-from morti_lab.optimizers.space import PAPER_SPACE, SearchSpace
+from morti_lab.optimizers.space import SearchSpace
 from morti_lab.results.pareto import hypervolume, hypervolume_curve, non_dominated
-from morti_lab.tasks.campaign import SUMMARY_FILE
+from morti_lab.tasks.campaign import SUMMARY_FILE, CampaignOptions
 from morti_lab.tasks.spec import validate_run
 
 TWO = "task.objectives=[cost,normalized_torque]"
 SHORT = ("task.rollouts=12", "task.initial_random=4")
-SPACE = SearchSpace.from_config(dict(PAPER_SPACE))
+SPACE = SearchSpace.from_config(CampaignOptions().space)
 
 
 def mo_campaign(run_dir: Path, *overrides: str, optimizer: str = "nsga2") -> dict:

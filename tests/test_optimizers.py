@@ -11,10 +11,11 @@ from conftest import require
 
 from morti_lab import registry
 from morti_lab.config import ConfigError, RangeError, build, build_plugin_config
-from morti_lab.optimizers import PAPER_SPACE, SearchSpace
+from morti_lab.optimizers import SearchSpace
 from morti_lab.optimizers.benchmark_functions import shifted_sphere
+from morti_lab.tasks.campaign import CampaignOptions
 
-SPACE = SearchSpace.from_config(PAPER_SPACE)
+SPACE = SearchSpace.from_config(CampaignOptions().space)
 FAST_SKOPT = {"acq_optimizer": "sampling", "n_points": 500, "gp_restarts": 0}
 OPTIONS = {"skopt_gp": FAST_SKOPT, "tpe": {}, "cmaes": {}, "random": {}}
 AVAILABLE = [name for name in registry.names("optimizer") if name != "gp"]

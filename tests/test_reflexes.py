@@ -5,15 +5,12 @@ starts in the air), and acts as described."""
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from importlib.resources import files
 
 import numpy as np
 import pytest
-from omegaconf import OmegaConf
 
 from morti_lab import registry
 from morti_lab.backends.base import Observation
@@ -22,7 +19,11 @@ from morti_lab.control.controller import ControlConfig, Controller, InitialParam
 from morti_lab.cpg.params import CpgParams
 from morti_lab.cpg.trajectories import TWO_PI
 from morti_lab.reflexes.base import LegState, Reflex
+from morti_lab.robots.morti import MortiOptions
 from morti_lab.tasks.cpg import run_open_loop
+
+MOTOR = MotorConstants.from_robot(MortiOptions())
+"""Morti's motors and knee spring (conf/robot/morti.yaml)."""
 
 SETTLED = ControlConfig(
     initial=InitialParams(hip_amplitude=None, knee_amplitude=None, frequency=None)
@@ -43,9 +44,7 @@ def controller(
     chosen: dict[str, Section] | None = None, control: ControlConfig = SETTLED
 ) -> Controller:
     gait = registry.get("gait", "trot").factory()
-    made = Controller(
-        CpgParams(), gait, reflexes() if chosen is None else chosen, control, MotorConstants()
-    )
+    made = Controller(CpgParams(), gait, reflexes() if chosen is None else chosen, control, MOTOR)
     made.reset(initial_phases=[TWO_PI * offset for offset in gait.phase_offsets])
     return made
 
@@ -113,7 +112,7 @@ def test_every_registered_reflex_is_reported() -> None:
 def test_all_silent_on_the_nominal_contact_sequence(shift: float, overswing: float) -> None:
     gait = registry.get("gait", "trot").factory()
     params = CpgParams(knee_phase_shift=shift, overswing=overswing)
-    made = Controller(params, gait, reflexes(), ControlConfig(), MotorConstants())
+    made = Controller(params, gait, reflexes(), ControlConfig(), MOTOR)
     made.reset(seed=5)  # from standing still, random phases
     trace = run_open_loop(made, 6.0)
     for name, active in trace.reflex_active.items():
@@ -391,18 +390,6 @@ def test_early_toe_off_re_times_the_knee_onset_with_s7() -> None:
     legs.phase[:] = [2.1] * 4
     eto.update(legs)  # once per cycle: a later tick does not re-time again
     assert legs.knee_onset == pytest.approx([s7, 2.0, math.pi, 2.6])
-
-
-@pytest.mark.parametrize("name", ["ltd", "etd", "eto", "lto"])
-def test_a_reflex_yaml_and_its_schema_have_the_same_defaults(name: str) -> None:
-    """What ``reflexes=all`` runs with and what ``<Reflex>Options()`` gives agree."""
-    values = OmegaConf.to_container(
-        OmegaConf.load(files("morti_lab.conf") / "reflexes" / f"{name}.yaml")
-    )
-    options = dict(values[name])
-    assert options.pop("enabled") is True
-    fields = dataclasses.fields(registry.get("reflex", name).schema)
-    assert options == {f.name: f.default for f in fields}
 
 
 def test_reflex_windows_include_their_first_phase() -> None:

@@ -30,17 +30,6 @@ def joint(model, data, name):
     return int(j.qposadr[0]), int(j.dofadr[0])
 
 
-def test_yaml_builds_the_registered_robot():
-    from hydra import compose, initialize_config_module
-
-    with initialize_config_module("morti_lab.conf", version_base="1.3"):
-        cfg = compose("config")
-    plugin = registry.get("robot", "morti")
-    values = {k: v for k, v in dict(cfg.robot).items() if k != "name"}
-    options = build(plugin.schema, values, "robot")
-    assert options == MortiOptions()
-
-
 def test_model_weighs_3_6_kg_and_has_the_rail_freedoms(robot, sim):
     model, _ = sim
     assert robot.total_mass == pytest.approx(3.6)

@@ -13,24 +13,25 @@ import numpy as np
 from morti_lab import registry
 from morti_lab.backends.base import Command, Observation
 from morti_lab.backends.foottile import ContactFaults, FootTile
-from morti_lab.config import RangeError, check_choice, check_range
+from morti_lab.config import RangeError, check_choice, check_range, defaults_from
 from morti_lab.robots.mjcf import PhysicsSettings, morti_mjcf
 from morti_lab.robots.morti import RobotModel
 
 
 @dataclass(frozen=True)
+@defaults_from("backend/mujoco.yaml")
 class MujocoOptions:
-    timestep: float = 0.001  # s, physics step (1 kHz)
-    control_substeps: int = 2  # physics steps per control step (500 Hz control)
-    contact_substeps: int = 4  # physics steps per FootTile sample (250 Hz), held in between
-    integrator: str = "Euler"  # MuJoCo integrator: Euler, implicitfast, implicit, RK4
-    solver: str = "Newton"  # constraint solver: Newton, CG, PGS
-    iterations: int = 20  # constraint solver iterations per step
-    ls_iterations: int = 10  # line-search iterations per solver iteration
-    cone: str = "pyramidal"  # friction cone: pyramidal or elliptic
-    contact_timeconst: float = 0.01  # s, contact solref time constant (softness of the domes)
-    contact_dampratio: float = 1.0  # contact solref damping ratio
-    max_speed: float = 100.0  # m/s or rad/s: a faster generalised velocity counts as diverged
+    timestep: float  # s, physics step (1 kHz)
+    control_substeps: int  # physics steps per control step (500 Hz control)
+    contact_substeps: int  # physics steps per FootTile sample (250 Hz), held in between
+    integrator: str  # MuJoCo integrator: Euler, implicitfast, implicit, RK4
+    solver: str  # constraint solver: Newton, CG, PGS
+    iterations: int  # constraint solver iterations per step
+    ls_iterations: int  # line-search iterations per solver iteration
+    cone: str  # friction cone: pyramidal or elliptic
+    contact_timeconst: float  # s, contact solref time constant (softness of the domes)
+    contact_dampratio: float  # contact solref damping ratio
+    max_speed: float  # m/s or rad/s: a faster generalised velocity counts as diverged
 
     def __post_init__(self) -> None:
         check_range(self, "timestep", 1e-5, 0.01)

@@ -19,7 +19,7 @@ import numpy as np
 from morti_lab import registry
 from morti_lab.backends.base import Command, Observation
 from morti_lab.backends.foottile import ContactFaults, FootTile
-from morti_lab.config import RangeError, check_choice, check_range
+from morti_lab.config import RangeError, check_choice, check_range, defaults_from
 from morti_lab.robots.morti import RobotModel
 from morti_lab.robots.urdf import morti_urdf
 
@@ -35,21 +35,22 @@ UNLIMITED_JOINT_SPEED = 1e5
 
 
 @dataclass(frozen=True)
+@defaults_from("backend/pybullet.yaml")
 class PybulletOptions:
-    timestep: float = 0.001  # s, physics step (1 kHz)
-    control_substeps: int = 2  # physics steps per control step (500 Hz control)
-    contact_substeps: int = 4  # physics steps per FootTile sample (250 Hz), held in between
-    solver_iterations: int = 50  # Bullet's constraint solver iterations per physics step
-    solver_residual: float = 1e-7  # solver stops once every constraint's velocity error is below
-    cone: str = "pyramidal"  # friction cone: pyramidal (as the MuJoCo backend) or elliptic
-    erp: float = 0.2  # error reduction of joint limits (share of the violation fixed per step)
-    contact_erp: float = 0.2  # error reduction of rigid contacts (the body's box; domes are soft)
-    armature: str = "rotor"  # motor armature: rotor (geared virtual rotors) or link (folded in)
-    contact_stiffness: float = 5e4  # N/m, compliant dome contact (0: Bullet's rigid contact)
-    contact_damping: float = 1000.0  # N s/m, damping of the compliant dome contact
-    stop_stiffness: float = 100.0  # N m/rad, the parallel mechanism's stop (soft, as in MuJoCo)
-    stop_damping: float = 0.1  # N m s/rad, damping of the stop while it is engaged
-    max_speed: float = 100.0  # m/s or rad/s: a faster generalised velocity counts as diverged
+    timestep: float  # s, physics step (1 kHz)
+    control_substeps: int  # physics steps per control step (500 Hz control)
+    contact_substeps: int  # physics steps per FootTile sample (250 Hz), held in between
+    solver_iterations: int  # Bullet's constraint solver iterations per physics step
+    solver_residual: float  # solver stops once every constraint's velocity error is below
+    cone: str  # friction cone: pyramidal (as the MuJoCo backend) or elliptic
+    erp: float  # error reduction of joint limits (share of the violation fixed per step)
+    contact_erp: float  # error reduction of rigid contacts (the body's box; domes are soft)
+    armature: str  # motor armature: rotor (geared virtual rotors) or link (folded in)
+    contact_stiffness: float  # N/m, compliant dome contact (0: Bullet's rigid contact)
+    contact_damping: float  # N s/m, damping of the compliant dome contact
+    stop_stiffness: float  # N m/rad, the parallel mechanism's stop (soft, as in MuJoCo)
+    stop_damping: float  # N m s/rad, damping of the stop while it is engaged
+    max_speed: float  # m/s or rad/s: a faster generalised velocity counts as diverged
 
     def __post_init__(self) -> None:
         check_range(self, "timestep", 1e-5, 0.01)

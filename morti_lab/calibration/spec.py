@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import copy
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 from morti_lab import registry
@@ -26,7 +26,7 @@ class FreeKey:
     """One free key: its closed range and the one-line reason it is free."""
 
     range: tuple[float, float]  # [low, high] in the key's own units
-    why: str = ""  # why the paper leaves it open and the range is plausible
+    why: str  # why the paper leaves it open and the range is plausible
 
     def __post_init__(self) -> None:
         low, high = (float(v) for v in self.range)
@@ -40,8 +40,8 @@ class FreeKey:
 class CalibrationConfig:
     """The ``calibration`` section."""
 
-    free: dict[str, FreeKey] = field(default_factory=dict)  # dotted key -> range and reason
-    totals: dict[str, str] = field(default_factory=dict)  # robot total -> key that absorbs it
+    free: dict[str, FreeKey]  # dotted key -> range and reason
+    totals: dict[str, str]  # robot total -> key that absorbs it
 
     @classmethod
     def from_config(cls, node: Any) -> CalibrationConfig:

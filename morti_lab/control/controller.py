@@ -17,7 +17,7 @@ import numpy as np
 
 from morti_lab import registry
 from morti_lab.backends.base import Command, Observation
-from morti_lab.config import RangeError, Section, check_range
+from morti_lab.config import RangeError, Section, check_range, defaults_from
 from morti_lab.control.motor import MotorConstants
 from morti_lab.control.pid import JointPid, PidGains
 from morti_lab.cpg.gaits import GaitConfig
@@ -39,16 +39,17 @@ ANGLES = ("hip_offset", "hip_amplitude", "knee_amplitude", "knee_offset", "overs
 
 
 @dataclass(frozen=True)
+@defaults_from("control/default.yaml", "smoothing")
 class SmoothingRates:
-    hip_offset: float = 4.0  # α_hipOffset, 1/s (Table S5)
-    hip_amplitude: float = 4.0  # α_hipAmplitude, 1/s (Table S5)
-    knee_amplitude: float = 4.0  # α_kneeAmplitude, 1/s (Table S5)
-    knee_offset: float = 4.0  # α_kneeOffset, 1/s (not in Table S5: as the other knee angles)
-    knee_phase_shift: float = 4.0  # α_φ,knee, 1/s (Table S5)
-    overswing: float = 4.0  # α_overSwing, 1/s (Table S5)
-    duty_factor: float = 3.0  # α_DutyFactor, 1/s (Table S5)
-    frequency: float = 1.0  # α_f, 1/s (Table S5)
-    phase_difference: float = 1.0  # α_phaseDifference, 1/s (Table S5): gait changes
+    hip_offset: float  # α_hipOffset, 1/s (Table S5)
+    hip_amplitude: float  # α_hipAmplitude, 1/s (Table S5)
+    knee_amplitude: float  # α_kneeAmplitude, 1/s (Table S5)
+    knee_offset: float  # α_kneeOffset, 1/s (not in Table S5: as the other knee angles)
+    knee_phase_shift: float  # α_φ,knee, 1/s (Table S5)
+    overswing: float  # α_overSwing, 1/s (Table S5)
+    duty_factor: float  # α_DutyFactor, 1/s (Table S5)
+    frequency: float  # α_f, 1/s (Table S5)
+    phase_difference: float  # α_phaseDifference, 1/s (Table S5): gait changes
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -56,15 +57,16 @@ class SmoothingRates:
 
 
 @dataclass(frozen=True)
+@defaults_from("control/default.yaml", "initial")
 class InitialParams:
-    hip_offset: float | None = None  # deg at reset; null: start at the target
-    hip_amplitude: float | None = 0.0  # deg at reset: 0 starts from standing still
-    knee_amplitude: float | None = 0.0  # deg at reset: 0 starts from standing still
-    knee_offset: float | None = None  # deg at reset; null: start at the target
-    knee_phase_shift: float | None = None  # δ_φ,knee at reset; null: start at the target
-    overswing: float | None = None  # rad at reset; null: start at the target
-    duty_factor: float | None = None  # D at reset; null: start at the target
-    frequency: float | None = 0.0  # Hz at reset: 0 starts from standing still
+    hip_offset: float | None  # deg at reset; null: start at the target
+    hip_amplitude: float | None  # deg at reset: 0 starts from standing still
+    knee_amplitude: float | None  # deg at reset: 0 starts from standing still
+    knee_offset: float | None  # deg at reset; null: start at the target
+    knee_phase_shift: float | None  # δ_φ,knee at reset; null: start at the target
+    overswing: float | None  # rad at reset; null: start at the target
+    duty_factor: float | None  # D at reset; null: start at the target
+    frequency: float | None  # Hz at reset: 0 starts from standing still
 
     def __post_init__(self) -> None:
         check_range(self, "hip_amplitude", 0.0, 45.0)
@@ -74,16 +76,17 @@ class InitialParams:
 
 
 @dataclass(frozen=True)
+@defaults_from("control/default.yaml")
 class ControlConfig:
-    control_hz: float = 500.0  # CPG and control loop rate, Hz
-    coupling_gain: float = 2.0  # α_dyn (S2, Table S5): coupling strength of the network, 1/s
-    knee_transition: float = 12.0  # β (S9-S12): knee sigmoids' time constant T = W/(2β)
-    knee_lead: float = 0.125  # share of the knee window W from its ends to the sigmoids' centres
-    smoothing: SmoothingRates = SmoothingRates()  # conversion rates α_m of S13 (Table S5)
-    initial: InitialParams = InitialParams()  # parameter values at reset (standing still)
-    hip_pid: PidGains = PidGains(kp=15.0, ki=0.0, kd=0.8)  # hip position loop (S14)
-    knee_pid: PidGains = PidGains(kp=15.0, ki=0.0, kd=0.4)  # knee position loop (S15)
-    knee_flex_only: bool = True  # clip knee current to >= 0: the cable drive can only flex
+    control_hz: float  # CPG and control loop rate, Hz
+    coupling_gain: float  # α_dyn (S2, Table S5): coupling strength of the network, 1/s
+    knee_transition: float  # β (S9-S12): knee sigmoids' time constant T = W/(2β)
+    knee_lead: float  # share of the knee window W from its ends to the sigmoids' centres
+    smoothing: SmoothingRates  # conversion rates α_m of S13 (Table S5)
+    initial: InitialParams  # parameter values at reset (standing still)
+    hip_pid: PidGains  # hip position loop (S14)
+    knee_pid: PidGains  # knee position loop (S15)
+    knee_flex_only: bool  # clip knee current to >= 0: the cable drive can only flex
 
     def __post_init__(self) -> None:
         check_range(self, "control_hz", 50.0, 10000.0)

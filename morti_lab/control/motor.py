@@ -1,5 +1,6 @@
 """Motor constants the joint controller needs (S14-S15): torque constants, gears, current
-limits and the knee spring the feed-forward compensates. Built from the robot config."""
+limits and the knee spring the feed-forward compensates. Built from the robot config
+(:meth:`MotorConstants.from_robot`), which holds the numbers: no defaults here."""
 
 from __future__ import annotations
 
@@ -12,14 +13,14 @@ from morti_lab.config import build, check_range
 
 @dataclass(frozen=True)
 class MotorConstants:
-    hip_torque_constant: float = 0.083  # k_t of the hip motor, N m/A at the motor
-    knee_torque_constant: float = 0.083  # k_t of the knee motor, N m/A at the motor
-    hip_gear: float = 5.0  # hip gear ratio (1:5, Table S1)
-    knee_gear: float = 12.0  # knee cable-drive ratio (1:12, Table S1)
-    hip_max_current: float = 14.94  # A: 6.2 N m at the hip (Table S1) with the defaults above
-    knee_max_current: float = 14.96  # A: 14.9 N m at the knee (Table S1) with the defaults above
-    knee_spring_stiffness: float = 10890.0  # c_spring, N/m: monoarticular knee spring (Table S1)
-    knee_cam_radius: float = 0.030  # r_cam, m: knee spring cam radius (Table S1)
+    hip_torque_constant: float  # k_t of the hip motor, N m/A at the motor
+    knee_torque_constant: float  # k_t of the knee motor, N m/A at the motor
+    hip_gear: float  # hip gear ratio
+    knee_gear: float  # knee cable-drive ratio
+    hip_max_current: float  # A: the hip's torque limit at the joint over k_t·i_gear
+    knee_max_current: float  # A: the knee's torque limit at the joint over k_t·i_gear
+    knee_spring_stiffness: float  # c_spring, N/m: monoarticular knee spring
+    knee_cam_radius: float  # r_cam, m: knee spring cam radius
 
     def __post_init__(self) -> None:
         for name in (
@@ -33,6 +34,21 @@ class MotorConstants:
         ):
             check_range(self, name, 1e-9, None)
         check_range(self, "knee_spring_stiffness", 0.0, None)
+
+    @classmethod
+    def from_robot(cls, robot: Any) -> MotorConstants:
+        """The constants of a robot's options (``robot.*``: ``motors`` and ``springs``)."""
+        motors, springs = robot.motors, robot.springs
+        return cls(
+            hip_torque_constant=motors.torque_constant,
+            knee_torque_constant=motors.torque_constant,
+            hip_gear=motors.hip_gear,
+            knee_gear=motors.knee_gear,
+            hip_max_current=motors.hip_max_current,
+            knee_max_current=motors.knee_max_current,
+            knee_spring_stiffness=springs.knee_stiffness * 1000.0,
+            knee_cam_radius=springs.knee_cam_radius,
+        )
 
     @classmethod
     def from_mapping(cls, values: Mapping[str, Any], key: str = "motor") -> MotorConstants:

@@ -17,10 +17,12 @@ from morti_lab.config import check_range
 
 @dataclass(frozen=True)
 class PidGains:
-    kp: float = 10.0  # N m/rad at the joint: proportional gain
-    ki: float = 0.0  # N m/(rad s): integral gain
-    kd: float = 0.2  # N m s/rad: derivative gain
-    integral_limit: float = 0.2  # rad·s: anti-windup bound of Σ e·Δt
+    """Gains of one joint's loop: no defaults, each loop's are in control/default.yaml."""
+
+    kp: float  # N m/rad at the joint: proportional gain
+    ki: float  # N m/(rad s): integral gain
+    kd: float  # N m s/rad: derivative gain
+    integral_limit: float  # rad·s: anti-windup bound of Σ e·Δt
 
     def __post_init__(self) -> None:
         for name in ("kp", "ki", "kd", "integral_limit"):

@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from morti_lab import LEGS, registry
-from morti_lab.config import RangeError, check_range
+from morti_lab.config import RangeError, check_range, defaults_from
 from morti_lab.costs.signals import (
     autocorrelation,
     correlation_peaks,
@@ -27,13 +27,11 @@ from morti_lab.costs.signals import (
 if TYPE_CHECKING:
     from morti_lab.results.trace import Trace
 
-REFLEX_NAMES = ("eto", "etd", "lto", "ltd")
-
-
 @dataclass(frozen=True)
+@defaults_from("cost/paper.yaml", "terms.feedback")
 class FeedbackOptions:
-    weight: float = 6.0  # w_feedback (Table S3)
-    reflexes: tuple[str, ...] = REFLEX_NAMES  # reflexes whose activity counts (trace reflex_<name>)
+    weight: float  # w_feedback (Table S3)
+    reflexes: tuple[str, ...]  # reflexes whose activity counts (trace reflex_<name>)
 
     def __post_init__(self) -> None:
         check_range(self, "weight", 0.0)
@@ -59,9 +57,10 @@ DISTANCE_ORIGINS = ("start", "window")
 
 
 @dataclass(frozen=True)
+@defaults_from("cost/paper.yaml", "terms.distance")
 class DistanceOptions:
-    weight: float = 9.0  # w_distance (Table S3)
-    origin: str = "start"  # x_body from where the rollout started (S19) or the window's start
+    weight: float  # w_distance (Table S3)
+    origin: str  # x_body from where the rollout started (S19) or the window's start
 
     def __post_init__(self) -> None:
         check_range(self, "weight", 0.0)
@@ -82,11 +81,12 @@ def distance(options: DistanceOptions, window: Trace, *, frequency: float) -> fl
 
 
 @dataclass(frozen=True)
+@defaults_from("cost/paper.yaml", "terms.periodicity")
 class PeriodicityOptions:
-    weight: float = 2.0  # w_periodicity (Table S3)
-    max_harmonic: int = 2  # pitch oscillating k ≤ this many times per stride counts as periodic
-    min_correlation: float = 0.5  # autocorrelation maxima below this are not periods
-    flat_range_deg: float = 0.1  # a detrended pitch range below this (deg) is a still body: J = 0
+    weight: float  # w_periodicity (Table S3)
+    max_harmonic: int  # pitch oscillating k ≤ this many times per stride counts as periodic
+    min_correlation: float  # autocorrelation maxima below this are not periods
+    flat_range_deg: float  # a detrended pitch range below this (deg) is a still body: J = 0
 
     def __post_init__(self) -> None:
         check_range(self, "weight", 0.0)
@@ -121,9 +121,10 @@ def periodicity(options: PeriodicityOptions, window: Trace, *, frequency: float)
 
 
 @dataclass(frozen=True)
+@defaults_from("cost/paper.yaml", "terms.contact")
 class ContactOptions:
-    weight: float = 0.5  # w_contact (Table S3)
-    nominal_switches: float = 2.0  # contact switches per stride of a clean step: touchdown, toe-off
+    weight: float  # w_contact (Table S3)
+    nominal_switches: float  # contact switches per stride of a clean step: touchdown, toe-off
 
     def __post_init__(self) -> None:
         check_range(self, "weight", 0.0)
@@ -154,8 +155,9 @@ def contact(options: ContactOptions, window: Trace, *, frequency: float) -> floa
 
 
 @dataclass(frozen=True)
+@defaults_from("cost/paper.yaml", "terms.pitch")
 class PitchOptions:
-    weight: float = 180.0 / (5.0 * math.pi)  # w_pitch = 180°/(5π): rad weighted as degrees/5
+    weight: float  # w_pitch = 180°/(5π): rad weighted as degrees/5
 
     def __post_init__(self) -> None:
         check_range(self, "weight", 0.0)

@@ -9,7 +9,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Protocol
 
-from morti_lab.config import check_range
+from morti_lab.config import check_range, defaults_from
 from morti_lab.costs.falls import first_fall_row, first_nonfinite_row
 from morti_lab.costs.signals import row_durations
 from morti_lab.costs.terms import distance_travelled
@@ -19,12 +19,13 @@ if TYPE_CHECKING:
 
 
 @dataclass(frozen=True)
+@defaults_from("cost/paper.yaml", "failure")
 class FailureRules:
     """When a rollout fails (config section ``cost.failure``)."""
 
-    max_pitch_deg: float = 60.0  # a fall: |body pitch| beyond this, deg
-    min_height_m: float = 0.15  # a fall: body height z below this, m
-    min_distance_m: float = 0.1  # backward motion: evaluated x at or below this, m
+    max_pitch_deg: float  # a fall: |body pitch| beyond this, deg
+    min_height_m: float  # a fall: body height z below this, m
+    min_distance_m: float  # backward motion: evaluated x at or below this, m
 
     def __post_init__(self) -> None:
         check_range(self, "max_pitch_deg", 0.0, 180.0)

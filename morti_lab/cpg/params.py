@@ -13,7 +13,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from morti_lab.config import RangeError, check_range
+from morti_lab.config import RangeError, check_range, defaults_from
 
 FRONT = np.array([True, True, False, False])
 """Which legs (FL, FR, HL, HR) are front legs."""
@@ -29,16 +29,17 @@ PER_LEG_NAMES = (
 
 
 @dataclass(frozen=True)
+@defaults_from("config.yaml", "params")
 class CpgParams:
-    hip_offset: float = 0.0  # Θ_hipOffset, deg: hip angle at the middle of the swing arc (S5)
-    hip_amplitude: float = 16.0  # Θ_hipAmplitude, deg: half the hip swing arc (S5)
-    knee_amplitude: float = 30.0  # Θ_kneeAmplitude, deg: knee flexion during swing (S6)
-    knee_offset: float = 5.0  # Θ_kneeOffset, deg: knee flexion at stance, the extended leg (S6)
-    frequency: float = 1.0  # f, Hz: stride frequency (S2)
-    knee_phase_shift: float = 0.1  # δ_φ,knee: flexion onset after toe-off, share of swing (S7)
-    duty_factor_front: float = 0.56  # D of the front legs: stance share of the cycle (S3-S4)
-    duty_factor_hind: float = 0.56  # D of the hind legs (S3-S4)
-    overswing: float = 0.13  # δ_overSwing, rad of warped phase: knee extended by 2π + δ (S11)
+    hip_offset: float  # Θ_hipOffset, deg: hip angle at the middle of the swing arc (S5)
+    hip_amplitude: float  # Θ_hipAmplitude, deg: half the hip swing arc (S5)
+    knee_amplitude: float  # Θ_kneeAmplitude, deg: knee flexion during swing (S6)
+    knee_offset: float  # Θ_kneeOffset, deg: knee flexion at stance, the extended leg (S6)
+    frequency: float  # f, Hz: stride frequency (S2)
+    knee_phase_shift: float  # δ_φ,knee: flexion onset after toe-off, share of swing (S7)
+    duty_factor_front: float  # D of the front legs: stance share of the cycle (S3-S4)
+    duty_factor_hind: float  # D of the hind legs (S3-S4)
+    overswing: float  # δ_overSwing, rad of warped phase: knee extended by 2π + δ (S11)
     hip_offset_front: float | None = None  # deg: front-leg hip offset (default: hip_offset)
     hip_offset_hind: float | None = None  # deg: hind-leg hip offset (default: hip_offset)
     hip_amplitude_front: float | None = None  # deg: front-leg hip amplitude

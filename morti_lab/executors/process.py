@@ -20,7 +20,7 @@ from multiprocessing.connection import Connection, wait
 from typing import Any
 
 from morti_lab import registry
-from morti_lab.config import check_choice, check_range
+from morti_lab.config import check_choice, check_range, defaults_from
 from morti_lab.executors.base import Evaluation, Executor, Job, Outcome, failed_result, run_job
 
 log = logging.getLogger(__name__)
@@ -37,9 +37,10 @@ def available_cpus() -> int:
 
 
 @dataclass(frozen=True)
+@defaults_from("executor/process.yaml")
 class ProcessOptions:
-    workers: int | None = None  # worker processes (None: the CPUs this process may use)
-    start_method: str = "spawn"  # how workers start: spawn or forkserver
+    workers: int | None  # worker processes (None: the CPUs this process may use)
+    start_method: str  # how workers start: spawn or forkserver
 
     def __post_init__(self) -> None:
         check_range(self, "workers", 1)

@@ -18,7 +18,7 @@ from dataclasses import dataclass, replace
 from typing import Any
 
 from morti_lab import registry
-from morti_lab.config import RangeError, check_range
+from morti_lab.config import RangeError, check_range, defaults_from
 from morti_lab.executors.base import Evaluation, Executor, Job, Outcome, failed_result, run_job
 from morti_lab.executors.process import HARD_TIMEOUT_GRACE_S
 
@@ -32,12 +32,11 @@ _ANSI = re.compile(r"\x1b\[[0-9;]*m")
 
 
 @dataclass(frozen=True)
+@defaults_from("executor/ray.yaml")
 class RayOptions:
-    address: str | None = (
-        None  # cluster to join ("auto", "ray://head:10001"); None: start a local one
-    )
-    workers: int | None = None  # rollouts in flight (None: the cluster's CPUs / cpus_per_rollout)
-    cpus_per_rollout: float = 1.0  # CPUs Ray reserves for each rollout task
+    address: str | None  # cluster to join ("auto", "ray://head:10001"); None: start a local one
+    workers: int | None  # rollouts in flight (None: the cluster's CPUs / cpus_per_rollout)
+    cpus_per_rollout: float  # CPUs Ray reserves for each rollout task
 
     def __post_init__(self) -> None:
         check_range(self, "workers", 1)

@@ -10,10 +10,12 @@ from collections import deque
 from dataclasses import dataclass
 
 from morti_lab import registry
+from morti_lab.config import defaults_from
 from morti_lab.executors.base import Evaluation, Executor, Job, Outcome, run_job
 
 
 @dataclass(frozen=True)
+@defaults_from("executor/serial.yaml")
 class SerialOptions:
     """The serial executor has no options: it runs one rollout at a time."""
 

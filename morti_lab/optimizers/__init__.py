@@ -6,6 +6,6 @@ themselves (scikit-optimize, Optuna) are imported only when an optimiser is buil
 
 from morti_lab.optimizers import optuna_samplers, random_search, skopt_gp  # noqa: F401
 from morti_lab.optimizers.base import Optimizer
-from morti_lab.optimizers.space import PAPER_SPACE, Dimension, SearchSpace
+from morti_lab.optimizers.space import Dimension, SearchSpace
 
-__all__ = ["PAPER_SPACE", "Dimension", "Optimizer", "SearchSpace"]
+__all__ = ["Dimension", "Optimizer", "SearchSpace"]

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from morti_lab import registry
-from morti_lab.config import RangeError, check_range
+from morti_lab.config import RangeError, check_range, defaults_from
 from morti_lab.optimizers.base import Optimizer
 from morti_lab.optimizers.space import SearchSpace
 
@@ -124,19 +124,21 @@ class OptunaOptimizer(Optimizer):
 
 
 @dataclass(frozen=True)
+@defaults_from("optimizer/tpe.yaml")
 class TpeOptions:
-    n_ei_candidates: int = 24  # candidates scored by expected improvement per proposal
-    multivariate: bool = True  # model the parameters jointly instead of one by one
-    constant_liar: bool = True  # treat running trials as bad so parallel workers spread out
+    n_ei_candidates: int  # candidates scored by expected improvement per proposal
+    multivariate: bool  # model the parameters jointly instead of one by one
+    constant_liar: bool  # treat running trials as bad so parallel workers spread out
 
     def __post_init__(self) -> None:
         check_range(self, "n_ei_candidates", 1)
 
 
 @dataclass(frozen=True)
+@defaults_from("optimizer/cmaes.yaml")
 class CmaesOptions:
-    sigma0: float | None = None  # initial step size in the unit box (None: Optuna's choice)
-    popsize: int | None = None  # population size (None: 4 + 3 ln(dimensions))
+    sigma0: float | None  # initial step size in the unit box (None: Optuna's choice)
+    popsize: int | None  # population size (None: 4 + 3 ln(dimensions))
 
     def __post_init__(self) -> None:
         check_range(self, "sigma0", 0.0)
@@ -144,11 +146,12 @@ class CmaesOptions:
 
 
 @dataclass(frozen=True)
+@defaults_from("optimizer/nsga2.yaml")
 class Nsga2Options:
-    population_size: int | None = None  # trials per generation (None: task.initial_random)
-    mutation_prob: float | None = None  # per-parameter mutation probability (None: 1/dimensions)
-    crossover_prob: float = 0.9  # probability that a child is a crossover of two parents
-    swapping_prob: float = 0.5  # uniform crossover: probability of taking each gene from a parent
+    population_size: int | None  # trials per generation (None: task.initial_random)
+    mutation_prob: float | None  # per-parameter mutation probability (None: 1/dimensions)
+    crossover_prob: float  # probability that a child is a crossover of two parents
+    swapping_prob: float  # uniform crossover: probability of taking each gene from a parent
 
     def __post_init__(self) -> None:
         check_range(self, "population_size", 2)
@@ -158,8 +161,9 @@ class Nsga2Options:
 
 
 @dataclass(frozen=True)
+@defaults_from("optimizer/gp.yaml")
 class GpOptions:
-    deterministic_objective: bool = False  # true: no noise term in the GP (repeatable rollouts)
+    deterministic_objective: bool  # true: no noise term in the GP (repeatable rollouts)
 
     def __post_init__(self) -> None:
         if importlib.util.find_spec("torch") is None:

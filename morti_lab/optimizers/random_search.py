@@ -10,11 +10,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from morti_lab import registry
+from morti_lab.config import defaults_from
 from morti_lab.optimizers.base import Optimizer
 from morti_lab.optimizers.space import SearchSpace
 
 
 @dataclass(frozen=True)
+@defaults_from("optimizer/random.yaml")
 class RandomOptions:
     """Random search has no options of its own."""
 

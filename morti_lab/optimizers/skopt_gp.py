@@ -18,25 +18,24 @@ from typing import Any
 import numpy as np
 
 from morti_lab import registry
-from morti_lab.config import check_choice, check_range
+from morti_lab.config import check_choice, check_range, defaults_from
 from morti_lab.optimizers.base import Optimizer
 from morti_lab.optimizers.space import SearchSpace
 
 
 @dataclass(frozen=True)
+@defaults_from("optimizer/skopt_gp.yaml")
 class SkoptGpOptions:
-    acq_func: str = (
-        "gp_hedge"  # acquisition function: gp_hedge, LCB, EI or PI (gp_minimize: gp_hedge)
-    )
-    acq_optimizer: str = "auto"  # acquisition minimiser: sampling, lbfgs, auto (= lbfgs for a GP)
-    n_points: int = 10000  # random candidates the acquisition is evaluated at (gp_minimize: 10000)
-    n_restarts_optimizer: int = 5  # lbfgs runs from the best candidates (gp_minimize: 5)
-    xi: float = 0.01  # EI/PI improvement margin (gp_minimize: 0.01)
-    kappa: float = 1.96  # LCB exploration weight (gp_minimize: 1.96)
-    noise: str | float = "gaussian"  # GP noise: gaussian (learnt) or a fixed variance
-    gp_restarts: int = 2  # extra random starts of the GP hyperparameter fit (gp_minimize: 2)
-    hyperparameter_refit_every: int = 1  # fit kernel hyperparameters every k-th model update
-    cost_transform: str = "none"  # what the GP models: the cost (none) or log(1 + cost) (log1p)
+    acq_func: str  # acquisition function: gp_hedge, LCB, EI or PI (gp_minimize: gp_hedge)
+    acq_optimizer: str  # acquisition minimiser: sampling, lbfgs, auto (= lbfgs for a GP)
+    n_points: int  # random candidates the acquisition is evaluated at (gp_minimize: 10000)
+    n_restarts_optimizer: int  # lbfgs runs from the best candidates (gp_minimize: 5)
+    xi: float  # EI/PI improvement margin (gp_minimize: 0.01)
+    kappa: float  # LCB exploration weight (gp_minimize: 1.96)
+    noise: str | float  # GP noise: gaussian (learnt) or a fixed variance
+    gp_restarts: int  # extra random starts of the GP hyperparameter fit (gp_minimize: 2)
+    hyperparameter_refit_every: int  # fit kernel hyperparameters every k-th model update
+    cost_transform: str  # what the GP models: the cost (none) or log(1 + cost) (log1p)
 
     def __post_init__(self) -> None:
         check_choice(self, "acq_func", ("gp_hedge", "LCB", "EI", "PI"))

@@ -7,22 +7,11 @@ CPG parameter, ``low < high``, and both bounds are values :class:`CpgParams` acc
 from __future__ import annotations
 
 import dataclasses
-import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 
 from morti_lab.config import RangeError
 from morti_lab.cpg.params import CpgParams
-
-PAPER_SPACE: dict[str, list[float]] = {
-    "hip_offset": [-5.0, 5.0],
-    "hip_amplitude": [5.0, 20.0],
-    "duty_factor_front": [0.3, 0.6],
-    "duty_factor_hind": [0.3, 0.6],
-    "knee_phase_shift": [-0.2 * math.pi, 0.2 * math.pi],
-    "overswing": [-0.2 * math.pi, 0.2 * math.pi],
-}
-"""The six parameters of III-E with the optimisation ranges of Table S6 (deg, rad, share)."""
 
 
 @dataclass(frozen=True)

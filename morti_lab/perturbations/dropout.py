@@ -10,16 +10,17 @@ import numpy as np
 
 from morti_lab import registry
 from morti_lab.backends.foottile import FAULT_MODES, ContactFaults
-from morti_lab.config import check_choice, check_range
+from morti_lab.config import check_choice, check_range, defaults_from
 from morti_lab.perturbations.base import Perturbation, row_ticks
 
 
 @dataclass(frozen=True)
+@defaults_from("perturbations/sensor_dropout.yaml", "sensor_dropout")
 class DropoutOptions:
-    probability: float = 0.2  # chance per contact sample (250 Hz) and foot of a faulty reading
-    mode: str = "both"  # missed (reads no contact), stuck (repeats the last reading), both
-    start_s: float = 12.0  # s, when the faults begin
-    duration_s: float = 1.0  # s, how long they last
+    probability: float  # chance per contact sample (250 Hz) and foot of a faulty reading
+    mode: str  # missed (reads no contact), stuck (repeats the last reading), both
+    start_s: float  # s, when the faults begin
+    duration_s: float  # s, how long they last
 
     def __post_init__(self) -> None:
         check_range(self, "probability", 0.0, 1.0)

@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 
 from morti_lab import registry
-from morti_lab.config import RangeError, check_range
+from morti_lab.config import RangeError, check_range, defaults_from
 from morti_lab.perturbations.base import Action, Perturbation, row_ticks
 
 PUSH_STREAM = 3
@@ -18,12 +18,13 @@ PUSH_STREAM = 3
 
 
 @dataclass(frozen=True)
+@defaults_from("perturbations/push.yaml", "push")
 class PushOptions:
-    force: float = 10.0  # N, horizontal force on the body (+x forward, negative: backward)
-    start_s: float = 12.0  # s, start of the push (a train: start of its window)
-    duration_s: float = 0.2  # s, how long each push lasts
-    count: int = 1  # pushes: 1 at start_s; more: a train at seeded random times until end_s
-    end_s: float = 18.0  # s, end of a train's window (count > 1; one push per equal slot)
+    force: float  # N, horizontal force on the body (+x forward, negative: backward)
+    start_s: float  # s, start of the push (a train: start of its window)
+    duration_s: float  # s, how long each push lasts
+    count: int  # pushes: 1 at start_s; more: a train at seeded random times until end_s
+    end_s: float  # s, end of a train's window (count > 1; one push per equal slot)
 
     def __post_init__(self) -> None:
         check_range(self, "force", -500.0, 500.0)

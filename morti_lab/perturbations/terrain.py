@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 
 from morti_lab import registry
-from morti_lab.config import RangeError, check_range
+from morti_lab.config import RangeError, check_range, defaults_from
 from morti_lab.perturbations.base import Perturbation, footprint_activity
 from morti_lab.robots.world import X_MAX, FrictionPatch, HeightStep
 
@@ -21,9 +21,10 @@ MIN_START_X = 0.4
 
 
 @dataclass(frozen=True)
+@defaults_from("perturbations/step.yaml", "step")
 class StepOptions:
-    height: float = 0.02  # m, the ground beyond x rises by this (negative: a step down)
-    x: float = 3.0  # m, where the step's edge lies (the robot starts at x = 0)
+    height: float  # m, the ground beyond x rises by this (negative: a step down)
+    x: float  # m, where the step's edge lies (the robot starts at x = 0)
 
     def __post_init__(self) -> None:
         check_range(self, "height", -0.1, 0.1)
@@ -47,11 +48,12 @@ class Step(Perturbation):
 
 
 @dataclass(frozen=True)
+@defaults_from("perturbations/rough.yaml", "rough")
 class RoughOptions:
-    start_x: float = 3.0  # m, where the rough stretch begins
-    length: float = 2.0  # m, length of the rough stretch (flat again after it)
-    step_length: float = 0.1  # m, length of each level of the stretch
-    max_height: float = 0.01  # m, each level is drawn uniformly in [-max_height, max_height]
+    start_x: float  # m, where the rough stretch begins
+    length: float  # m, length of the rough stretch (flat again after it)
+    step_length: float  # m, length of each level of the stretch
+    max_height: float  # m, each level is drawn uniformly in [-max_height, max_height]
 
     def __post_init__(self) -> None:
         check_range(self, "start_x", MIN_START_X, X_MAX)
@@ -99,10 +101,11 @@ class Rough(Perturbation):
 
 
 @dataclass(frozen=True)
+@defaults_from("perturbations/friction.yaml", "friction")
 class FrictionOptions:
-    coefficient: float = 0.2  # sliding friction of the domes on the patch (elsewhere foot.friction)
-    start_x: float = 3.0  # m, where the patch begins
-    end_x: float = 4.0  # m, where it ends
+    coefficient: float  # sliding friction of the domes on the patch (elsewhere foot.friction)
+    start_x: float  # m, where the patch begins
+    end_x: float  # m, where it ends
 
     def __post_init__(self) -> None:
         check_range(self, "coefficient", 0.0, 5.0)

@@ -14,16 +14,17 @@ import math
 from dataclasses import dataclass
 
 from morti_lab import registry
-from morti_lab.config import check_range
+from morti_lab.config import check_range, defaults_from
 from morti_lab.reflexes.base import LegState, Reflex
 
 
 @dataclass(frozen=True)
+@defaults_from("reflexes/etd.yaml", "etd")
 class EarlyTouchdownOptions:
-    extra_knee_flexion: float = 5.0  # deg of knee flexion added until the next phase wrap
-    disable_hip: bool = True  # switch the leg's hip motor off until the next phase wrap
-    margin: float = 0.0  # rad before the desired touchdown window in which contact is on time
-    window_start: float = 0.5  # share of the knee window before which swing contact is ignored
+    extra_knee_flexion: float  # deg of knee flexion added until the next phase wrap
+    disable_hip: bool  # switch the leg's hip motor off until the next phase wrap
+    margin: float  # rad before the desired touchdown window in which contact is on time
+    window_start: float  # share of the knee window before which swing contact is ignored
 
     def __post_init__(self) -> None:
         check_range(self, "extra_knee_flexion", 0.0, 30.0)

@@ -16,15 +16,16 @@ import math
 from dataclasses import dataclass
 
 from morti_lab import registry
-from morti_lab.config import check_range
+from morti_lab.config import check_range, defaults_from
 from morti_lab.reflexes.base import TWO_PI, LegState, Reflex
 
 
 @dataclass(frozen=True)
+@defaults_from("reflexes/eto.yaml", "eto")
 class EarlyToeOffOptions:
-    retime_knee: bool = True  # start the knee flexion early, from the time of the early toe-off
-    margin: float = 0.0  # rad before the desired toe-off in which a lift-off is on time
-    earliest: float = math.pi / 2  # rad of warped stance phase before which a lift-off is ignored
+    retime_knee: bool  # start the knee flexion early, from the time of the early toe-off
+    margin: float  # rad before the desired toe-off in which a lift-off is on time
+    earliest: float  # rad of warped stance phase before which a lift-off is ignored
 
     def __post_init__(self) -> None:
         check_range(self, "margin", 0.0, math.pi / 2)

@@ -10,14 +10,15 @@ import math
 from dataclasses import dataclass
 
 from morti_lab import registry
-from morti_lab.config import check_range
+from morti_lab.config import check_range, defaults_from
 from morti_lab.reflexes.base import LegState, Reflex
 
 
 @dataclass(frozen=True)
+@defaults_from("reflexes/ltd.yaml", "ltd")
 class LateTouchdownOptions:
-    decay: float = 0.95  # δ_decay (S17): φ̇ is scaled by decay^b after b ticks without contact
-    margin: float = 0.0  # rad of warped phase past the desired touchdown before the leg waits
+    decay: float  # δ_decay (S17): φ̇ is scaled by decay^b after b ticks without contact
+    margin: float  # rad of warped phase past the desired touchdown before the leg waits
 
     def __post_init__(self) -> None:
         check_range(self, "decay", 0.0, 1.0)

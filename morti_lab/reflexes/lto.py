@@ -9,15 +9,16 @@ import math
 from dataclasses import dataclass
 
 from morti_lab import registry
-from morti_lab.config import check_range
+from morti_lab.config import check_range, defaults_from
 from morti_lab.reflexes.base import LegState, Reflex
 
 
 @dataclass(frozen=True)
+@defaults_from("reflexes/lto.yaml", "lto")
 class LateToeOffOptions:
-    decelerate: bool = False  # also slow the phase (S17) while the foot stays down; paper: off
-    decay: float = 0.95  # δ_decay of that deceleration: φ̇ scaled by decay^b after b ticks
-    margin: float = 0.0  # rad past the desired toe-off before lasting contact counts as late
+    decelerate: bool  # also slow the phase (S17) while the foot stays down; paper: off
+    decay: float  # δ_decay of that deceleration: φ̇ scaled by decay^b after b ticks
+    margin: float  # rad past the desired toe-off before lasting contact counts as late
 
     def __post_init__(self) -> None:
         check_range(self, "decay", 0.0, 1.0)

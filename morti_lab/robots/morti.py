@@ -7,24 +7,25 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import numpy as np
 
 from morti_lab import LEGS, registry
-from morti_lab.config import RangeError, check_range
+from morti_lab.config import RangeError, check_range, defaults_from
 from morti_lab.robots.world import FLAT, World
 
 
 @dataclass(frozen=True)
+@defaults_from("robot/morti.yaml", "body")
 class BodyConfig:
-    length: float = 0.35  # m, shoulder-hip distance (Table S1)
-    width: float = 0.12  # m, shoulder-shoulder distance (Table S1)
-    thickness: float = 0.03  # m, height of the body's collision box
-    mass: float = 2.68  # kg, body with motors, electronics and rail carriage
-    pitch_inertia: float = 0.03  # kg m^2, body inertia about the pitch axis through its COM
-    hip_height: float = 0.0  # m, hip axes above the body's COM
+    length: float  # m, shoulder-hip distance (Table S1)
+    width: float  # m, shoulder-shoulder distance (Table S1)
+    thickness: float  # m, height of the body's collision box
+    mass: float  # kg, body with motors, electronics and rail carriage
+    pitch_inertia: float  # kg m^2, body inertia about the pitch axis through its COM
+    hip_height: float  # m, hip axes above the body's COM
 
     def __post_init__(self) -> None:
         for name in ("length", "width", "thickness", "mass", "pitch_inertia"):
@@ -32,17 +33,18 @@ class BodyConfig:
 
 
 @dataclass(frozen=True)
+@defaults_from("robot/morti.yaml", "leg")
 class LegConfig:
-    femur_length: float = 0.13  # m, hip to knee
-    shank_length: float = 0.15  # m, knee to ankle
-    foot_length: float = 0.128  # m, ankle to the FootTile dome's centre
-    femur_mass: float = 0.08  # kg
-    shank_mass: float = 0.10  # kg
-    foot_mass: float = 0.05  # kg
-    femur_angle: float = 12.91  # deg, femur forward of vertical at zero hip and knee angles
-    knee_max: float = 100.0  # deg, knee flexion limit (the extension stop is at 0)
-    ankle_max: float = 100.0  # deg, ankle flexion limit relative to the shank
-    ankle_stop: float = 0.0  # deg, least foot flexion relative to the parallel mechanism
+    femur_length: float  # m, hip to knee
+    shank_length: float  # m, knee to ankle
+    foot_length: float  # m, ankle to the FootTile dome's centre
+    femur_mass: float  # kg
+    shank_mass: float  # kg
+    foot_mass: float  # kg
+    femur_angle: float  # deg, femur forward of vertical at zero hip and knee angles
+    knee_max: float  # deg, knee flexion limit (the extension stop is at 0)
+    ankle_max: float  # deg, ankle flexion limit relative to the shank
+    ankle_stop: float  # deg, least foot flexion relative to the parallel mechanism
 
     def __post_init__(self) -> None:
         for name in ("femur_length", "shank_length", "foot_length"):
@@ -71,12 +73,13 @@ class LegConfig:
 
 
 @dataclass(frozen=True)
+@defaults_from("robot/morti.yaml", "springs")
 class SpringConfig:
-    knee_stiffness: float = 10.89  # N/mm, monoarticular knee spring (Table S1)
-    knee_cam_radius: float = 0.030  # m, knee cam radius (Table S1)
-    biarticular_stiffness: float = 9.8  # N/mm, biarticular spring (Table S1)
-    biarticular_lever: float = 0.025  # m, moment arm of the biarticular spring at knee and ankle
-    knee_preload: float = 0.0  # deg, knee spring rest angle below the extension stop
+    knee_stiffness: float  # N/mm, monoarticular knee spring (Table S1)
+    knee_cam_radius: float  # m, knee cam radius (Table S1)
+    biarticular_stiffness: float  # N/mm, biarticular spring (Table S1)
+    biarticular_lever: float  # m, moment arm of the biarticular spring at knee and ankle
+    knee_preload: float  # deg, knee spring rest angle below the extension stop
 
     def __post_init__(self) -> None:
         for name in ("knee_stiffness", "knee_cam_radius", "biarticular_stiffness",
@@ -86,15 +89,16 @@ class SpringConfig:
 
 
 @dataclass(frozen=True)
+@defaults_from("robot/morti.yaml", "motors")
 class MotorConfig:
-    torque_constant: float = 0.083  # N m/A, MN7005 KV115 outrunner (60 / (2π·115))
-    hip_gear: float = 5.0  # hip planetary gearbox ratio 1:5 (Table S1)
-    knee_gear: float = 12.0  # knee cable drive ratio 1:12 (Table S1)
-    hip_max_torque: float = 6.2  # N m at the hip joint (Table S1)
-    knee_max_torque: float = 14.9  # N m at the knee joint (Table S1)
-    hip_armature: float = 0.001  # kg m^2, rotor inertia reflected through the hip gear
-    knee_armature: float = 0.002  # kg m^2, rotor and cable inertia reflected to the knee
-    joint_damping: float = 0.02  # N m s/rad, viscous friction of every leg joint
+    torque_constant: float  # N m/A, MN7005 KV115 outrunner (60 / (2π·115))
+    hip_gear: float  # hip planetary gearbox ratio 1:5 (Table S1)
+    knee_gear: float  # knee cable drive ratio 1:12 (Table S1)
+    hip_max_torque: float  # N m at the hip joint (Table S1)
+    knee_max_torque: float  # N m at the knee joint (Table S1)
+    hip_armature: float  # kg m^2, rotor inertia reflected through the hip gear
+    knee_armature: float  # kg m^2, rotor and cable inertia reflected to the knee
+    joint_damping: float  # N m s/rad, viscous friction of every leg joint
 
     def __post_init__(self) -> None:
         for name in ("torque_constant", "hip_gear", "knee_gear", "hip_max_torque",
@@ -114,14 +118,15 @@ class MotorConfig:
 
 
 @dataclass(frozen=True)
+@defaults_from("robot/morti.yaml", "foot")
 class FootConfig:
-    dome_radius: float = 0.005  # m, FootTile dome radius (10 mm diameter, Table S1)
-    friction: float = 1.0  # sliding friction coefficient, Vytaflex dome on the treadmill belt
-    idle_pressure: float = 98.7  # kPa, FootTile reading without contact (98.5-99 kPa, S1)
-    pressure_gain: float = 2.0  # kPa/N, FootTile pressure rise per newton of normal force
-    contact_threshold: float = 100.0  # kPa, contact when the pressure is above this (S1)
-    pressure_time_constant: float = 0.00971  # s, first-order lag of the dome's pressure response
-    pressure_noise: float = 0.0  # kPa, std of seeded Gaussian noise on each pressure sample
+    dome_radius: float  # m, FootTile dome radius (10 mm diameter, Table S1)
+    friction: float  # sliding friction coefficient, Vytaflex dome on the treadmill belt
+    idle_pressure: float  # kPa, FootTile reading without contact (98.5-99 kPa, S1)
+    pressure_gain: float  # kPa/N, FootTile pressure rise per newton of normal force
+    contact_threshold: float  # kPa, contact when the pressure is above this (S1)
+    pressure_time_constant: float  # s, first-order lag of the dome's pressure response
+    pressure_noise: float  # kPa, std of seeded Gaussian noise on each pressure sample
 
     def __post_init__(self) -> None:
         check_range(self, "dome_radius", 1e-4, 0.05)
@@ -135,11 +140,12 @@ class FootConfig:
 
 
 @dataclass(frozen=True)
+@defaults_from("robot/morti.yaml", "initial")
 class InitialPose:
-    hip: float = 0.0  # deg, hip angle of every leg at reset
-    knee: float = 5.0  # deg, knee flexion of every leg at reset
-    drop: float = 0.002  # m, toes above the ground at reset
-    perturbation: float = 0.0  # deg, std of a seeded random hip-angle perturbation at reset
+    hip: float  # deg, hip angle of every leg at reset
+    knee: float  # deg, knee flexion of every leg at reset
+    drop: float  # m, toes above the ground at reset
+    perturbation: float  # deg, std of a seeded random hip-angle perturbation at reset
 
     def __post_init__(self) -> None:
         check_range(self, "hip", -45.0, 45.0)
@@ -169,6 +175,7 @@ def _leg_length(robot: dict[str, Any]) -> float:
 
 
 @dataclass(frozen=True)
+@defaults_from("robot/morti.yaml")
 class MortiOptions:
     """The ``robot`` section for Morti: every length, mass, spring, motor and limit."""
 
@@ -179,12 +186,12 @@ class MortiOptions:
     }
     """Table S1's totals (3.6 kg, 408 mm) as functions of the plain ``robot`` section."""
 
-    body: BodyConfig = field(default_factory=BodyConfig)  # carbon-fibre body
-    leg: LegConfig = field(default_factory=LegConfig)  # one biarticular leg (all four equal)
-    springs: SpringConfig = field(default_factory=SpringConfig)  # knee and biarticular springs
-    motors: MotorConfig = field(default_factory=MotorConfig)  # hip and knee drives
-    foot: FootConfig = field(default_factory=FootConfig)  # FootTile domes and contact sensing
-    initial: InitialPose = field(default_factory=InitialPose)  # standing pose at reset
+    body: BodyConfig  # carbon-fibre body
+    leg: LegConfig  # one biarticular leg (all four equal)
+    springs: SpringConfig  # knee and biarticular springs
+    motors: MotorConfig  # hip and knee drives
+    foot: FootConfig  # FootTile domes and contact sensing
+    initial: InitialPose  # standing pose at reset
 
 
 @dataclass(frozen=True)

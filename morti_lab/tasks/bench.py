@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from morti_lab import registry
-from morti_lab.config import build, check_range, to_container
+from morti_lab.config import build, check_range, defaults_from, to_container
 from morti_lab.cpg.params import CpgParams
 from morti_lab.tasks.rollout import (
     clear_cache,
@@ -32,10 +32,11 @@ BENCH_FILE = "bench.json"
 
 
 @dataclass(frozen=True)
+@defaults_from("task/bench.yaml")
 class BenchOptions:
-    entrainment_s: float = 10.0  # s, entrainment part of the timed rollout
-    evaluation_s: float = 10.0  # s, evaluated part of the timed rollout
-    repeats: int = 3  # timed repetitions of each measurement; the fastest is reported
+    entrainment_s: float  # s, entrainment part of the timed rollout
+    evaluation_s: float  # s, evaluated part of the timed rollout
+    repeats: int  # timed repetitions of each measurement; the fastest is reported
 
     def __post_init__(self) -> None:
         check_range(self, "entrainment_s", 0.0, 600.0)

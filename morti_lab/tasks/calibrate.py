@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -21,7 +21,7 @@ import yaml
 from morti_lab import registry
 from morti_lab.calibration.spec import CalibrationConfig, apply_free, check_against, value_at
 from morti_lab.calibration.target import Target, achieved_features, load_target
-from morti_lab.config import RangeError, check_range, to_container
+from morti_lab.config import RangeError, check_range, defaults_from, to_container
 from morti_lab.executors.timeout import times_stepping_only
 from morti_lab.optimizers.space import SearchSpace
 from morti_lab.results.rollout_result import RolloutResult, json_safe
@@ -38,22 +38,22 @@ from morti_lab.tasks.spec import RunSpec
 
 RESULT_FILE = "calibration.json"
 ROBOT_FILE = Path("conf") / "robot" / "calibrated.yaml"
-EVALUATOR = "morti_lab.tasks.calibrate:evaluate"
 
 
 @dataclass(frozen=True)
+@defaults_from("task/calibrate.yaml")
 class CalibrateOptions:
-    target: str = "paper"  # "paper" (the paper's simulated optimum) or a rollout's run directory
-    weights: dict[str, float] = field(default_factory=dict)  # feature -> weight in the error
-    params_file: str | None = None  # a best_params.yaml for the fixed CPG parameters
-    rollouts: int = 60  # budget: rollouts in all, the random ones included
-    initial_random: int = 12  # random rollouts before the optimiser's model is used
-    evaluator: str = EVALUATOR  # module:function run for each rollout
-    rollout_timeout_s: float | None = 300.0  # wall-clock limit of one rollout, s
-    resume: str | None = None  # run directory of a stopped calibration to continue
-    entrainment_s: float = 10.0  # s, each rollout's entrainment, not evaluated
-    evaluation_s: float = 10.0  # s, each rollout's evaluated window
-    stop_at_fall: bool = True  # end a rollout's simulation at a fall
+    target: str  # "paper" (the paper's simulated optimum) or a rollout's run directory
+    weights: dict[str, float]  # feature -> weight in the error
+    params_file: str | None  # a best_params.yaml for the fixed CPG parameters
+    rollouts: int  # budget: rollouts in all, the random ones included
+    initial_random: int  # random rollouts before the optimiser's model is used
+    evaluator: str  # module:function run for each rollout
+    rollout_timeout_s: float | None  # wall-clock limit of one rollout, s
+    resume: str | None  # run directory of a stopped calibration to continue
+    entrainment_s: float  # s, each rollout's entrainment, not evaluated
+    evaluation_s: float  # s, each rollout's evaluated window
+    stop_at_fall: bool  # end a rollout's simulation at a fall
 
     def __post_init__(self) -> None:
         check_range(self, "rollouts", 1)
@@ -134,7 +134,7 @@ def calibration_rollout(
     or lacks a feature), its trace and the run config with the free values applied."""
     calibration = CalibrationConfig.from_config(cfg.get("calibration"))
     task = cfg["task"]
-    penalty = float(cfg["cost"].get("failure_penalty", 100.0))
+    penalty = float(cfg["cost"]["failure_penalty"])
     try:
         run = apply_free(calibration, cfg, params)
     except ValueError as error:

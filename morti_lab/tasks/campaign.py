@@ -21,7 +21,7 @@ import threading
 import time
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -36,13 +36,14 @@ from morti_lab.config import (
     RangeError,
     build,
     check_range,
+    defaults_from,
     to_container,
 )
 from morti_lab.cpg.params import CpgParams
 from morti_lab.executors.base import Evaluation, Executor, Job, load_evaluator
 from morti_lab.executors.ray_executor import RAYLET_LOGGER
 from morti_lab.optimizers.base import Optimizer
-from morti_lab.optimizers.space import PAPER_SPACE, SearchSpace
+from morti_lab.optimizers.space import SearchSpace
 from morti_lab.registry import did_you_mean
 from morti_lab.results.journal import (
     JOURNAL_FILE,
@@ -68,28 +69,26 @@ OUTPUT_FILES = (
     JOURNAL_FILE, CONFIG_FILE, LOG_FILE, SUMMARY_FILE, BEST_PARAMS_FILE, REJECTED_FILE
 )
 """Every file a campaign writes in its run directory."""
-DEFAULT_EVALUATOR = "morti_lab.tasks.rollout:evaluate"
 MAX_REJECTED_IN_A_ROW = 500
 """Proposals the CPG rejects one after another before the campaign gives up on its space."""
 
 
 @dataclass(frozen=True)
+@defaults_from("task/campaign.yaml")
 class CampaignOptions:
-    space: dict[str, list[float]] = field(
-        default_factory=lambda: dict(PAPER_SPACE)
-    )  # name -> [low, high]
-    rollouts: int = 150  # budget: rollouts in all, the initial random ones included
-    initial_random: int = 15  # random rollouts before the optimiser's model is used
-    evaluator: str = DEFAULT_EVALUATOR  # "module:function" run for each rollout
-    rollout_timeout_s: float | None = 300.0  # wall-clock limit of one rollout (None: no limit)
-    resume: str | None = None  # run directory of a campaign to continue
-    entrainment_s: float = 10.0  # s, rollout entrainment from standing still, not evaluated
-    evaluation_s: float = 10.0  # s, the evaluated window of each rollout
-    stop_at_fall: bool = True  # end a rollout's simulation at a fall
-    objectives: tuple[str, ...] = ("cost",)  # journal columns optimised (more than one: a front)
-    maximize: tuple[str, ...] = ()  # objectives maximised instead of minimised
-    storage: str | None = None  # Optuna storage mirroring the journal: sqlite:///<file>, a path
-    study_name: str | None = None  # the study in task.storage (None: the run directory's name)
+    space: dict[str, list[float]]  # name -> [low, high]
+    rollouts: int  # budget: rollouts in all, the initial random ones included
+    initial_random: int  # random rollouts before the optimiser's model is used
+    evaluator: str  # "module:function" run for each rollout
+    rollout_timeout_s: float | None  # wall-clock limit of one rollout (None: no limit)
+    resume: str | None  # run directory of a campaign to continue
+    entrainment_s: float  # s, rollout entrainment from standing still, not evaluated
+    evaluation_s: float  # s, the evaluated window of each rollout
+    stop_at_fall: bool  # end a rollout's simulation at a fall
+    objectives: tuple[str, ...]  # journal columns optimised (more than one: a front)
+    maximize: tuple[str, ...]  # objectives maximised instead of minimised
+    storage: str | None  # Optuna storage mirroring the journal: sqlite:///<file>, a path
+    study_name: str | None  # the study in task.storage (None: the run directory's name)
 
     def __post_init__(self) -> None:
         SearchSpace.from_config(self.space)

@@ -22,7 +22,7 @@ import numpy as np
 import pandas as pd
 
 from morti_lab import registry
-from morti_lab.config import ConfigError, RangeError, check_choice, check_range
+from morti_lab.config import ConfigError, RangeError, check_choice, check_range, defaults_from
 from morti_lab.results import ablation, summary
 from morti_lab.results.pareto import hypervolume_curve, objective_vector
 
@@ -44,13 +44,14 @@ ROLLOUT_FIGURES = ("distance_m", "normalized_torque")
 
 
 @dataclass(frozen=True)
+@defaults_from("task/compare.yaml")
 class CompareOptions:
-    sweep: str = "???"  # the multirun's sweep directory: the folder that holds its job folders
-    tolerance: float = 0.05  # converged once the best is within this share of the final best
-    band: str = "minmax"  # seeds' spread around the median: minmax or quartiles (25-75 %)
-    repeat_keys: tuple[str, ...] = ("seed",)  # overrides that repeat a choice (drawn as its band)
-    push_trace: bool = True  # ablation sweeps: re-run a push with and without reflexes, draw it
-    reference_point: tuple[float, ...] | None = None  # hypervolume reference, one per objective
+    sweep: str  # the multirun's sweep directory: the folder that holds its job folders
+    tolerance: float  # converged once the best is within this share of the final best
+    band: str  # seeds' spread around the median: minmax or quartiles (25-75 %)
+    repeat_keys: tuple[str, ...]  # overrides that repeat a choice (drawn as its band)
+    push_trace: bool  # ablation sweeps: re-run a push with and without reflexes, draw it
+    reference_point: tuple[float, ...] | None  # hypervolume reference, one per objective
 
     def __post_init__(self) -> None:
         check_range(self, "tolerance", 0.0, 1.0)

@@ -2,7 +2,8 @@
 
 Every tick the reflexes see the contact they expect (contact while the warped phase is in stance,
 [0, π)) and the joints follow their targets exactly. Writes ``cpg_trace.csv`` (``t``,
-``phase_<leg>`` in rad, ``hip_des_<leg>`` and ``knee_des_<leg>`` in deg for FL, FR, HL, HR) into
+``phase_<leg>`` in rad, ``hip_des_<leg>`` and ``knee_des_<leg>`` in deg, ``hip_current_<leg>`` and
+``knee_current_<leg>`` in A, commanded through the motors of ``robot.*``, for FL, FR, HL, HR) into
 the run directory and prints the final phase differences against Φ and the reflex activity.
 """
 
@@ -19,14 +20,15 @@ import pandas as pd
 
 from morti_lab import LEGS, registry
 from morti_lab.backends.base import Observation
-from morti_lab.config import RangeError, check_range
+from morti_lab.config import RangeError, check_range, defaults_from
 from morti_lab.control.controller import Controller, MotorConstants
 
 
 @dataclass(frozen=True)
+@defaults_from("task/cpg.yaml")
 class CpgTaskOptions:
-    duration: float = 10.0  # simulated seconds
-    initial_phases: tuple[float, ...] | None = None  # rad (FL, FR, HL, HR); null: from seed
+    duration: float  # simulated seconds
+    initial_phases: tuple[float, ...] | None  # rad (FL, FR, HL, HR); null: from seed
 
     def __post_init__(self) -> None:
         check_range(self, "duration", 0.01, 3600.0)
@@ -38,16 +40,19 @@ class CpgTaskOptions:
 
 @dataclass
 class CpgTrace:
-    """The open-loop run: time (n,), per-leg phase and targets (n, 4), reflex activity (n, 4)."""
+    """The open-loop run: time (n,), per-leg phase, targets, commanded currents and reflex
+    activity (n, 4)."""
 
     time: np.ndarray
     phase: np.ndarray
     hip_des: np.ndarray
     knee_des: np.ndarray
+    hip_current: np.ndarray
+    knee_current: np.ndarray
     reflex_active: dict[str, np.ndarray]
 
     def frame(self) -> pd.DataFrame:
-        """The ``cpg_trace.csv`` columns: phases in rad, angles in deg."""
+        """The ``cpg_trace.csv`` columns: phases in rad, angles in deg, currents in A."""
         columns: dict[str, np.ndarray] = {"t": self.time}
         for index, leg in enumerate(LEGS):
             columns[f"phase_{leg}"] = self.phase[:, index]
@@ -55,6 +60,10 @@ class CpgTrace:
             columns[f"hip_des_{leg}"] = np.degrees(self.hip_des[:, index])
         for index, leg in enumerate(LEGS):
             columns[f"knee_des_{leg}"] = np.degrees(self.knee_des[:, index])
+        for index, leg in enumerate(LEGS):
+            columns[f"hip_current_{leg}"] = self.hip_current[:, index]
+        for index, leg in enumerate(LEGS):
+            columns[f"knee_current_{leg}"] = self.knee_current[:, index]
         return pd.DataFrame(columns)
 
 
@@ -67,6 +76,8 @@ def run_open_loop(controller: Controller, duration: float) -> CpgTrace:
         phase=np.empty((ticks, 4)),
         hip_des=np.empty((ticks, 4)),
         knee_des=np.empty((ticks, 4)),
+        hip_current=np.empty((ticks, 4)),
+        knee_current=np.empty((ticks, 4)),
         reflex_active={name: np.empty((ticks, 4), dtype=bool) for name in controller.reflex_active},
     )
     for tick in range(ticks):
@@ -74,11 +85,13 @@ def run_open_loop(controller: Controller, duration: float) -> CpgTrace:
         obs.hip_angle[:] = controller.hip_des
         obs.knee_angle[:] = controller.knee_des
         obs.time = controller.time
-        controller(obs)
+        command = controller(obs)
         trace.time[tick] = controller.time
         trace.phase[tick] = controller.phase
         trace.hip_des[tick] = controller.hip_des
         trace.knee_des[tick] = controller.knee_des
+        trace.hip_current[tick] = command.hip_current
+        trace.knee_current[tick] = command.knee_current
         for name, active in controller.reflex_active.items():
             trace.reflex_active[name][tick] = active
     return trace
@@ -115,7 +128,8 @@ def summary(trace: CpgTrace, phase_differences: np.ndarray, enabled: Iterable[st
 def run_cpg(spec: Any, cfg: Any, run_dir: Path) -> None:
     """Run the CPG controller without physics and write cpg_trace.csv."""
     options: CpgTaskOptions = spec.task.options
-    controller = Controller(spec.params, spec.gait, spec.reflexes, spec.control, MotorConstants())
+    motor = MotorConstants.from_robot(spec.robot.options)
+    controller = Controller(spec.params, spec.gait, spec.reflexes, spec.control, motor)
     controller.reset(spec.seed, options.initial_phases)
     trace = run_open_loop(controller, options.duration)
     run_dir.mkdir(parents=True, exist_ok=True)

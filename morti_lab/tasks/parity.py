@@ -15,7 +15,7 @@ from typing import Any
 from omegaconf import OmegaConf
 
 from morti_lab import registry
-from morti_lab.config import RangeError, check_range, to_container
+from morti_lab.config import RangeError, check_range, defaults_from, to_container
 from morti_lab.results.rollout_result import RolloutResult
 from morti_lab.tasks.rollout import check_params_file, clear_cache, evaluate, rollout_inputs
 from morti_lab.tasks.spec import RunSpec
@@ -24,13 +24,14 @@ PARITY_FILE = "parity.csv"
 
 
 @dataclass(frozen=True)
+@defaults_from("task/parity.yaml")
 class ParityOptions:
-    backends: tuple[str, ...] = ("mujoco", "pybullet")  # backends compared, in column order
-    entrainment_s: float = 10.0  # s, entrainment from standing still, not evaluated
-    evaluation_s: float = 10.0  # s, the evaluated window after entrainment
-    params_file: str | None = None  # a best_params.yaml whose keys override params.*
-    stop_at_fall: bool = True  # end each simulation at a fall (the cost evaluates up to it)
-    write_trace: bool = True  # write each backend's trace.csv beside its result.json
+    backends: tuple[str, ...]  # backends compared, in column order
+    entrainment_s: float  # s, entrainment from standing still, not evaluated
+    evaluation_s: float  # s, the evaluated window after entrainment
+    params_file: str | None  # a best_params.yaml whose keys override params.*
+    stop_at_fall: bool  # end each simulation at a fall (the cost evaluates up to it)
+    write_trace: bool  # write each backend's trace.csv beside its result.json
 
     def __post_init__(self) -> None:
         check_range(self, "entrainment_s", 0.0, 600.0)

@@ -18,24 +18,25 @@ import numpy as np
 import pandas as pd
 
 from morti_lab import registry
-from morti_lab.config import RangeError, check_range
+from morti_lab.config import RangeError, check_range, defaults_from
 
 GRAVITY = 9.81
 
 
 @dataclass(frozen=True)
+@defaults_from("task/pendulum.yaml")
 class PendulumOptions:
-    mass: float = 1.0  # m, kg: the point mass at the end of the rod
-    length: float = 0.5  # l, m: rod length
-    amplitude: float = 30.0  # α_0, deg: amplitude of the commanded oscillation
-    kp: float = 50.0  # k_p, N m/rad: PD stiffness gain
-    kd: float = 0.7  # k_d, N m s/rad: PD damping gain
-    f_min: float = 0.2  # Hz: lowest commanded frequency of the sweep
-    f_max: float = 2.0  # Hz: highest commanded frequency of the sweep
-    n_frequencies: int = 181  # number of frequencies, evenly spaced from f_min to f_max
-    duration_s: float = 20.0  # simulated seconds per frequency
-    settle_s: float = 10.0  # seconds discarded as the transient before power is averaged
-    dt: float = 0.005  # s: RK4 integration step
+    mass: float  # m, kg: the point mass at the end of the rod
+    length: float  # l, m: rod length
+    amplitude: float  # α_0, deg: amplitude of the commanded oscillation
+    kp: float  # k_p, N m/rad: PD stiffness gain
+    kd: float  # k_d, N m s/rad: PD damping gain
+    f_min: float  # Hz: lowest commanded frequency of the sweep
+    f_max: float  # Hz: highest commanded frequency of the sweep
+    n_frequencies: int  # number of frequencies, evenly spaced from f_min to f_max
+    duration_s: float  # simulated seconds per frequency
+    settle_s: float  # seconds discarded as the transient before power is averaged
+    dt: float  # s: RK4 integration step
 
     def __post_init__(self) -> None:
         for name in ("mass", "length", "f_min", "dt", "duration_s"):

@@ -17,7 +17,7 @@ import pandas as pd
 from omegaconf import OmegaConf
 
 from morti_lab import registry
-from morti_lab.config import RangeError, build, check_range, to_container
+from morti_lab.config import RangeError, build, check_range, defaults_from, to_container
 from morti_lab.cpg.params import CpgParams
 from morti_lab.results.rollout_result import RolloutResult
 from morti_lab.results.trace import Trace
@@ -47,12 +47,13 @@ PAPER_CAMPAIGN = {
 
 
 @dataclass(frozen=True)
+@defaults_from("task/report.yaml")
 class ReportOptions:
-    run: str | None = None  # the run directory to report on: a campaign's or a rollout's
-    cpg_strides: float = 2.0  # strides shown in Fig. 4a (the last ones of the trace)
-    reflex_strides: float = 3.0  # strides shown in Fig. 4b (the last ones of the trace)
-    footfall_strides: int = 10  # strides averaged in the footfall diagram (Fig. S3)
-    rerun_best: bool = True  # re-run a campaign's best rollout when no trace of it was kept
+    run: str | None  # the run directory to report on: a campaign's or a rollout's
+    cpg_strides: float  # strides shown in Fig. 4a (the last ones of the trace)
+    reflex_strides: float  # strides shown in Fig. 4b (the last ones of the trace)
+    footfall_strides: int  # strides averaged in the footfall diagram (Fig. S3)
+    rerun_best: bool  # re-run a campaign's best rollout when no trace of it was kept
 
     def __post_init__(self) -> None:
         check_range(self, "cpg_strides", 0.1, 100.0)

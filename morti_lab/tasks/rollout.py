@@ -16,7 +16,14 @@ from typing import Any
 import yaml
 
 from morti_lab import registry
-from morti_lab.config import ConfigError, RangeError, build, check_range, to_container
+from morti_lab.config import (
+    ConfigError,
+    RangeError,
+    build,
+    check_range,
+    defaults_from,
+    to_container,
+)
 from morti_lab.costs import evaluate_cost, rollout_metrics
 from morti_lab.costs.recovery import recovery_metrics
 from morti_lab.cpg.params import CpgParams
@@ -36,16 +43,17 @@ _CACHE_SIZE = 4
 
 
 @dataclass(frozen=True)
+@defaults_from("task/rollout.yaml")
 class RolloutOptions:
-    entrainment_s: float = 10.0  # s, entrainment from standing still, not evaluated
-    evaluation_s: float = 10.0  # s, the evaluated window after entrainment
-    params_file: str | None = None  # a best_params.yaml whose keys override params.*
-    stop_at_fall: bool = True  # end the simulation at a fall (the cost evaluates up to it)
-    write_trace: bool = True  # write trace.csv beside result.json
-    render: bool = False  # write rollout.mp4 (MuJoCo's offscreen renderer, headless)
-    render_fps: int = 30  # frames per simulated second of rollout.mp4
-    viewer: bool = False  # show the rollout in MuJoCo's interactive viewer (needs a desktop)
-    seeds: tuple[int, ...] | None = None  # roll out each of these seeds into seed_<s>/ (not `seed`)
+    entrainment_s: float  # s, entrainment from standing still, not evaluated
+    evaluation_s: float  # s, the evaluated window after entrainment
+    params_file: str | None  # a best_params.yaml whose keys override params.*
+    stop_at_fall: bool  # end the simulation at a fall (the cost evaluates up to it)
+    write_trace: bool  # write trace.csv beside result.json
+    render: bool  # write rollout.mp4 (MuJoCo's offscreen renderer, headless)
+    render_fps: int  # frames per simulated second of rollout.mp4
+    viewer: bool  # show the rollout in MuJoCo's interactive viewer (needs a desktop)
+    seeds: tuple[int, ...] | None  # roll out each of these seeds into seed_<s>/ (not `seed`)
 
     def __post_init__(self) -> None:
         check_range(self, "entrainment_s", 0.0, 600.0)
@@ -101,18 +109,7 @@ def motor_constants(robot: Any) -> Any:
     """The controller's :class:`MotorConstants` from the robot model's numbers."""
     from morti_lab.control.controller import MotorConstants
 
-    motors = robot.options.motors
-    springs = robot.options.springs
-    return MotorConstants(
-        hip_torque_constant=motors.torque_constant,
-        knee_torque_constant=motors.torque_constant,
-        hip_gear=motors.hip_gear,
-        knee_gear=motors.knee_gear,
-        hip_max_current=motors.hip_max_current,
-        knee_max_current=motors.knee_max_current,
-        knee_spring_stiffness=springs.knee_stiffness * 1000.0,
-        knee_cam_radius=springs.knee_cam_radius,
-    )
+    return MotorConstants.from_robot(robot.options)
 
 
 def setup_for(cfg: dict[str, Any], seed: int | None = None) -> RolloutSetup:

@@ -18,6 +18,7 @@ from omegaconf import DictConfig
 from morti_lab import registry
 from morti_lab.calibration.spec import CalibrationConfig
 from morti_lab.config import (
+    MISSING,
     ConfigError,
     Section,
     build,
@@ -67,8 +68,8 @@ class RunSpec:
     optimizer: Section
     executor: Section
     seed: int
-    calibration: CalibrationConfig = CalibrationConfig()
-    """Free robot keys of ``task=calibrate`` (``calibration`` group)."""
+    calibration: CalibrationConfig
+    """Free robot keys of ``task=calibrate`` (``calibration`` group; none without it)."""
     perturbations: dict[str, Section] = field(default_factory=dict)
     """Perturbations by name (the ``perturbations`` group's order), with validated options."""
 
@@ -172,7 +173,9 @@ def _reflexes(node: Any) -> dict[str, Section]:
 
 def _cost(node: Any) -> CostSpec:
     values = dict(to_container(node) or {})
-    penalty = coerce(float, values.pop("failure_penalty", 100.0), "cost.failure_penalty")
+    if "failure_penalty" not in values:
+        raise ConfigError("cost.failure_penalty", "???", MISSING)
+    penalty = coerce(float, values.pop("failure_penalty"), "cost.failure_penalty")
     failure = build(FailureRules, values.pop("failure", None), "cost.failure")
     terms_node = values.pop("terms", None)
     if values:
