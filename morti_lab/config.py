@@ -17,7 +17,9 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
+import yaml
 from omegaconf import DictConfig, ListConfig, OmegaConf
+from omegaconf._utils import get_yaml_loader
 
 from morti_lab import registry
 from morti_lab.registry import UnknownPluginError, did_you_mean
@@ -139,8 +141,19 @@ def defaults_from(path: str, key: str | None = None, package: str = "morti_lab.c
 
 @functools.cache
 def _config_file(package: str, path: str) -> dict[str, Any]:
-    with importlib.resources.as_file(importlib.resources.files(package) / path) as file:
-        return load_yaml(file)
+    return read_yaml((importlib.resources.files(package) / path).read_text(encoding="utf-8"))
+
+
+def read_yaml(text: str) -> Any:
+    """The plain value of YAML ``text`` as OmegaConf reads it (its YAML 1.2 floats such as
+    ``5.0e4``; no interpolation), with libyaml's parser where PyYAML has it: a tenth of the
+    time, which every import of a schema module pays."""
+    return yaml.load(text, Loader=_LOADER)
+
+
+_LOADER = type("ConfLoader", (getattr(yaml, "CSafeLoader", yaml.SafeLoader),), {
+    "yaml_implicit_resolvers": get_yaml_loader().yaml_implicit_resolvers,
+})
 
 
 def _default(value: Any) -> Any:

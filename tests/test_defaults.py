@@ -10,15 +10,17 @@ import typing
 from collections.abc import Iterator
 from dataclasses import dataclass
 from importlib.resources import files
+from pathlib import Path
 from typing import Any
 
 import pytest
 from hydra import compose, initialize_config_module
+from omegaconf import OmegaConf
 
 import morti_lab.app  # noqa: F401  (registers every built-in plugin)
 from morti_lab import registry
 from morti_lab.calibration.spec import CalibrationConfig, FreeKey
-from morti_lab.config import defaults_from, load_yaml, to_container
+from morti_lab.config import defaults_from, load_yaml, read_yaml, to_container
 from morti_lab.control.controller import ControlConfig
 from morti_lab.control.motor import MotorConstants
 from morti_lab.control.pid import PidGains
@@ -210,3 +212,12 @@ def test_the_defaults_are_the_config_files_values(hydra_conf: None) -> None:
     gains = to_container(compose("config").control.hip_pid)
     assert dataclasses.asdict(HipGains()) == gains
     assert HipGains.defaults_file == "control/default.yaml:hip_pid"
+
+
+CONF = Path(str(files("morti_lab.conf")))
+
+
+@pytest.mark.parametrize("path", sorted(str(p.relative_to(CONF)) for p in CONF.rglob("*.yaml")))
+def test_defaults_are_read_as_omegaconf_reads_the_file(path: str) -> None:
+    expected = OmegaConf.to_container(OmegaConf.load(CONF / path), resolve=False)
+    assert read_yaml((CONF / path).read_text(encoding="utf-8")) == (expected or None)
