@@ -19,18 +19,14 @@ from omegaconf import OmegaConf
 
 import morti_lab.app  # noqa: F401  (registers every built-in plugin)
 from morti_lab import registry
-from morti_lab.calibration.spec import CalibrationConfig, FreeKey
-from morti_lab.config import defaults_from, load_yaml, read_yaml, to_container
-from morti_lab.control.controller import ControlConfig
+from morti_lab.config import Section, defaults_from, load_yaml, read_yaml, to_container
 from morti_lab.control.motor import MotorConstants
-from morti_lab.control.pid import PidGains
-from morti_lab.costs.total import FailureRules
-from morti_lab.cpg.gaits import GaitConfig
-from morti_lab.cpg.params import CpgParams
+from morti_lab.tasks.spec import CostSpec, RunSpec
 
-CORE_SCHEMAS = (CpgParams, ControlConfig, GaitConfig, FailureRules, CalibrationConfig, FreeKey,
-                MotorConstants, PidGains)
-"""Schemas of the sections that are not plugins, and of what they are built into."""
+RECORDS = (RunSpec, CostSpec, Section, registry.Plugin)
+"""Dataclasses of the validated run that are no config schema."""
+PLUGIN_SECTIONS = {"reflexes": "reflex", "perturbations": "perturbation"}
+"""Sections of the run that map names to a plugin kind's options."""
 PRESET_GROUPS = ("hydra", "experiment")
 """Config folders that hold presets of other groups' keys, not options of one section."""
 
@@ -47,14 +43,14 @@ def built_in_schemas() -> list[type]:
     plugins = [p.schema for p in registry.all_plugins()
                if p.schema is not None and p.origin.startswith("morti_lab")]
     found: list[type] = []
-    pending = [*CORE_SCHEMAS, *plugins]
+    pending = [RunSpec, MotorConstants, *plugins]
     while pending:
         schema = pending.pop()
         if schema in found:
             continue
         found.append(schema)
         pending += [n for hint in typing.get_type_hints(schema).values() for n in nested(hint)]
-    return sorted(found, key=lambda schema: schema.__name__)
+    return sorted((s for s in found if s not in RECORDS), key=lambda schema: schema.__name__)
 
 
 def has_value(field: dataclasses.Field) -> bool:
@@ -128,23 +124,25 @@ def plugin_section(kind: str, name: str, values: dict[str, Any], key: str) -> li
 
 
 def not_given_by_run(run: dict[str, Any]) -> list[str]:
-    """Every schema field of every section of a composed run that the run does not give."""
-    missing = not_given(CpgParams, run["params"], "params")
-    missing += not_given(ControlConfig, run["control"], "control")
-    missing += not_given(GaitConfig, run["gait"], "gait")
-    missing += not_given(CalibrationConfig, run["calibration"], "calibration")
-    for section in ("task", "robot", "backend", "optimizer", "executor"):
-        kind = section
-        missing += plugin_section(kind, run[section]["name"], run[section], section)
-    for name, options in run["reflexes"].items():
-        missing += plugin_section("reflex", name, options, f"reflexes.{name}")
-    for name, options in (run.get("perturbations") or {}).items():
-        missing += plugin_section("perturbation", name, options, f"perturbations.{name}")
-    cost = run["cost"]
-    missing += [] if "failure_penalty" in cost else ["cost.failure_penalty"]
-    missing += not_given(FailureRules, cost["failure"], "cost.failure")
-    for name, options in cost["terms"].items():
-        missing += plugin_section("cost_term", name, options, f"cost.terms.{name}")
+    """Every schema field of every section of a composed run (the sections of a
+    :class:`RunSpec`) that the run does not give."""
+    missing: list[str] = []
+    for section, hint in typing.get_type_hints(RunSpec).items():
+        values = run.get(section) or {}
+        if hint is Section:  # task, robot, backend, optimizer, executor: kind = section
+            missing += plugin_section(section, values["name"], values, section)
+        elif section in PLUGIN_SECTIONS:
+            for name, options in values.items():
+                missing += plugin_section(PLUGIN_SECTIONS[section], name, options,
+                                          f"{section}.{name}")
+        elif hint is CostSpec:
+            missing += [] if "failure_penalty" in values else ["cost.failure_penalty"]
+            missing += not_given(typing.get_type_hints(CostSpec)["failure"], values["failure"],
+                                 "cost.failure")
+            for name, options in values["terms"].items():
+                missing += plugin_section("cost_term", name, options, f"cost.terms.{name}")
+        elif dataclasses.is_dataclass(hint):
+            missing += not_given(hint, values, section)
     return missing
 
 
