@@ -26,13 +26,13 @@ class FreeKey:
     """One free key: its closed range and the one-line reason it is free."""
 
     range: tuple[float, float]  # [low, high] in the key's own units
-    why: str  # why the paper leaves it open and the range is plausible
+    why: str | None = None  # why the paper leaves it open and the range is plausible (needed)
 
     def __post_init__(self) -> None:
         low, high = (float(v) for v in self.range)
         if len(self.range) != 2 or not (math.isfinite(low) and math.isfinite(high) and low < high):
             raise RangeError("range", list(self.range), "must be [low, high] with low < high")
-        if not self.why.strip():
+        if not (self.why or "").strip():
             raise RangeError("why", self.why, "give a one-line reason the key is free")
 
 
