@@ -161,7 +161,7 @@ def walking_best(curve: np.ndarray, penalty: float) -> np.ndarray:
 
 
 def plot_best_cost(choices: list[Choice], band: str, out_dir: Path,
-                   penalty: float = 100.0) -> list[Path]:
+                   penalty: float) -> list[Path]:
     """Best cost against rollouts, one median line per choice with its seeds' band, on a log
     axis; while a seed has not yet had a rollout that walked (its best is the failure
     ``penalty``) it is left out of the median and the band."""
