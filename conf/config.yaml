@@ -7,6 +7,7 @@ defaults:
   - gait: trot  # phase offsets of the CPG network (Table S4)
   - reflexes: all  # the contact reflexes that are enabled (supplement S3)
   - control: default  # CPG network constants, smoothing rates, joint PID gains
+  - rollout: default  # every rollout's entrainment and evaluated window, and whether a fall ends it
   - cost: paper  # weighted cost terms (Table S3) and the failure penalty
   - optimizer: skopt_gp  # how the campaign proposes parameters
   - executor: process  # how rollouts are run: serial, process, ray

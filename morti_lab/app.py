@@ -17,20 +17,23 @@ from omegaconf import DictConfig
 
 from morti_lab import registry
 from morti_lab.cli_checks import ConfigError, preflight, resume_overrides
-from morti_lab.tasks.campaign import command_line_overrides, resolve_run
+from morti_lab.rollout import released
+from morti_lab.search import command_line_overrides, resolve_run
 
 CONFIG_MODULE = "morti_lab.conf"
 
 
 def run_task(cfg: DictConfig, run_dir: Path, overrides: list[str] | None = None) -> Any:
     """Validate ``cfg`` and run its task in ``run_dir``; the task's return value is passed on
-    (a float for sweepers). Resources are released by the task in ``finally`` blocks. A resume
+    (a float for sweepers). Every backend the task built is closed when it ends, however it
+    ends (:func:`morti_lab.rollout.released`), so one failed job does not break a multirun. A resume
     (``task.resume``) runs its stored config, checked against the command line's ``overrides``
     (default: those that composed ``cfg``)."""
     if overrides is None:
         overrides = command_line_overrides(cfg)
     cfg, spec = resolve_run(cfg, overrides)
-    return spec.task.plugin.factory(spec, cfg, run_dir)
+    with released():
+        return spec.task.plugin.factory(spec, cfg, run_dir)
 
 
 @hydra.main(version_base="1.3", config_path=f"pkg://{CONFIG_MODULE}", config_name="config")

@@ -1,7 +1,7 @@
 """Composition-time checks of a command line, before Hydra creates any run directory.
 
 The overrides are composed with Hydra's compose API (a sweep is checked through each of its
-listed values) and the result validated by :func:`morti_lab.tasks.spec.validate_run`, then by
+listed values) and the result validated by :func:`morti_lab.spec.validate_run`, then by
 the task's own ``preflight`` check where it registered one (a resumed campaign's files). Hydra's
 own composition errors are turned into the same one-line form: key, value, what is allowed.
 """
@@ -23,6 +23,7 @@ from omegaconf.errors import OmegaConfBaseException
 
 from morti_lab.config import ConfigError
 from morti_lab.registry import did_you_mean
+from morti_lab.spec import MOVED_KEYS
 
 __all__ = ["ConfigError", "preflight", "resume_overrides"]
 
@@ -56,6 +57,8 @@ def preflight(config_module: str, argv: list[str]) -> None:
     if skip:
         return
     for key, value in _assignments(overrides).items():
+        if key in MOVED_KEYS:
+            raise ConfigError(key, value, f"has moved: set {MOVED_KEYS[key]} instead")
         if key in _OUTPUT_DIRS:
             _check_creatable(key, value)
     parser = OverridesParser.create()
@@ -76,7 +79,7 @@ def preflight(config_module: str, argv: list[str]) -> None:
 def identical_seeds_warning(overrides: list[str], parsed: list[Any]) -> str | None:
     """A warning when a rollout sweep varies ``seed`` (on the command line, in a preset's
     ``hydra.sweeper.params`` or as ``task.seeds``) while no random input is switched on."""
-    from morti_lab.tasks.spec import random_inputs, validate_run
+    from morti_lab.spec import random_inputs, validate_run
 
     plain = [o.input_line for o in parsed if not o.is_sweep_override()]
     swept = {o.key_or_group for o in parsed if o.is_sweep_override()}
@@ -176,7 +179,7 @@ def _variants(parsed: list[Any]) -> list[list[str]]:
 
 
 def _check(overrides: list[str]) -> None:
-    from morti_lab.tasks.campaign import resolve_run
+    from morti_lab.search import resolve_run
 
     try:
         cfg = compose(config_name="config", overrides=overrides)

@@ -13,7 +13,7 @@ from hydra import compose, initialize_config_module
 
 from morti_lab.cli_checks import preflight
 from morti_lab.config import ConfigError
-from morti_lab.tasks.spec import validate_run
+from morti_lab.spec import validate_run
 
 # (overrides that compose, text the message must contain)
 COMPOSED = [

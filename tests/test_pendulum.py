@@ -13,8 +13,8 @@ from hydra import compose, initialize_config_module
 
 from morti_lab.app import run_task
 from morti_lab.config import ConfigError
+from morti_lab.spec import validate_run
 from morti_lab.tasks.pendulum import PendulumOptions, natural_frequency, sweep
-from morti_lab.tasks.spec import validate_run
 
 
 def pendulum_config(*overrides: str):

@@ -22,8 +22,8 @@ from morti_lab.registry import Plugin
 from morti_lab.results.summary import JobRow
 from morti_lab.robots.mjcf import floor_geoms, morti_mjcf
 from morti_lab.robots.world import FrictionPatch, HeightStep, build_world
+from morti_lab.spec import random_inputs, validate_run
 from morti_lab.tasks import rollout
-from morti_lab.tasks.spec import random_inputs, validate_run
 
 pytest.importorskip("pybullet")
 

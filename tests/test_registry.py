@@ -12,7 +12,7 @@ from morti_lab import registry
 from morti_lab.config import build, load_yaml
 from morti_lab.cpg.gaits import GaitConfig
 from morti_lab.registry import UnknownPluginError
-from morti_lab.tasks.spec import validate_run
+from morti_lab.spec import validate_run
 
 
 @pytest.fixture

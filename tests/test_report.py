@@ -24,7 +24,7 @@ from morti_lab.plots import campaign as campaign_plots
 from morti_lab.plots import rollout as rollout_plots
 from morti_lab.results.rollout_result import RolloutResult
 from morti_lab.results.trace import REFLEXES, Trace, trace_columns
-from morti_lab.tasks.spec import validate_run
+from morti_lab.spec import validate_run
 
 DT = 0.002  # s
 FREQUENCY = 1.0  # Hz

@@ -15,8 +15,8 @@ from hydra import compose, initialize_config_module
 from omegaconf import OmegaConf
 
 from morti_lab.results.summary import JobRow
+from morti_lab.spec import validate_run
 from morti_lab.tasks.compare import group_choices, rollouts_to_converge, running_best
-from morti_lab.tasks.spec import validate_run
 
 ROOT = Path(__file__).resolve().parents[1]
 TESTS = Path(__file__).parent

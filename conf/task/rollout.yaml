@@ -1,9 +1,6 @@
 # One rollout (the paper's protocol): entrainment from standing still, then the evaluated window.
 name: rollout
-entrainment_s: 10.0  # s, entrainment from standing still, not evaluated
-evaluation_s: 10.0  # s, the evaluated window after entrainment
 params_file: null  # a best_params.yaml whose keys override params.* (null: params.* alone)
-stop_at_fall: true  # end the simulation at a fall (the cost evaluates up to it)
 write_trace: true  # write trace.csv beside result.json
 render: false  # write rollout.mp4 (MuJoCo's offscreen renderer, headless: EGL or OSMesa)
 render_fps: 30  # frames per simulated second of rollout.mp4

@@ -41,7 +41,7 @@ class TermSection(Protocol):
 
 
 class CostConfig(Protocol):
-    """What :func:`evaluate_cost` reads of a cost spec (``morti_lab.tasks.spec.CostSpec``)."""
+    """What :func:`evaluate_cost` reads of a cost spec (``morti_lab.spec.CostSpec``)."""
 
     terms: Mapping[str, TermSection]
     failure_penalty: float

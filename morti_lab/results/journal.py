@@ -231,20 +231,8 @@ def outcome_row(
     result: RolloutResult, params: Mapping[str, float], worker: str, wall_time_s: float
 ) -> dict[str, Any]:
     """The journal row of a finished rollout (``index`` is assigned by :meth:`Journal.append`)."""
-    row: dict[str, Any] = dict(params)
-    row.update(
-        cost=result.cost,
-        failed=result.failed,
-        fell_at_s=result.fell_at_s,
-        distance_m=result.distance_m,
-        x_body_m=result.x_body_m,
-        normalized_torque=result.normalized_torque,
-        wall_time_s=wall_time_s,
-        worker=worker,
-        failure_reason=result.failure_reason,
-    )
-    row.update({f"term_{k}": v for k, v in result.terms.items()})
-    row.update({f"reflex_{k}": v for k, v in result.reflex_activity.items()})
+    row: dict[str, Any] = {**dict(params), **result.row(), "wall_time_s": wall_time_s,
+                           "worker": worker}
     row.update({
         f"recovery_{name}": float(value) if isinstance(value, bool) else value
         for name, value in result.recovery.items() if name in RECOVERY_COLUMNS

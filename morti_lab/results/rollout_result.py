@@ -4,9 +4,15 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Iterable, Mapping
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
+
+HEADLINE_FIELDS = (
+    "cost", "failed", "fell_at_s", "distance_m", "x_body_m", "normalized_torque",
+)
+"""The scalar figures of a result, in the order a row of a table carries them."""
 
 
 @dataclass
@@ -26,6 +32,29 @@ class RolloutResult:
     x_body_m: float = math.nan  # x_body of S19: body x at the window's end from the start, m
     extra: dict[str, Any] = field(default_factory=dict)  # backend-specific facts
     recovery: dict[str, Any] = field(default_factory=dict)  # how it coped with perturbations
+
+    @classmethod
+    def failure(cls, params: Mapping[str, float], penalty: float, reason: str, *,
+                terms: Iterable[str] = (), wall_time_s: float = 0.0,
+                extra: dict[str, Any] | None = None) -> RolloutResult:
+        """A failed rollout without figures of its own: ``penalty`` as its cost, every term of
+        ``terms`` NaN, ``reason`` for a person."""
+        nan = dict.fromkeys(terms, math.nan)
+        return cls(
+            cost=float(penalty), terms=nan, raw_terms=dict(nan), failed=True, fell_at_s=None,
+            distance_m=math.nan, normalized_torque=math.nan, reflex_activity={},
+            params=dict(params), sim_time_s=0.0, wall_time_s=wall_time_s,
+            failure_reason=reason, extra=dict(extra or {}),
+        )
+
+    def row(self) -> dict[str, Any]:
+        """The result as one flat row: :data:`HEADLINE_FIELDS`, ``failure_reason``,
+        ``term_<name>`` (weighted) and ``reflex_<name>`` (percent), in that order."""
+        row: dict[str, Any] = {name: getattr(self, name) for name in HEADLINE_FIELDS}
+        row["failure_reason"] = self.failure_reason
+        row.update({f"term_{k}": v for k, v in self.terms.items()})
+        row.update({f"reflex_{k}": v for k, v in self.reflex_activity.items()})
+        return row
 
     def to_json(self, path: Path) -> None:
         path.write_text(json.dumps(json_safe(asdict(self)), indent=2) + "\n")

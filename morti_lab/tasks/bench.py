@@ -18,28 +18,17 @@ import numpy as np
 from morti_lab import registry
 from morti_lab.config import build, check_range, to_container
 from morti_lab.cpg.params import CpgParams
-from morti_lab.tasks.rollout import (
-    clear_cache,
-    fall_limits,
-    initial_phases,
-    make_controller,
-    setup_for,
-    simulate,
-)
-from morti_lab.tasks.spec import RunSpec
+from morti_lab.rollout import make_controller, setup_for, simulate
+from morti_lab.spec import RunSpec
 
 BENCH_FILE = "bench.json"
 
 
 @dataclass(frozen=True)
 class BenchOptions:
-    entrainment_s: float = 10.0  # s, entrainment part of the timed rollout
-    evaluation_s: float = 10.0  # s, evaluated part of the timed rollout
     repeats: int = 3  # timed repetitions of each measurement; the fastest is reported
 
     def __post_init__(self) -> None:
-        check_range(self, "entrainment_s", 0.0, 600.0)
-        check_range(self, "evaluation_s", 0.01, 600.0)
         check_range(self, "repeats", 1, 100)
 
 
@@ -64,10 +53,12 @@ class BenchResult:
     recorder_tick_us: float  # µs per recorded tick (instrumented pass)
 
 
-def measure(cfg: dict[str, Any], seed: int, repeats: int) -> BenchResult:
-    """Time one rollout of ``cfg`` and its parts, each the fastest of ``repeats``."""
-    setup = setup_for(cfg)
-    cpg = build(CpgParams, dict(cfg["params"]), "params")
+def measure(cfg: dict[str, Any], seed: int, repeats: int, spec: RunSpec | None = None
+            ) -> BenchResult:
+    """Time one rollout of ``cfg`` (``rollout.*``: its durations) and its parts, each the
+    fastest of ``repeats``."""
+    setup = setup_for(cfg, spec=spec)
+    cpg = spec.params if spec is not None else build(CpgParams, dict(cfg["params"]), "params")
     backend = setup.backend
     controls, parts = _profile_parts(setup, cpg, seed)
     rollout_times, physics_times = [], []
@@ -116,36 +107,29 @@ def _run_rollout(setup: Any, cpg: CpgParams, seed: int) -> None:
 
 
 def _profile_parts(setup: Any, cpg: CpgParams, seed: int) -> tuple[np.ndarray, dict[str, float]]:
-    """One instrumented rollout that follows :func:`simulate` (same start, same end at a fall
-    or divergence): the applied controls of every tick and the seconds spent in controller,
+    """One instrumented rollout through :func:`simulate` (same start, same end at a fall or
+    divergence): the applied controls of every tick and the seconds spent in controller,
     backend and recorder."""
-    backend, recorder = setup.backend, setup.recorder
-    controller = make_controller(setup, cpg)
-    recorder.clear()
-    obs = backend.reset(seed)
-    controller.reset(seed, initial_phases(setup))
-    stop_at_fall, min_height, max_pitch = fall_limits(setup)
-    controls = np.zeros((setup.ticks, len(backend.applied_controls())))
-    clock = time.perf_counter
+    backend = setup.backend
+    controls: list[np.ndarray] = []
     spent = {"controller": 0.0, "backend": 0.0, "recorder": 0.0}
-    for tick in range(setup.ticks):
-        t0 = clock()
-        command = controller(obs)
-        t1 = clock()
-        obs = backend.step(command)
-        t2 = clock()
-        controls[tick] = backend.applied_controls()
-        if obs.diverged:
-            return controls[: tick + 1], spent
-        t3 = clock()
-        recorder.record(obs, controller)
-        t4 = clock()
-        spent["controller"] += t1 - t0
-        spent["backend"] += t2 - t1
-        spent["recorder"] += t4 - t3
-        if stop_at_fall and (obs.body_z < min_height or abs(obs.body_pitch) > max_pitch):
-            return controls[: tick + 1], spent
-    return controls, spent
+    clock = time.perf_counter
+
+    def wrap(part: str, call: Callable[..., Any]) -> Callable[..., Any]:
+        name = {"controller": "controller", "step": "backend", "record": "recorder"}[part]
+
+        def timed(*args: Any) -> Any:
+            start = clock()
+            out = call(*args)
+            spent[name] += clock() - start
+            if part == "step":
+                controls.append(backend.applied_controls())
+            return out
+
+        return timed
+
+    simulate(setup, make_controller(setup, cpg), seed, cpg.frequency, wrap)
+    return np.array(controls), spent
 
 
 def _run_physics(backend: Any, controls: np.ndarray, seed: int) -> None:
@@ -158,10 +142,7 @@ def run_bench(spec: RunSpec, cfg: Any, run_dir: Path) -> None:
     """Time a rollout, the bare physics and the controller; write bench.json."""
     options: BenchOptions = spec.task.options
     plain = {k: v for k, v in to_container(cfg).items() if k != "hydra"}
-    try:
-        result = measure(plain, spec.seed, options.repeats)
-    finally:
-        clear_cache()
+    result = measure(plain, spec.seed, options.repeats, spec)
     run_dir.mkdir(parents=True, exist_ok=True)
     (run_dir / BENCH_FILE).write_text(json.dumps(asdict(result), indent=2) + "\n")
     for name, value in asdict(result).items():

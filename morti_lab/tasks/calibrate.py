@@ -11,34 +11,26 @@ or ``task.params_file``), each rollout scored by its distance to the target
 from __future__ import annotations
 
 import json
-import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import yaml
 
 from morti_lab import registry
-from morti_lab.calibration.spec import CalibrationConfig, apply_free, check_against, value_at
+from morti_lab.calibration.rollout import EVALUATOR, calibration_rollout, entrainment_of, target_of
+from morti_lab.calibration.spec import CalibrationConfig, check_against, value_at
 from morti_lab.calibration.target import Target, achieved_features, load_target
-from morti_lab.config import RangeError, check_range, to_container
-from morti_lab.executors.timeout import times_stepping_only
+from morti_lab.config import ConfigError, check_range, to_container
 from morti_lab.optimizers.space import SearchSpace
 from morti_lab.results.rollout_result import RolloutResult, json_safe
 from morti_lab.results.trace import Trace
-from morti_lab.tasks.campaign import Campaign, check_campaign, run_search
-from morti_lab.tasks.rollout import (
-    check_params_file,
-    evaluate_with_trace,
-    failed_result,
-    load_params_file,
-    setup_for,
-)
-from morti_lab.tasks.spec import RunSpec
+from morti_lab.rollout import check_params_file, load_params_file
+from morti_lab.search import Campaign, check_campaign, run_search
+from morti_lab.spec import RunSpec
 
 RESULT_FILE = "calibration.json"
 ROBOT_FILE = Path("conf") / "robot" / "calibrated.yaml"
-EVALUATOR = "morti_lab.tasks.calibrate:evaluate"
 
 
 @dataclass(frozen=True)
@@ -51,24 +43,20 @@ class CalibrateOptions:
     evaluator: str = EVALUATOR  # module:function run for each rollout
     rollout_timeout_s: float | None = 300.0  # wall-clock limit of one rollout, s
     resume: str | None = None  # run directory of a stopped calibration to continue
-    entrainment_s: float = 10.0  # s, each rollout's entrainment, not evaluated
-    evaluation_s: float = 10.0  # s, each rollout's evaluated window
-    stop_at_fall: bool = True  # end a rollout's simulation at a fall
 
     def __post_init__(self) -> None:
         check_range(self, "rollouts", 1)
         check_range(self, "initial_random", 1, self.rollouts)
         check_range(self, "rollout_timeout_s", 0.001)
-        check_range(self, "entrainment_s", 0.0, 600.0)
-        check_range(self, "evaluation_s", 0.01, 600.0)
-        try:
-            load_target(self.target, self.weights, self.entrainment_s)
-        except ValueError as error:
-            raise RangeError("target", self.target, str(error)) from None
         check_params_file(self)
 
     def check_run(self, run: dict[str, Any]) -> None:
-        """Cross-checks with the rest of the run: the free keys exist and may be free."""
+        """Cross-checks with the rest of the run: the target can be read at the run's
+        entrainment, the free keys exist and may be free."""
+        try:
+            load_target(self.target, self.weights, entrainment_of(run))
+        except ValueError as error:
+            raise ConfigError("task.target", self.target, str(error)) from None
         check_against(CalibrationConfig.from_config(run.get("calibration")), run)
 
     def search_space(self, spec: RunSpec) -> SearchSpace:
@@ -99,7 +87,7 @@ class Calibration(Campaign):
     def _write_results(self, best: dict[str, Any], summary: dict[str, Any]) -> None:
         point = summary["best_params"]
         result, trace, run = calibration_rollout(self.plain, point, self.spec.seed)
-        target = target_of(self.plain["task"])
+        target = target_of(self.plain)
         report = calibration_report(target, result, trace, run, self.plain, point)
         report.update({k: v for k, v in summary.items() if k != "best_params"})
         report["best_error"] = report.pop("best_cost")
@@ -119,62 +107,6 @@ class Calibration(Campaign):
         )
 
 
-@times_stepping_only
-def evaluate(
-    cfg: dict[str, Any], params: dict[str, float], seed: int, run_dir: Any = None
-) -> RolloutResult:
-    """One calibration rollout of the free values ``params`` (the executor's evaluator)."""
-    return calibration_rollout(cfg, params, seed)[0]
-
-
-def calibration_rollout(
-    cfg: dict[str, Any], params: dict[str, float], seed: int
-) -> tuple[RolloutResult, Trace | None, dict[str, Any]]:
-    """The result (``cost`` = the target error, or the failure penalty when the rollout fails
-    or lacks a feature), its trace and the run config with the free values applied."""
-    calibration = CalibrationConfig.from_config(cfg.get("calibration"))
-    task = cfg["task"]
-    penalty = float(cfg["cost"].get("failure_penalty", 100.0))
-    try:
-        run = apply_free(calibration, cfg, params)
-    except ValueError as error:
-        result = failed_result(setup_for(cfg), dict(cfg["params"]), str(error))
-        return replace(result, params=dict(params)), None, cfg
-    result, trace = evaluate_with_trace(run, {}, seed)
-    result = replace(result, params=dict(params))
-    if result.failed:
-        return replace(result, cost=penalty), trace, run
-    achieved = achieved_features(result, trace, float(task["entrainment_s"]))
-    target = target_of(task)
-    errors = target.errors(achieved)
-    error = target.error(achieved)
-    if not math.isfinite(error):
-        missing = ", ".join(f for f, e in errors.items() if not math.isfinite(e))
-        return (
-            replace(
-                result,
-                cost=penalty,
-                failed=True,
-                failure_reason=f"the rollout has no finite {missing}",
-            ),
-            trace,
-            run,
-        )
-    return replace(result, cost=error, extra={**result.extra, "target_errors": errors}), trace, run
-
-
-_TARGETS: dict[str, Target] = {}
-
-
-def target_of(task: dict[str, Any]) -> Target:
-    """The task's target, loaded once per process."""
-    weights = dict(task.get("weights") or {})
-    key = json.dumps([task["target"], weights, task["entrainment_s"]], sort_keys=True)
-    if key not in _TARGETS:
-        _TARGETS[key] = load_target(str(task["target"]), weights, float(task["entrainment_s"]))
-    return _TARGETS[key]
-
-
 def calibration_report(
     target: Target,
     result: RolloutResult,
@@ -184,7 +116,7 @@ def calibration_report(
     point: dict[str, float],
 ) -> dict[str, Any]:
     """calibration.json's content: each target feature, the fitted and absorbing values."""
-    achieved = achieved_features(result, trace, float(start["task"]["entrainment_s"]))
+    achieved = achieved_features(result, trace, entrainment_of(start))
     errors = target.errors(achieved)
     calibration = CalibrationConfig.from_config(start.get("calibration"))
     changed = [*point, *calibration.totals.values()]

@@ -388,13 +388,8 @@ def push_traces(rows: list[summary.JobRow]) -> dict[str, Any]:
 
     from morti_lab.config import build
     from morti_lab.cpg.params import CpgParams
-    from morti_lab.tasks.rollout import (
-        clear_cache,
-        make_controller,
-        rollout_inputs,
-        setup_for,
-        simulate,
-    )
+    from morti_lab.rollout import make_controller, released, rollout_inputs, setup_for, simulate
+    from morti_lab.spec import upgrade_stored
 
     pushed = [r for r in rows if ablation.perturbation_of(r) == "push"
               and (r.job_dir / ".hydra" / "config.yaml").exists()]
@@ -406,13 +401,12 @@ def push_traces(rows: list[summary.JobRow]) -> dict[str, Any]:
             return {}
         cfg = OmegaConf.load(candidates[0].job_dir / ".hydra" / "config.yaml")
         plain, params = rollout_inputs(cfg, None)
+        plain = upgrade_stored(plain)
         seed = int(candidates[0].overrides.get("seed", plain["seed"]))  # a job's task.seeds too
-        try:
+        with released():  # one job's backend open at a time
             setup = setup_for(plain, seed)
             cpg = build(CpgParams, params, "params")
             traces[label] = simulate(setup, make_controller(setup, cpg), seed, cpg.frequency)[0]
-        finally:
-            clear_cache()
     return traces
 
 

@@ -21,6 +21,7 @@ from morti_lab import LEGS, registry
 from morti_lab.backends.base import Observation
 from morti_lab.config import RangeError, check_range
 from morti_lab.control.controller import Controller, MotorConstants
+from morti_lab.rollout import run_ticks
 
 
 @dataclass(frozen=True)
@@ -59,7 +60,8 @@ class CpgTrace:
 
 
 def run_open_loop(controller: Controller, duration: float) -> CpgTrace:
-    """Drive ``controller`` (already reset) for ``duration`` s with the contacts it expects."""
+    """Drive ``controller`` (already reset) for ``duration`` s with the contacts it expects,
+    through the one control loop (:func:`morti_lab.rollout.run_ticks`)."""
     ticks = max(1, round(duration / controller.dt))
     obs = Observation()
     trace = CpgTrace(
@@ -69,18 +71,28 @@ def run_open_loop(controller: Controller, duration: float) -> CpgTrace:
         knee_des=np.empty((ticks, 4)),
         reflex_active={name: np.empty((ticks, 4), dtype=bool) for name in controller.reflex_active},
     )
-    for tick in range(ticks):
+    tick = 0
+
+    def expected(command: Any = None) -> Observation:
+        """The observation of a plant that does what the CPG expects: contact while the warped
+        phase is in stance, joints at their targets."""
         np.less(controller.warped_phase, math.pi, out=obs.contact)
         obs.hip_angle[:] = controller.hip_des
         obs.knee_angle[:] = controller.knee_des
         obs.time = controller.time
-        controller(obs)
+        return obs
+
+    def record(obs: Observation, controller: Controller) -> None:
+        nonlocal tick
         trace.time[tick] = controller.time
         trace.phase[tick] = controller.phase
         trace.hip_des[tick] = controller.hip_des
         trace.knee_des[tick] = controller.knee_des
         for name, active in controller.reflex_active.items():
             trace.reflex_active[name][tick] = active
+        tick += 1
+
+    run_ticks(controller, expected, expected(), ticks, record)
     return trace
 
 

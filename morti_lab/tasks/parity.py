@@ -1,6 +1,6 @@
 """``task=parity``: the same rollout (robot, controller, parameters, seed) on several backends,
 side by side: cost and its weighted terms, distance, speed, fall, reflex activity and normalised
-torque. Each backend's rollout is :func:`morti_lab.tasks.rollout.evaluate`; the table is printed
+torque. Each backend's rollout is :func:`morti_lab.rollout.evaluate`; the table is printed
 and written to parity.csv, every rollout's result.json (and trace.csv) to ``<run dir>/<backend>/``.
 """
 
@@ -15,10 +15,10 @@ from typing import Any
 from omegaconf import OmegaConf
 
 from morti_lab import registry
-from morti_lab.config import RangeError, check_range, to_container
+from morti_lab.config import RangeError, to_container
 from morti_lab.results.rollout_result import RolloutResult
-from morti_lab.tasks.rollout import check_params_file, clear_cache, evaluate, rollout_inputs
-from morti_lab.tasks.spec import RunSpec
+from morti_lab.rollout import check_params_file, evaluate, released, rollout_inputs
+from morti_lab.spec import RunSpec
 
 PARITY_FILE = "parity.csv"
 
@@ -26,15 +26,10 @@ PARITY_FILE = "parity.csv"
 @dataclass(frozen=True)
 class ParityOptions:
     backends: tuple[str, ...] = ("mujoco", "pybullet")  # backends compared, in column order
-    entrainment_s: float = 10.0  # s, entrainment from standing still, not evaluated
-    evaluation_s: float = 10.0  # s, the evaluated window after entrainment
     params_file: str | None = None  # a best_params.yaml whose keys override params.*
-    stop_at_fall: bool = True  # end each simulation at a fall (the cost evaluates up to it)
     write_trace: bool = True  # write each backend's trace.csv beside its result.json
 
     def __post_init__(self) -> None:
-        check_range(self, "entrainment_s", 0.0, 600.0)
-        check_range(self, "evaluation_s", 0.01, 600.0)
         if not self.backends:
             raise RangeError("backends", self.backends, "name at least one backend")
         known = registry.names("backend")
@@ -65,8 +60,8 @@ def run_backends(cfg: dict[str, Any], backends: tuple[str, ...], params: dict[st
     for name in backends:
         plain = {**cfg, "backend": backend_section(cfg, name)}
         out = run_dir / name if run_dir is not None else None
-        results[name] = evaluate(plain, params, seed, out)
-        clear_cache()
+        with released():  # one backend open at a time
+            results[name] = evaluate(plain, params, seed, out)
     return results
 
 
@@ -114,10 +109,7 @@ def run_parity(spec: RunSpec, cfg: Any, run_dir: Path) -> None:
     """The default rollout on each backend of ``task.backends``, printed side by side."""
     options: ParityOptions = spec.task.options
     plain, params = rollout_inputs(cfg, options.params_file)
-    try:
-        results = run_backends(plain, options.backends, params, spec.seed, run_dir)
-    finally:
-        clear_cache()
+    results = run_backends(plain, options.backends, params, spec.seed, run_dir)
     backends = list(results)
     rows = table_rows(results)
     run_dir.mkdir(parents=True, exist_ok=True)

@@ -21,12 +21,12 @@ from morti_lab.config import RangeError, build, check_range, to_container
 from morti_lab.cpg.params import CpgParams
 from morti_lab.results.rollout_result import RolloutResult
 from morti_lab.results.trace import Trace
+from morti_lab.rollout.evaluate import RESULT_FILE, TRACE_FILE
+from morti_lab.spec import upgrade_stored
 
 ROLLOUTS_FILE = "rollouts.csv"
 CAMPAIGN_FILE = "campaign.json"
 BEST_PARAMS_FILE = "best_params.yaml"
-RESULT_FILE = "result.json"
-TRACE_FILE = "trace.csv"
 SAVED_CONFIGS = ("campaign_config.yaml", str(Path(".hydra") / "config.yaml"))
 """Where a run's composed config is kept: the campaign's own copy, then Hydra's."""
 BEST_ROLLOUT_DIR = "best_rollout"
@@ -213,17 +213,14 @@ def best_rollout_section(campaign_dir: Path, best: pd.Series, params: dict[str, 
 
 def rerun_best(config: dict[str, Any], params: dict[str, float], seed: int, run_dir: Path) -> None:
     """Run the best rollout again with the campaign's config, writing its trace to ``run_dir``."""
-    from morti_lab.tasks.rollout import clear_cache, evaluate
+    from morti_lab.rollout import evaluate
 
-    cfg = {k: v for k, v in config.items() if k != "hydra"}
+    cfg = upgrade_stored({k: v for k, v in config.items() if k != "hydra"})
     task = dict(cfg.get("task") or {})
     if "write_trace" in task:
         task["write_trace"] = True
     cfg["task"] = task
-    try:
-        evaluate(cfg, params, seed, run_dir=run_dir)
-    finally:
-        clear_cache()
+    evaluate(cfg, params, seed, run_dir=run_dir)
 
 
 def saved_config(run_dir: Path) -> dict[str, Any] | None:

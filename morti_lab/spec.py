@@ -22,6 +22,7 @@ from morti_lab.config import (
     Section,
     build,
     build_plugin_config,
+    check_range,
     coerce,
     plugin,
     to_container,
@@ -36,9 +37,32 @@ REQUIRED_KEYS = (
     "task", "params", "gait", "reflexes", "robot", "backend", "control", "cost",
     "optimizer", "executor", "seed",
 )
-OPTIONAL_KEYS = ("calibration", "perturbations")
-"""Sections a run may lack (configs stored before they existed; ``perturbations``: none)."""
+OPTIONAL_KEYS = ("rollout", "calibration", "perturbations")
+"""Sections a run may lack (configs stored before they existed: their defaults apply;
+``perturbations``: none)."""
 TOP_LEVEL_KEYS = REQUIRED_KEYS + OPTIONAL_KEYS
+MOVED_KEYS = {f"task.{name}": f"rollout.{name}"
+              for name in ("entrainment_s", "evaluation_s", "stop_at_fall")}
+"""Keys of earlier versions and where they are now (an old key is refused, naming the new)."""
+MOVED_EVALUATORS = {
+    "morti_lab.tasks.rollout:evaluate": "morti_lab.rollout:evaluate",
+    "morti_lab.tasks.calibrate:evaluate": "morti_lab.calibration.rollout:evaluate",
+}
+"""``task.evaluator`` paths of earlier versions and where those functions are now."""
+
+
+@dataclass(frozen=True)
+class RolloutConfig:
+    """How long a rollout runs and whether a fall ends it (config section ``rollout``), the
+    same for every task that rolls out (rollout, campaign, calibrate, parity, bench, ...)."""
+
+    entrainment_s: float = 10.0  # s, entrainment from standing still, not evaluated
+    evaluation_s: float = 10.0  # s, the evaluated window after entrainment
+    stop_at_fall: bool = True  # end the simulation at a fall (the cost evaluates up to it)
+
+    def __post_init__(self) -> None:
+        check_range(self, "entrainment_s", 0.0, 600.0)
+        check_range(self, "evaluation_s", 0.01, 600.0)
 
 
 @dataclass(frozen=True)
@@ -67,6 +91,8 @@ class RunSpec:
     optimizer: Section
     executor: Section
     seed: int
+    rollout: RolloutConfig = RolloutConfig()
+    """The rollout's durations and fall rule (``rollout``)."""
     calibration: CalibrationConfig = CalibrationConfig()
     """Free robot keys of ``task=calibrate`` (``calibration`` group)."""
     perturbations: dict[str, Section] = field(default_factory=dict)
@@ -86,6 +112,7 @@ def validate_run(cfg: DictConfig | dict[str, Any]) -> RunSpec:
     for key in REQUIRED_KEYS:
         if key not in values:
             raise ConfigError(key, None, "missing section")
+    check_moved_keys(to_container(values["task"]))
     for key in values:
         if key != "hydra":
             _check_finite(to_container(values[key]), key)
@@ -103,13 +130,61 @@ def validate_run(cfg: DictConfig | dict[str, Any]) -> RunSpec:
         optimizer=Section(*build_plugin_config("optimizer", values["optimizer"], "optimizer")),
         executor=Section(*build_plugin_config("executor", values["executor"], "executor")),
         seed=coerce(int, to_container(values["seed"]), "seed"),
+        rollout=build(RolloutConfig, values.get("rollout"), "rollout"),
         perturbations=_perturbations(values.get("perturbations"), backend),
         calibration=CalibrationConfig.from_config(to_container(values.get("calibration"))),
     )
+    check_control_rate(spec.control, backend)
     check_run = getattr(task.options, "check_run", None)
     if check_run is not None:
         check_run({key: to_container(values[key]) for key in values if key != "hydra"})
     return spec
+
+
+def check_moved_keys(task: Any) -> None:
+    """Raise :class:`ConfigError` for a key of :data:`MOVED_KEYS` in the ``task`` section."""
+    for old, new in MOVED_KEYS.items():
+        name = old.split(".", 1)[1]
+        if isinstance(task, dict) and name in task:
+            raise ConfigError(old, task[name], f"has moved: set {new} instead")
+
+
+def upgrade_stored(cfg: dict[str, Any]) -> dict[str, Any]:
+    """A copy of a run config stored by an earlier version (a campaign's campaign_config.yaml,
+    a job's .hydra/config.yaml) with the keys of :data:`MOVED_KEYS` where they are now."""
+    task = cfg.get("task")
+    if not isinstance(task, dict):
+        return cfg
+    task = dict(task)
+    rollout = dict(cfg.get("rollout") or {})
+    for old, new in MOVED_KEYS.items():
+        name = old.split(".", 1)[1]
+        if name in task:
+            rollout.setdefault(new.split(".", 1)[1], task.pop(name))
+    evaluator = task.get("evaluator")
+    if isinstance(evaluator, str) and evaluator in MOVED_EVALUATORS:
+        task["evaluator"] = MOVED_EVALUATORS[evaluator]
+    if task == cfg["task"]:
+        return cfg
+    return {**cfg, "task": task, "rollout": rollout}
+
+
+def check_control_rate(control: ControlConfig, backend: Section) -> None:
+    """The control period has one source, the backend (``backend.timestep`` ×
+    ``backend.control_substeps`` where its options have them): ``control.control_hz`` must
+    agree with it, else :class:`ConfigError` names both."""
+    options = backend.options
+    timestep = getattr(options, "timestep", None)
+    substeps = getattr(options, "control_substeps", None)
+    if timestep is None or substeps is None:
+        return
+    rate = 1.0 / (timestep * substeps)
+    if not math.isclose(control.control_hz, rate, rel_tol=1e-9):
+        raise ConfigError(
+            "control.control_hz", control.control_hz,
+            f"must equal the backend's control rate, {rate:g} Hz (backend.timestep={timestep:g} "
+            f"s x backend.control_substeps={substeps}); change those to change the rate",
+        )
 
 
 def _check_finite(value: Any, key: str) -> None:

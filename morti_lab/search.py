@@ -1,10 +1,9 @@
-"""``task=campaign``: neuroplastic matching (III-E), the Bayesian optimisation of the CPG.
-
-``initial_random`` random rollouts, then optimiser proposals up to ``rollouts``, run by the
-executor with ``workers`` rollouts in flight (one more is asked as each finishes). Each finished
-rollout goes to rollouts.csv before the optimiser is told; ``task.resume=<run dir>`` continues a
-stopped campaign there. At the end: campaign.json and best_params.yaml. A damaged or unwritable
-run directory stops the campaign before its first rollout with one line naming the file.
+"""A search over a journal: the optimiser proposes, the executor runs rollouts with
+``workers`` in flight (one more is asked as each finishes), each finished rollout goes to
+rollouts.csv before the optimiser is told; ``task.resume=<run dir>`` continues a stopped search
+there. ``task=campaign`` (the CPG) and ``task=calibrate`` (robot keys) each run one. At the end:
+campaign.json and best_params.yaml. A damaged or unwritable run directory stops the search before
+its first rollout with one line naming the file.
 """
 
 from __future__ import annotations
@@ -21,7 +20,6 @@ import threading
 import time
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -33,17 +31,13 @@ from morti_lab import registry
 from morti_lab.config import (
     ConfigError,
     FileError,
-    RangeError,
     build,
-    check_range,
     to_container,
 )
 from morti_lab.cpg.params import CpgParams
 from morti_lab.executors.base import Evaluation, Executor, Job, load_evaluator
 from morti_lab.executors.ray_executor import RAYLET_LOGGER
 from morti_lab.optimizers.base import Optimizer
-from morti_lab.optimizers.space import PAPER_SPACE, SearchSpace
-from morti_lab.registry import did_you_mean
 from morti_lab.results.journal import (
     JOURNAL_FILE,
     Journal,
@@ -51,10 +45,10 @@ from morti_lab.results.journal import (
     journal_columns,
     outcome_row,
 )
-from morti_lab.results.pareto import objective_columns, objective_vector, pareto_front
+from morti_lab.results.pareto import objective_vector, pareto_front
 from morti_lab.results.progress import Progress
-from morti_lab.results.study import StudyMirror, check_storage
-from morti_lab.tasks.spec import RunSpec, validate_run
+from morti_lab.results.study import StudyMirror
+from morti_lab.spec import RunSpec, upgrade_stored, validate_run
 
 log = logging.getLogger(__name__)
 
@@ -68,90 +62,8 @@ OUTPUT_FILES = (
     JOURNAL_FILE, CONFIG_FILE, LOG_FILE, SUMMARY_FILE, BEST_PARAMS_FILE, REJECTED_FILE
 )
 """Every file a campaign writes in its run directory."""
-DEFAULT_EVALUATOR = "morti_lab.tasks.rollout:evaluate"
 MAX_REJECTED_IN_A_ROW = 500
 """Proposals the CPG rejects one after another before the campaign gives up on its space."""
-
-
-@dataclass(frozen=True)
-class CampaignOptions:
-    space: dict[str, list[float]] = field(
-        default_factory=lambda: dict(PAPER_SPACE)
-    )  # name -> [low, high]
-    rollouts: int = 150  # budget: rollouts in all, the initial random ones included
-    initial_random: int = 15  # random rollouts before the optimiser's model is used
-    evaluator: str = DEFAULT_EVALUATOR  # "module:function" run for each rollout
-    rollout_timeout_s: float | None = 300.0  # wall-clock limit of one rollout (None: no limit)
-    resume: str | None = None  # run directory of a campaign to continue
-    entrainment_s: float = 10.0  # s, rollout entrainment from standing still, not evaluated
-    evaluation_s: float = 10.0  # s, the evaluated window of each rollout
-    stop_at_fall: bool = True  # end a rollout's simulation at a fall
-    objectives: tuple[str, ...] = ("cost",)  # journal columns optimised (more than one: a front)
-    maximize: tuple[str, ...] = ()  # objectives maximised instead of minimised
-    storage: str | None = None  # Optuna storage mirroring the journal: sqlite:///<file>, a path
-    study_name: str | None = None  # the study in task.storage (None: the run directory's name)
-
-    def __post_init__(self) -> None:
-        SearchSpace.from_config(self.space)
-        _check_objectives(self)
-        check_storage(self.storage)
-        check_range(self, "rollouts", 1)
-        check_range(self, "initial_random", 1, self.rollouts)
-        check_range(self, "rollout_timeout_s", 0.001)
-        check_range(self, "entrainment_s", 0.0, 600.0)
-        check_range(self, "evaluation_s", 0.01, 600.0)
-        module, _, function = self.evaluator.partition(":")
-        if not module or not function:
-            raise RangeError("evaluator", self.evaluator, "must be 'package.module:function'")
-
-    def search_space(self, spec: RunSpec) -> SearchSpace:
-        """What the optimiser searches: the CPG parameters of ``task.space``."""
-        return SearchSpace.from_config(self.space)
-
-    @property
-    def multi_objective(self) -> bool:
-        """Whether the optimiser is told objective vectors instead of the cost."""
-        return tuple(self.objectives) != ("cost",) or bool(self.maximize)
-
-    def check_run(self, run: dict[str, Any]) -> None:
-        """Cross-checks with the rest of the run: the objectives are journal columns, and
-        anything but the plain cost needs a multi-objective optimiser."""
-        if not self.multi_objective:
-            return
-        terms = list((run.get("cost") or {}).get("terms") or {})
-        perturbations = (run.get("perturbations") or {}).values()
-        perturbed = any(isinstance(v, dict) and v.get("enabled") for v in perturbations)
-        columns = journal_columns([], terms, registry.names("reflex"), recovery=perturbed)
-        allowed = objective_columns(columns, list(self.space))
-        for name in self.objectives:
-            if name not in allowed:
-                raise ConfigError(
-                    "task.objectives", name,
-                    f"is no journal column to optimise{did_you_mean(name, allowed)}; "
-                    f"allowed: {', '.join(allowed)}",
-                )
-        name = str((run.get("optimizer") or {}).get("name"))
-        capable = [n for n in registry.names("optimizer")
-                   if registry.get("optimizer", n).extra.get("multi_objective")]
-        if name not in capable:
-            raise ConfigError(
-                "task.objectives", list(self.objectives),
-                f"optimizer={name} optimises the cost alone; for objectives other than [cost] "
-                f"choose optimizer={' or optimizer='.join(capable)}",
-            )
-
-
-def _check_objectives(options: CampaignOptions) -> None:
-    objectives = list(options.objectives)
-    if not objectives:
-        raise RangeError("objectives", objectives, "must name at least one journal column")
-    for name in objectives:
-        if objectives.count(name) > 1:
-            raise RangeError("objectives", objectives, f"names {name!r} twice")
-    for name in options.maximize:
-        if name not in objectives:
-            raise RangeError("maximize", list(options.maximize),
-                             f"{name!r} is not in task.objectives {objectives}")
 
 
 def check_campaign(spec: RunSpec) -> None:
@@ -316,12 +228,6 @@ def _shown(value: Any) -> Any:
     return value
 
 
-@registry.register("task", "campaign", schema=CampaignOptions, preflight=check_campaign)
-def run_campaign(spec: RunSpec, cfg: Any, run_dir: Path) -> float:
-    """Optimise the CPG parameters of ``task.space``; returns the best cost."""
-    return run_search(Campaign, spec, cfg, run_dir)
-
-
 def run_search(kind: type[Campaign], spec: RunSpec, cfg: Any, run_dir: Path) -> float:
     """Run (or, with ``task.resume``, continue) a search of class ``kind`` in ``run_dir``."""
     plain = _plain(cfg)
@@ -367,7 +273,7 @@ def check_writable(run_dir: Path, names: tuple[str, ...]) -> None:
             raise FileError(path, f"cannot be created: {run_dir} is not writable")
 
 
-def _check_evaluator(options: CampaignOptions) -> None:
+def _check_evaluator(options: Any) -> None:
     try:
         load_evaluator(options.evaluator)
     except ValueError as error:
@@ -411,7 +317,7 @@ class Campaign:
 
     def __init__(self, spec: RunSpec, plain: dict[str, Any], run_dir: Path) -> None:
         self.spec = spec
-        self.options: CampaignOptions = spec.task.options
+        self.options: Any = spec.task.options  # a campaign's or a calibration's
         self.plain = plain
         self.run_dir = run_dir
         self.space = self.options.search_space(spec)
@@ -713,7 +619,7 @@ def _stored_config(run_dir: Path) -> dict[str, Any]:
         raise FileError(stored_file, "is empty")
     if not isinstance(stored, dict):
         raise FileError(stored_file, f"is not a config mapping (it holds {stored!r:.40})")
-    return stored
+    return upgrade_stored(stored)
 
 
 _LOGGERS = ("morti_lab", RAYLET_LOGGER)
