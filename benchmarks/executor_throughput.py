@@ -60,7 +60,7 @@ def real_config(sim_s: float) -> dict[str, Any]:
     from hydra import compose, initialize_config_module
     from omegaconf import OmegaConf
 
-    overrides = [f"task.entrainment_s={sim_s / 2}", f"task.evaluation_s={sim_s / 2}"]
+    overrides = [f"rollout.entrainment_s={sim_s / 2}", f"rollout.evaluation_s={sim_s / 2}"]
     with initialize_config_module("morti_lab.conf", version_base="1.3"):
         cfg = compose("config", overrides=overrides)
     return {k: v for k, v in OmegaConf.to_container(cfg, resolve=True).items() if k != "hydra"}
@@ -92,7 +92,7 @@ def main() -> None:
     parser.add_argument("--ray", action="store_true", help="also measure executor=ray")
     args = parser.parse_args()
     if args.real:
-        evaluation = Evaluation("morti_lab.tasks.rollout:evaluate", real_config(args.sim_s), 100.0)
+        evaluation = Evaluation("morti_lab.rollout:evaluate", real_config(args.sim_s), 100.0)
         what = f"MuJoCo rollout of {args.sim_s:g} simulated s"
     else:
         loops = calibrate(args.work_s)

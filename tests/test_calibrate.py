@@ -21,7 +21,7 @@ from morti_lab.config import ConfigError, to_container
 from morti_lab.results.rollout_result import RolloutResult
 from morti_lab.tasks.calibrate import calibration_report
 
-SHORT = ["task.entrainment_s=3", "task.evaluation_s=2"]
+SHORT = ["rollout.entrainment_s=3", "rollout.evaluation_s=2"]
 
 
 def composed(*overrides: str) -> dict:
@@ -234,8 +234,8 @@ def test_a_target_recorded_on_pybullet_loads_with_its_trace_features(tmp_path):
         tmp_path,
         "task=rollout",
         "backend=pybullet",
-        "task.entrainment_s=2",
-        "task.evaluation_s=2",
+        "rollout.entrainment_s=2",
+        "rollout.evaluation_s=2",
         f"hydra.run.dir={recorded}",
     )
     assert done.returncode == 0, done.stderr
@@ -307,7 +307,7 @@ def test_calibration_recovers_a_parameter_from_a_synthetic_target(tmp_path):
 @pytest.mark.slow
 def test_a_stopped_calibration_resumes_to_its_budget(tmp_path):
     run_dir = tmp_path / "calibration"
-    short = ["task.entrainment_s=1", "task.evaluation_s=1", "executor=serial"]
+    short = ["rollout.entrainment_s=1", "rollout.evaluation_s=1", "executor=serial"]
     done = morti_lab(
         tmp_path,
         "task=calibrate",

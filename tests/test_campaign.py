@@ -23,7 +23,7 @@ from morti_lab.config import ConfigError
 from morti_lab.executors.serial import SerialExecutor
 from morti_lab.results.journal import Journal, read_rows
 from morti_lab.spec import validate_run
-from morti_lab.tasks.campaign import (
+from morti_lab.search import (
     BEST_PARAMS_FILE,
     CONFIG_FILE,
     OUTPUT_FILES,
@@ -60,7 +60,7 @@ def test_the_default_run_is_the_papers_campaign():
     assert spec.task.name == "campaign" and spec.optimizer.name == "skopt_gp"
     assert spec.executor.name == "process" and spec.executor.options.workers is None
     assert (options.rollouts, options.initial_random) == (150, 15)
-    assert options.evaluator == "morti_lab.tasks.rollout:evaluate"
+    assert options.evaluator == "morti_lab.rollout:evaluate"
     assert spec.optimizer.options.acq_func == "gp_hedge"
 
 
@@ -243,7 +243,7 @@ def test_a_crashing_worker_is_retried_then_recorded_and_the_campaign_completes(t
 
 @pytest.mark.slow
 def test_a_short_mujoco_campaign_and_the_replay_of_its_best_gait(tmp_path):
-    timing = ["task.entrainment_s=0.4", "task.evaluation_s=0.4"]
+    timing = ["rollout.entrainment_s=0.4", "rollout.evaluation_s=0.4"]
     cfg = composed(
         "task.rollouts=4", "task.initial_random=2", "executor=serial", *timing, *FAST_SKOPT
     )

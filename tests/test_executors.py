@@ -164,7 +164,7 @@ def test_mujoco_rollouts_in_a_fresh_worker_with_a_time_out_shorter_than_its_setu
     longer than the time-out; only the stepping counts, so the worker survives and the same
     parameters cost exactly what they cost in serial without a time-out."""
     require("mujoco")
-    cfg = rollout_cfg("task.entrainment_s=0.05", "task.evaluation_s=0.05")
+    cfg = rollout_cfg("rollout.entrainment_s=0.05", "rollout.evaluation_s=0.05")
     points = [GOOD, {**GOOD, "hip_amplitude": 15.0}, GOOD]
     timeout = 0.08
     limited = Evaluation(DEFAULT_EVALUATOR, cfg, PENALTY, timeout)

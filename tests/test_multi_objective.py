@@ -22,7 +22,7 @@ from morti_lab.optimizers.optuna_samplers import Nsga2Options, TpeOptions, make_
 from morti_lab.optimizers.space import PAPER_SPACE, SearchSpace
 from morti_lab.results.pareto import hypervolume, hypervolume_curve, non_dominated
 from morti_lab.spec import validate_run
-from morti_lab.tasks.campaign import SUMMARY_FILE
+from morti_lab.search import SUMMARY_FILE
 
 TWO = "task.objectives=[cost,normalized_torque]"
 SHORT = ("task.rollouts=12", "task.initial_random=4")

@@ -23,12 +23,12 @@ from morti_lab.results.summary import JobRow
 from morti_lab.robots.mjcf import floor_geoms, morti_mjcf
 from morti_lab.robots.world import FrictionPatch, HeightStep, build_world
 from morti_lab.spec import random_inputs, validate_run
-from morti_lab.tasks import rollout
+from morti_lab import rollout
 
 pytest.importorskip("pybullet")
 
 BACKENDS = ("mujoco", "pybullet")
-SHORT = ["task=rollout", "task.entrainment_s=1", "task.evaluation_s=2", "task.stop_at_fall=false"]
+SHORT = ["task=rollout", "rollout.entrainment_s=1", "rollout.evaluation_s=2", "rollout.stop_at_fall=false"]
 ACTING = {
     "push": ["perturbations=push", "perturbations.push.start_s=1.5",
              "perturbations.push.force=15"],
@@ -348,7 +348,7 @@ def test_compare_reports_an_ablation_sweep_with_figures_and_push_traces(tmp_path
     import sys
 
     sweep = tmp_path / "sweep"
-    tiny = ["task.entrainment_s=1", "task.evaluation_s=1.5", "task.write_trace=false",
+    tiny = ["rollout.entrainment_s=1", "rollout.evaluation_s=1.5", "task.write_trace=false",
             "++perturbations.push.start_s=1.2", "robot.foot.pressure_noise=0.5"]
 
     def morti_lab(*args: str) -> subprocess.CompletedProcess[str]:
@@ -387,7 +387,7 @@ def test_a_perturbed_campaign_journals_its_recovery(tmp_path):
     run_dir = tmp_path / "campaign"
     done = subprocess.run(
         [sys.executable, "-m", "morti_lab.app", "task.rollouts=2", "task.initial_random=2",
-         "task.entrainment_s=1", "task.evaluation_s=2", "perturbations=push",
+         "rollout.entrainment_s=1", "rollout.evaluation_s=2", "perturbations=push",
          "perturbations.push.start_s=1.5", "executor=serial", f"hydra.run.dir={run_dir}"],
         capture_output=True, text=True, timeout=300, cwd=tmp_path,
     )
@@ -402,7 +402,7 @@ def test_a_perturbed_campaign_journals_its_recovery(tmp_path):
     plain_run = tmp_path / "plain"
     done = subprocess.run(
         [sys.executable, "-m", "morti_lab.app", "task.rollouts=1", "task.initial_random=1",
-         "task.entrainment_s=1", "task.evaluation_s=1", "executor=serial",
+         "rollout.entrainment_s=1", "rollout.evaluation_s=1", "executor=serial",
          f"hydra.run.dir={plain_run}"],
         capture_output=True, text=True, timeout=300, cwd=tmp_path,
     )

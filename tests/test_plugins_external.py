@@ -77,8 +77,8 @@ def test_third_party_cost_term_enters_the_cost(plugin_path: Path, tmp_path: Path
         "task=rollout",
         "+cost.terms.effort.weight=0.001",
         "task.write_trace=false",
-        "task.entrainment_s=2",
-        "task.evaluation_s=2",
+        "rollout.entrainment_s=2",
+        "rollout.evaluation_s=2",
         f"hydra.run.dir={tmp_path}",
         plugin=plugin_path,
     )

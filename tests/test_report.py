@@ -306,7 +306,7 @@ def test_report_reruns_the_best_rollout_with_the_saved_config(tmp_path, monkeypa
         calls.append((cfg, params, seed, run_dir))
         write_rollout(run_dir, params=params)
 
-    import morti_lab.tasks.rollout as rollout_task
+    import morti_lab.rollout as rollout_task
 
     monkeypatch.setattr(rollout_task, "evaluate", fake_evaluate)
     run_task(report_config(tmp_path), tmp_path / "hydra")
@@ -327,7 +327,7 @@ def test_report_reruns_a_stale_best_rollout(tmp_path, monkeypatch):
                    tmp_path / "campaign_config.yaml")
     calls = []
 
-    import morti_lab.tasks.rollout as rollout_task
+    import morti_lab.rollout as rollout_task
 
     monkeypatch.setattr(rollout_task, "evaluate",
                         lambda cfg, params, seed, run_dir=None: calls.append(params)
@@ -382,7 +382,7 @@ def test_report_of_a_real_campaign_reruns_its_best_rollout(tmp_path):
     """A two-rollout MuJoCo campaign near the paper's optimum, then its report: the best rollout
     is re-run with the stored config and reproduces the campaign's cost."""
     overrides = ["task=campaign", "task.rollouts=2", "task.initial_random=2",
-                 "task.entrainment_s=1.0", "task.evaluation_s=1.0", "executor=serial"]
+                 "rollout.entrainment_s=1.0", "rollout.evaluation_s=1.0", "executor=serial"]
     with initialize_config_module("morti_lab.conf", version_base="1.3"):
         cfg = compose("config", overrides=overrides)
     with open_dict(cfg):

@@ -16,9 +16,9 @@ from morti_lab.app import run_task
 from morti_lab.cpg.params import CpgParams
 from morti_lab.results.rollout_result import RolloutResult
 from morti_lab.results.trace import trace_columns
-from morti_lab.tasks import rollout
+from morti_lab import rollout
 
-SHORT = ["task=rollout", "task.entrainment_s=1", "task.evaluation_s=1"]
+SHORT = ["task=rollout", "rollout.entrainment_s=1", "rollout.evaluation_s=1"]
 
 
 def composed(overrides: list[str]):
@@ -133,7 +133,7 @@ def test_default_rollout_trots_forward_for_20_s(tmp_path):
 def test_bench_task_writes_bench_json(tmp_path):
     run_task(
         composed(
-            ["task=bench", "task.entrainment_s=0.5", "task.evaluation_s=0.5", "task.repeats=1"]
+            ["task=bench", "rollout.entrainment_s=0.5", "rollout.evaluation_s=0.5", "task.repeats=1"]
         ),
         tmp_path,
     )

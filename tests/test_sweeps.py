@@ -27,7 +27,7 @@ LIST_SWEEPERS = (
     "from hydra.plugins.sweeper import Sweeper\n"
     "print(sorted(p.__name__ for p in Plugins.instance().discover(Sweeper)))\n"
 )
-TINY_ROLLOUT = ["task.entrainment_s=0.2", "task.evaluation_s=0.2", "task.write_trace=false"]
+TINY_ROLLOUT = ["rollout.entrainment_s=0.2", "rollout.evaluation_s=0.2", "task.write_trace=false"]
 TOY_CAMPAIGN = [
     "task=campaign",
     "task.rollouts=6",
@@ -360,8 +360,8 @@ def test_a_job_with_task_seeds_gives_one_summary_row_per_seed(tmp_path: Path) ->
     sweep = tmp_path / "sweep"
     done = subprocess.run(
         [sys.executable, "-m", "morti_lab.app", "-m", "task=rollout", "reflexes=all,none",
-         "task.seeds=[3,1]", "robot.initial.perturbation=2", "task.entrainment_s=1",
-         "task.evaluation_s=1", "task.write_trace=false", f"hydra.sweep.dir={sweep}"],
+         "task.seeds=[3,1]", "robot.initial.perturbation=2", "rollout.entrainment_s=1",
+         "rollout.evaluation_s=1", "task.write_trace=false", f"hydra.sweep.dir={sweep}"],
         capture_output=True, text=True, timeout=300, cwd=tmp_path,
     )
     assert done.returncode == 0, done.stderr

@@ -113,8 +113,8 @@ def test_rollout_task_renders_rollout_mp4(ball_model, tmp_path):
 
     overrides = [
         "task=rollout",
-        "task.entrainment_s=0.2",
-        "task.evaluation_s=0.3",
+        "rollout.entrainment_s=0.2",
+        "rollout.evaluation_s=0.3",
         "task.render=true",
         "task.render_fps=10",
     ]

@@ -1,4 +1,4 @@
-"""Cheap stand-ins for ``morti_lab.tasks.rollout:evaluate`` (``task.evaluator`` paths in tests).
+"""Cheap stand-ins for ``morti_lab.rollout:evaluate`` (``task.evaluator`` paths in tests).
 
 The cost is a shifted sphere over the campaign's search-space box; ``TOY_SLEEP_S`` in the
 environment makes each evaluation sleep that long. The misbehaving variants misbehave only for

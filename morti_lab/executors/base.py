@@ -81,26 +81,6 @@ def worker_name() -> str:
     return f"{socket.gethostname()}/{os.getpid()}"
 
 
-def failed_result(
-    params: dict[str, float], penalty: float, reason: str, wall_time_s: float
-) -> RolloutResult:
-    """A failed rollout that never produced a result of its own."""
-    return RolloutResult(
-        cost=penalty,
-        terms={},
-        raw_terms={},
-        failed=True,
-        fell_at_s=None,
-        distance_m=math.nan,
-        normalized_torque=math.nan,
-        reflex_activity={},
-        params=dict(params),
-        sim_time_s=0.0,
-        wall_time_s=wall_time_s,
-        failure_reason=reason,
-    )
-
-
 def run_job(evaluation: Evaluation, job: Job) -> Outcome:
     """Run one rollout in this process; never raises for a rollout failure."""
     start = time.perf_counter()
@@ -114,13 +94,13 @@ def run_job(evaluation: Evaluation, job: Job) -> Outcome:
         result = _checked(result, job, evaluation.failure_penalty, time.perf_counter() - start)
     except RolloutTimeout:
         reason = f"timed out after {evaluation.timeout_s:g} s"
-        result = failed_result(
-            job.params, evaluation.failure_penalty, reason, time.perf_counter() - start
+        result = RolloutResult.failure(
+            job.params, evaluation.failure_penalty, reason, wall_time_s=time.perf_counter() - start
         )
     except Exception as error:
         reason = f"{type(error).__name__}: {error}"
-        result = failed_result(
-            job.params, evaluation.failure_penalty, reason, time.perf_counter() - start
+        result = RolloutResult.failure(
+            job.params, evaluation.failure_penalty, reason, wall_time_s=time.perf_counter() - start
         )
     return Outcome(job, result, worker_name(), time.perf_counter() - start, broken)
 
@@ -128,7 +108,7 @@ def run_job(evaluation: Evaluation, job: Job) -> Outcome:
 def _checked(result: Any, job: Job, penalty: float, wall_time_s: float) -> RolloutResult:
     if not isinstance(result, RolloutResult):
         reason = f"evaluator returned {type(result).__name__}, not a RolloutResult"
-        return failed_result(job.params, penalty, reason, wall_time_s)
+        return RolloutResult.failure(job.params, penalty, reason, wall_time_s=wall_time_s)
     if not math.isfinite(result.cost):
         reason = result.failure_reason or f"non-finite cost {result.cost!r}"
         return replace(result, cost=penalty, failed=True, failure_reason=reason)

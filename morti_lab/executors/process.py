@@ -21,7 +21,8 @@ from typing import Any
 
 from morti_lab import registry
 from morti_lab.config import check_choice, check_range
-from morti_lab.executors.base import Evaluation, Executor, Job, Outcome, failed_result, run_job
+from morti_lab.executors.base import Evaluation, Executor, Job, Outcome, run_job
+from morti_lab.results.rollout_result import RolloutResult
 
 log = logging.getLogger(__name__)
 
@@ -174,7 +175,7 @@ class ProcessExecutor(Executor):
             self._done.append(self._failed(job, f"worker process died twice (exit code {code})"))
 
     def _failed(self, job: Job, reason: str) -> Outcome:
-        result = failed_result(job.params, self.evaluation.failure_penalty, reason, 0.0)
+        result = RolloutResult.failure(job.params, self.evaluation.failure_penalty, reason)
         return Outcome(job, result, "lost", 0.0)
 
     def _replace(self, worker: _Worker) -> None:

@@ -19,8 +19,9 @@ from typing import Any
 
 from morti_lab import registry
 from morti_lab.config import RangeError, check_range
-from morti_lab.executors.base import Evaluation, Executor, Job, Outcome, failed_result, run_job
+from morti_lab.executors.base import Evaluation, Executor, Job, Outcome, run_job
 from morti_lab.executors.process import HARD_TIMEOUT_GRACE_S
+from morti_lab.results.rollout_result import RolloutResult
 
 log = logging.getLogger(__name__)
 
@@ -177,7 +178,7 @@ class RayExecutor(Executor):
         return None
 
     def _failed(self, job: Job, reason: str, started: float) -> Outcome:
-        result = failed_result(job.params, self.evaluation.failure_penalty, reason, 0.0)
+        result = RolloutResult.failure(job.params, self.evaluation.failure_penalty, reason)
         return Outcome(job, result, "lost", time.monotonic() - started)
 
     def _new_slot(self) -> _Slot:

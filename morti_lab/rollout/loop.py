@@ -1,0 +1,99 @@
+"""The control loop, written once: every tick the controller turns an observation into a
+command, the plant (a backend, or the CPG's own expected contacts) turns the command into the
+next observation, which is recorded; a diverged observation or a fall ends it early.
+
+:func:`run_ticks` is the loop; :func:`simulate` runs a whole rollout of a setup through it
+(perturbation events between runs of plain ticks) and takes ``wrap``, the hook a benchmark uses
+to time the controller, the backend and the recorder apart.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable
+from typing import Any
+
+from morti_lab.executors.timeout import stepping
+from morti_lab.results.trace import Trace
+from morti_lab.rollout.setup import RolloutSetup, fall_limits, initial_phases
+
+Wrap = Callable[[str, Callable[..., Any]], Callable[..., Any]]
+"""``wrap(part, call) -> call``: what the loop calls instead of ``controller``, ``step`` or
+``record`` (the part's name)."""
+
+
+def run_ticks(controller: Callable[[Any], Any], step: Callable[[Any], Any], obs: Any, ticks: int,
+              record: Callable[[Any, Any], None], observers: Iterable[Callable[[], None]] = (),
+              fall: tuple[float, float] | None = None, state: Any = None
+              ) -> tuple[Any, int, bool, bool]:
+    """Up to ``ticks`` control ticks from observation ``obs``: ``step(controller(obs))``, then
+    ``record(obs, state)`` (``state``: the controller, unless given) and each observer. Ends
+    early at a diverged observation (not recorded) or, with ``fall`` = (min body height m,
+    max |pitch| rad), at a fall. Returns (the last observation, ticks run, diverged, fell)."""
+    state = controller if state is None else state
+    observers = tuple(observers)
+    for ran in range(1, ticks + 1):
+        obs = step(controller(obs))
+        if obs.diverged:
+            return obs, ran, True, False
+        record(obs, state)
+        for observe in observers:
+            observe()
+        if fall is not None and (obs.body_z < fall[0] or abs(obs.body_pitch) > fall[1]):
+            return obs, ran, False, True
+    return obs, ticks, False, False
+
+
+def _plain(part: str, call: Callable[..., Any]) -> Callable[..., Any]:
+    return call
+
+
+def simulate(setup: RolloutSetup, controller: Any, seed: int, frequency: float,
+             wrap: Wrap = _plain) -> tuple[Trace, bool]:
+    """Run the rollout from standing still; the trace and whether the physics diverged.
+    ``frequency`` (the commanded CPG frequency, Hz) goes into the trace's meta. Perturbations
+    act between runs of plain ticks (no per-tick work without them) and each adds its column
+    ``perturbation_<name>`` to the trace."""
+    backend, recorder = setup.backend, setup.recorder
+    recorder.clear()
+    obs = backend.reset(seed)
+    x_start = obs.body_x
+    controller.reset(seed, initial_phases(setup))
+    calls = (wrap("controller", controller), wrap("step", backend.step),
+             wrap("record", recorder.record))
+    fall = fall_limits(setup)
+    done, diverged = 0, False
+    with stepping():  # the only place a rollout's time-out interrupts
+        for at, actions in [*schedule(setup, seed), (setup.ticks, [])]:
+            if at > done:
+                obs, ran, diverged, stopped = run_ticks(
+                    calls[0], calls[1], obs, at - done, calls[2], setup.observers, fall,
+                    state=controller)
+                done += ran
+                if diverged or stopped:
+                    break
+            for action in actions:
+                action(backend)
+    meta = {
+        "control_dt": backend.control_dt,
+        "entrainment_s": setup.timing.entrainment_s,
+        "evaluation_s": setup.timing.evaluation_s,
+        "frequency": frequency,
+        "x_start": x_start,
+    }
+    trace = recorder.trace(meta)
+    for perturbation in setup.perturbations:
+        trace.columns[f"perturbation_{perturbation.name}"] = perturbation.activity(
+            trace, seed, setup.robot)
+    return trace, diverged
+
+
+def schedule(setup: RolloutSetup, seed: int) -> list[tuple[int, list[Any]]]:
+    """The perturbations' timed actions at ``seed`` by control tick, in tick order."""
+    dt = setup.backend.control_dt
+    by_tick: dict[int, list[Any]] = {}
+    for perturbation in setup.perturbations:
+        for time_s, action in perturbation.events(seed):
+            tick = int(round(time_s / dt))
+            if tick < setup.ticks:
+                by_tick.setdefault(tick, []).append(action)
+    return sorted(by_tick.items())

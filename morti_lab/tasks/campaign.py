@@ -1,0 +1,108 @@
+"""``task=campaign``: neuroplastic matching (III-E), the Bayesian optimisation of the CPG.
+
+``initial_random`` random rollouts, then optimiser proposals up to ``rollouts``, run by the
+executor with ``workers`` rollouts in flight; each rollout is ``rollout.*`` long. The search
+itself (journal, resume, results) is :mod:`morti_lab.search`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from morti_lab import registry
+from morti_lab.config import ConfigError, RangeError, check_range
+from morti_lab.optimizers.space import PAPER_SPACE, SearchSpace
+from morti_lab.registry import did_you_mean
+from morti_lab.results.journal import journal_columns
+from morti_lab.results.pareto import objective_columns
+from morti_lab.results.study import check_storage
+from morti_lab.search import Campaign, check_campaign, run_search
+from morti_lab.spec import RunSpec
+
+DEFAULT_EVALUATOR = "morti_lab.rollout:evaluate"
+
+
+@dataclass(frozen=True)
+class CampaignOptions:
+    space: dict[str, list[float]] = field(
+        default_factory=lambda: dict(PAPER_SPACE)
+    )  # name -> [low, high]
+    rollouts: int = 150  # budget: rollouts in all, the initial random ones included
+    initial_random: int = 15  # random rollouts before the optimiser's model is used
+    evaluator: str = DEFAULT_EVALUATOR  # "module:function" run for each rollout
+    rollout_timeout_s: float | None = 300.0  # wall-clock limit of one rollout (None: no limit)
+    resume: str | None = None  # run directory of a campaign to continue
+    objectives: tuple[str, ...] = ("cost",)  # journal columns optimised (more than one: a front)
+    maximize: tuple[str, ...] = ()  # objectives maximised instead of minimised
+    storage: str | None = None  # Optuna storage mirroring the journal: sqlite:///<file>, a path
+    study_name: str | None = None  # the study in task.storage (None: the run directory's name)
+
+    def __post_init__(self) -> None:
+        SearchSpace.from_config(self.space)
+        _check_objectives(self)
+        check_storage(self.storage)
+        check_range(self, "rollouts", 1)
+        check_range(self, "initial_random", 1, self.rollouts)
+        check_range(self, "rollout_timeout_s", 0.001)
+        module, _, function = self.evaluator.partition(":")
+        if not module or not function:
+            raise RangeError("evaluator", self.evaluator, "must be 'package.module:function'")
+
+    def search_space(self, spec: RunSpec) -> SearchSpace:
+        """What the optimiser searches: the CPG parameters of ``task.space``."""
+        return SearchSpace.from_config(self.space)
+
+    @property
+    def multi_objective(self) -> bool:
+        """Whether the optimiser is told objective vectors instead of the cost."""
+        return tuple(self.objectives) != ("cost",) or bool(self.maximize)
+
+    def check_run(self, run: dict[str, Any]) -> None:
+        """Cross-checks with the rest of the run: the objectives are journal columns, and
+        anything but the plain cost needs a multi-objective optimiser."""
+        if not self.multi_objective:
+            return
+        terms = list((run.get("cost") or {}).get("terms") or {})
+        perturbations = (run.get("perturbations") or {}).values()
+        perturbed = any(isinstance(v, dict) and v.get("enabled") for v in perturbations)
+        columns = journal_columns([], terms, registry.names("reflex"), recovery=perturbed)
+        allowed = objective_columns(columns, list(self.space))
+        for name in self.objectives:
+            if name not in allowed:
+                raise ConfigError(
+                    "task.objectives", name,
+                    f"is no journal column to optimise{did_you_mean(name, allowed)}; "
+                    f"allowed: {', '.join(allowed)}",
+                )
+        name = str((run.get("optimizer") or {}).get("name"))
+        capable = [n for n in registry.names("optimizer")
+                   if registry.get("optimizer", n).extra.get("multi_objective")]
+        if name not in capable:
+            raise ConfigError(
+                "task.objectives", list(self.objectives),
+                f"optimizer={name} optimises the cost alone; for objectives other than [cost] "
+                f"choose optimizer={' or optimizer='.join(capable)}",
+            )
+
+
+def _check_objectives(options: CampaignOptions) -> None:
+    objectives = list(options.objectives)
+    if not objectives:
+        raise RangeError("objectives", objectives, "must name at least one journal column")
+    for name in objectives:
+        if objectives.count(name) > 1:
+            raise RangeError("objectives", objectives, f"names {name!r} twice")
+    for name in options.maximize:
+        if name not in objectives:
+            raise RangeError("maximize", list(options.maximize),
+                             f"{name!r} is not in task.objectives {objectives}")
+
+
+@registry.register("task", "campaign", schema=CampaignOptions, preflight=check_campaign)
+def run_campaign(spec: RunSpec, cfg: Any, run_dir: Path) -> float:
+    """Optimise the CPG parameters of ``task.space``; returns the best cost."""
+    return run_search(Campaign, spec, cfg, run_dir)
+
+
