@@ -22,7 +22,6 @@ from morti_lab.cli_checks import preflight
 from morti_lab.config import ConfigError
 from morti_lab.executors.serial import SerialExecutor
 from morti_lab.results.journal import Journal, read_rows
-from morti_lab.spec import validate_run
 from morti_lab.search import (
     BEST_PARAMS_FILE,
     CONFIG_FILE,
@@ -30,6 +29,7 @@ from morti_lab.search import (
     SUMMARY_FILE,
     check_writable,
 )
+from morti_lab.spec import validate_run
 
 TOY = toy_evaluators.__name__
 TESTS_DIR = str(Path(toy_evaluators.__file__).parent)

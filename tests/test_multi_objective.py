@@ -21,8 +21,8 @@ from morti_lab.optimizers.base import Optimizer
 from morti_lab.optimizers.optuna_samplers import Nsga2Options, TpeOptions, make_nsga2, make_tpe
 from morti_lab.optimizers.space import PAPER_SPACE, SearchSpace
 from morti_lab.results.pareto import hypervolume, hypervolume_curve, non_dominated
-from morti_lab.spec import validate_run
 from morti_lab.search import SUMMARY_FILE
+from morti_lab.spec import validate_run
 
 TWO = "task.objectives=[cost,normalized_torque]"
 SHORT = ("task.rollouts=12", "task.initial_random=4")

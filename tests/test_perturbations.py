@@ -13,7 +13,7 @@ from hydra import compose, initialize_config_module
 from hydra.core.override_parser.overrides_parser import OverridesParser
 from omegaconf import OmegaConf
 
-from morti_lab import registry
+from morti_lab import registry, rollout
 from morti_lab.backends.base import Command
 from morti_lab.cli_checks import identical_seeds_warning
 from morti_lab.config import ConfigError
@@ -23,12 +23,12 @@ from morti_lab.results.summary import JobRow
 from morti_lab.robots.mjcf import floor_geoms, morti_mjcf
 from morti_lab.robots.world import FrictionPatch, HeightStep, build_world
 from morti_lab.spec import random_inputs, validate_run
-from morti_lab import rollout
 
 pytest.importorskip("pybullet")
 
 BACKENDS = ("mujoco", "pybullet")
-SHORT = ["task=rollout", "rollout.entrainment_s=1", "rollout.evaluation_s=2", "rollout.stop_at_fall=false"]
+SHORT = ["task=rollout", "rollout.entrainment_s=1", "rollout.evaluation_s=2",
+         "rollout.stop_at_fall=false"]
 ACTING = {
     "push": ["perturbations=push", "perturbations.push.start_s=1.5",
              "perturbations.push.force=15"],

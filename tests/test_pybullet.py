@@ -323,7 +323,8 @@ def test_urdf_names_every_joint_the_backend_uses(robot):
 @pytest.mark.slow
 def test_short_rollout_end_to_end(tmp_path):
     cfg = compose_run(
-        ["task=rollout", "backend=pybullet", "rollout.entrainment_s=0.5", "rollout.evaluation_s=0.5"]
+        ["task=rollout", "backend=pybullet", "rollout.entrainment_s=0.5",
+         "rollout.evaluation_s=0.5"]
     )
     run_task(cfg, tmp_path)
     result = json.loads((tmp_path / "result.json").read_text())
@@ -335,7 +336,8 @@ def test_short_rollout_end_to_end(tmp_path):
 @pytest.mark.slow
 def test_parity_task_runs_both_backends_side_by_side(tmp_path, capsys):
     cfg = compose_run(
-        ["task=parity", "rollout.entrainment_s=0.3", "rollout.evaluation_s=0.3", "task.write_trace=false"]
+        ["task=parity", "rollout.entrainment_s=0.3", "rollout.evaluation_s=0.3",
+         "task.write_trace=false"]
     )
     run_task(cfg, tmp_path)
     header = (tmp_path / "parity.csv").read_text().splitlines()[0]

@@ -12,11 +12,11 @@ import pytest
 from hydra import compose, initialize_config_module
 from omegaconf import OmegaConf
 
+from morti_lab import rollout
 from morti_lab.app import run_task
 from morti_lab.cpg.params import CpgParams
 from morti_lab.results.rollout_result import RolloutResult
 from morti_lab.results.trace import trace_columns
-from morti_lab import rollout
 
 SHORT = ["task=rollout", "rollout.entrainment_s=1", "rollout.evaluation_s=1"]
 
@@ -133,7 +133,8 @@ def test_default_rollout_trots_forward_for_20_s(tmp_path):
 def test_bench_task_writes_bench_json(tmp_path):
     run_task(
         composed(
-            ["task=bench", "rollout.entrainment_s=0.5", "rollout.evaluation_s=0.5", "task.repeats=1"]
+            ["task=bench", "rollout.entrainment_s=0.5", "rollout.evaluation_s=0.5",
+             "task.repeats=1"]
         ),
         tmp_path,
     )
