@@ -46,7 +46,7 @@ MOVED_KEYS = {f"task.{name}": f"rollout.{name}"
 """Keys of earlier versions and where they are now (an old key is refused, naming the new)."""
 MOVED_EVALUATORS = {
     "morti_lab.tasks.rollout:evaluate": "morti_lab.rollout:evaluate",
-    "morti_lab.tasks.calibrate:evaluate": "morti_lab.calibration.rollout:evaluate",
+    "morti_lab.tasks.calibrate:evaluate": "morti_lab.rollout.calibration:evaluate",
 }
 """``task.evaluator`` paths of earlier versions and where those functions are now."""
 

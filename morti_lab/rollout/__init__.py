@@ -1,7 +1,8 @@
 """One rollout, below the tasks: the setup of a validated run (:mod:`.setup`, with the cache of
 backends and :func:`released`), the control loop (:mod:`.loop`), the scored rollout
-(:mod:`.evaluate`) and the inputs a task starts one from (:mod:`.inputs`). Tasks, executors and
-backends of real robots use this package; it imports no task.
+(:mod:`.evaluate`; against a calibration target: :mod:`.calibration`) and the inputs a task
+starts one from (:mod:`.inputs`). Tasks, executors and backends of real robots use this
+package; it imports no task.
 """
 
 from morti_lab.rollout.evaluate import (

@@ -18,7 +18,6 @@ from typing import Any
 import yaml
 
 from morti_lab import registry
-from morti_lab.calibration.rollout import EVALUATOR, calibration_rollout, entrainment_of, target_of
 from morti_lab.calibration.spec import CalibrationConfig, check_against, value_at
 from morti_lab.calibration.target import Target, achieved_features, load_target
 from morti_lab.config import ConfigError, check_range, to_container
@@ -26,6 +25,7 @@ from morti_lab.optimizers.space import SearchSpace
 from morti_lab.results.rollout_result import RolloutResult, json_safe
 from morti_lab.results.trace import Trace
 from morti_lab.rollout import check_params_file, load_params_file
+from morti_lab.rollout.calibration import EVALUATOR, calibration_rollout, entrainment_of, target_of
 from morti_lab.search import Campaign, check_campaign, run_search
 from morti_lab.spec import RunSpec
 

@@ -18,7 +18,7 @@ from morti_lab.results.trace import Trace
 from morti_lab.rollout import evaluate_with_trace, failed_result, setup_for
 from morti_lab.spec import RolloutConfig
 
-EVALUATOR = "morti_lab.calibration.rollout:evaluate"
+EVALUATOR = "morti_lab.rollout.calibration:evaluate"
 
 @times_stepping_only
 def evaluate(
