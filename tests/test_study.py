@@ -17,12 +17,24 @@ import optuna
 import pytest
 from conftest import require
 from hydra import compose, initialize_config_module
-from test_campaign import FAST_SKOPT, TOY, cli, journal_rows, wait_for_rows
+from test_campaign import (
+    FAST_SKOPT,
+    TIGHT_KNEE,
+    TOY,
+    cli,
+    journal_rows,
+    rejected_rows,
+    resume_cfg,
+    wait_for_rows,
+)
 
 from morti_lab.app import run_task
 from morti_lab.cli_checks import preflight
 from morti_lab.config import ConfigError
-from morti_lab.results.study import open_storage
+from morti_lab.optimizers.optuna_samplers import OptunaOptimizer
+from morti_lab.optimizers.space import SearchSpace
+from morti_lab.results.study import StudyMirror, Told, open_storage
+from morti_lab.tasks.spec import validate_run
 
 
 def composed(*overrides: str):
@@ -167,3 +179,105 @@ def test_after_a_sigkill_and_a_resume_the_study_and_the_journal_agree(tmp_path):
     assert len(rows) == 6
     assert sorted(t.user_attrs["index"] for t in trials) == [r["index"] for r in rows]
     assert all(t.value == rows[t.user_attrs["index"]]["cost"] for t in trials)
+    assert "optimiser rebuilt from study 'killed'" in (run_dir / "campaign.log").read_text()
+
+
+def indexed(trials, attr="index"):
+    return sorted((t for t in trials if attr in t.user_attrs), key=lambda t: t.user_attrs[attr])
+
+
+def test_an_optuna_optimiser_resumes_from_the_study(tmp_path, monkeypatch):
+    """The study holds the rows and the rejected proposals; a resume tells the optimiser the
+    study's trials (with their sampler attributes), not the journal's rows."""
+    storage = f"sqlite:///{tmp_path / 'runs.db'}"
+    run_dir = tmp_path / "run"
+    campaign(run_dir, "optimizer=tpe", "task.rollouts=8", "task.initial_random=3",
+             f"task.storage={storage}", "task.study_name=s", *TIGHT_KNEE)
+    rows, rejected = journal_rows(run_dir), rejected_rows(run_dir)
+    assert rejected, "the tight knee space makes the CPG reject some proposals"
+    trials = finished_trials(storage, "s")
+    assert len(trials) == len(rows) + len(rejected)
+    assert [t.user_attrs["index"] for t in indexed(trials)] == [r["index"] for r in rows]
+    refused = indexed(trials, "rejected")
+    assert [t.user_attrs["rejected"] for t in refused] == list(range(len(rejected)))
+    for trial, row in zip(refused, rejected, strict=True):
+        assert trial.state == optuna.trial.TrialState.FAIL
+        assert trial.user_attrs["failure_reason"] == row["reason"]
+        assert trial.params["overswing"] == float(row["overswing"])
+
+    told: list[list[Told]] = []
+    replayed: list[int] = []
+    resume = OptunaOptimizer.resume_from_study
+    tell = OptunaOptimizer._tell
+    monkeypatch.setattr(OptunaOptimizer, "resume_from_study",
+                        lambda self, history: (told.append(list(history)), resume(self, history)))
+    monkeypatch.setattr(OptunaOptimizer, "_tell",
+                        lambda self, values, costs: (replayed.append(len(values)),
+                                                     tell(self, values, costs)))
+    run_task(resume_cfg(run_dir, "task.rollouts=10", "executor=serial"), tmp_path / "other")
+    assert len(told) == 1 and len(told[0]) == len(rows) + len(rejected)
+    assert [t.point for t in told[0][: len(rows)]] == [
+        {n: r[n] for n in t.point} for r, t in zip(rows, told[0], strict=False)
+    ]
+    assert [t.values for t in told[0][: len(rows)]] == [[r["cost"]] for r in rows]
+    assert all(t.values == [100.0] for t in told[0][len(rows):])  # rejected: the penalty
+    assert sum(replayed) == 2 + len(rejected_rows(run_dir)) - len(rejected)  # new rows only
+    rows = journal_rows(run_dir)
+    trials = finished_trials(storage, "s")
+    assert [t.user_attrs["index"] for t in indexed(trials)] == list(range(10))
+    assert len(indexed(trials, "rejected")) == len(rejected_rows(run_dir))
+
+
+def test_a_resume_into_a_new_storage_fills_it_from_the_journal(tmp_path):
+    run_dir = tmp_path / "run"
+    campaign(run_dir, "optimizer=tpe", "task.rollouts=6", "task.initial_random=3", *TIGHT_KNEE)
+    storage = f"sqlite:///{tmp_path / 'later.db'}"
+    run_task(resume_cfg(run_dir, "task.rollouts=7", "executor=serial",
+                        f"task.storage={storage}", "task.study_name=later"), tmp_path / "o")
+    trials = finished_trials(storage, "later")
+    assert [t.user_attrs["index"] for t in indexed(trials)] == list(range(7))
+    assert len(indexed(trials, "rejected")) == len(rejected_rows(run_dir))
+    assert len(trials) == 7 + len(rejected_rows(run_dir))
+
+
+def test_a_multi_objective_study_has_a_direction_per_objective(tmp_path):
+    storage = f"sqlite:///{tmp_path / 'runs.db'}"
+    run_dir = tmp_path / "run"
+    campaign(run_dir, "optimizer=nsga2", "task.rollouts=6", "task.initial_random=2",
+             "task.objectives=[cost,distance_m]", "task.maximize=[distance_m]",
+             f"task.storage={storage}", "task.study_name=front")
+    study = optuna.load_study(study_name="front", storage=open_storage(storage))
+    assert [d.name for d in study.directions] == ["MINIMIZE", "MAXIMIZE"]
+    rows = journal_rows(run_dir)
+    for trial in indexed(study.get_trials()):
+        row = rows[trial.user_attrs["index"]]
+        assert trial.values == [row["cost"], row["distance_m"]]
+        # NSGA-II's generation goes with each trial
+        assert any("generation" in key for key in trial.system_attrs)
+    mirror = StudyMirror(storage, "front", SearchSpace.from_config(composed().task.space),
+                         objectives=["cost", "distance_m"], maximize=["distance_m"])
+    for told, row in zip(mirror.history(), rows, strict=True):
+        assert told.values == [row["cost"], -row["distance_m"]]  # minimised, as told
+    with pytest.raises(ConfigError, match=r"^task.study_name=front: in sqlite:.* has the "
+                       r"directions \[minimize, maximize\], not a study minimising the cost"):
+        StudyMirror(storage, "front", SearchSpace.from_config(composed().task.space))
+
+
+def test_resuming_from_the_study_proposes_what_a_replay_of_the_journal_does():
+    space = SearchSpace.from_config(composed().task.space)
+    first = registry_optimizer("tpe", space)
+    points = first.ask(4)
+    costs = [1.0, 2.0, 100.0, 0.5]
+    replayed = registry_optimizer("tpe", space)
+    replayed.tell(points, costs)
+    resumed = registry_optimizer("tpe", space)
+    resumed.resume_from_study([Told(p, [c], {}) for p, c in zip(points, costs, strict=True)])
+    assert resumed.n_told == replayed.n_told == 4
+    assert resumed.ask(3) == replayed.ask(3)
+    with pytest.raises(ValueError, match="before anything is told"):
+        replayed.resume_from_study([])
+
+
+def registry_optimizer(name: str, space: SearchSpace):
+    spec = validate_run(composed(f"optimizer={name}", "task.initial_random=2"))
+    return spec.optimizer.create(space, 7, 2)

@@ -17,6 +17,7 @@ import math
 import time
 from abc import ABC, abstractmethod
 from collections.abc import Mapping, Sequence
+from typing import Any
 
 from morti_lab.optimizers.space import SearchSpace
 
@@ -38,6 +39,19 @@ class Optimizer(ABC):
 
     multi_objective = False
     """Whether :meth:`use_objectives` and :meth:`tell_vectors` are supported."""
+
+    reads_study = False
+    """Whether a resumed campaign with ``task.storage`` rebuilds this optimiser from the stored
+    Optuna study (:meth:`resume_from_study`) rather than from the journal's rows."""
+
+    def sampler_attrs(self, point: Mapping[str, float]) -> dict[str, Any]:
+        """What the optimiser noted on the pending ``point`` (stored with its trial)."""
+        return {}
+
+    def resume_from_study(self, told: Sequence[Any]) -> None:
+        """Take the trials of a stored study (:class:`morti_lab.results.study.Told`), before
+        anything is told; optimisers with :attr:`reads_study` implement it."""
+        raise NotImplementedError(f"{type(self).__name__} is rebuilt from the journal")
 
     def use_objectives(self, n: int) -> None:
         """Optimise ``n`` objectives, told by :meth:`tell_vectors`; before any ask or tell."""

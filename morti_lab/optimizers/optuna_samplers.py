@@ -11,7 +11,8 @@ study then has one minimised value per objective and a failed rollout is a faile
 from __future__ import annotations
 
 import importlib.util
-from collections.abc import Callable
+import time
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -75,6 +76,37 @@ class OptunaOptimizer(Optimizer):
                     value=cost,
                 )
             )
+
+    reads_study = True
+
+    def sampler_attrs(self, point: Mapping[str, float]) -> dict[str, Any]:
+        trials = self._running.get(tuple(self.space.to_values(point)))
+        if not trials:
+            return {}
+        # Optuna's Trial no longer exposes its system attributes; the storage holds them.
+        return dict(self._study._storage.get_trial_system_attrs(trials[0]._trial_id))
+
+    def resume_from_study(self, told: Sequence[Any]) -> None:
+        """Add the stored trials to the study with their sampler attributes, as finished
+        (told with values) or failed trials."""
+        if self.n_told:
+            raise ValueError("resume_from_study must come before anything is told")
+        TrialState = self._optuna.trial.TrialState
+        start = time.perf_counter()
+        self._study.add_trials(
+            [
+                self._optuna.trial.create_trial(
+                    params=self.space.to_point(self.space.to_values(trial.point)),
+                    distributions=self._distributions,
+                    values=trial.values,
+                    state=TrialState.FAIL if trial.values is None else TrialState.COMPLETE,
+                    system_attrs=trial.system_attrs or self._replayed_attrs(trial.values is None),
+                )
+                for trial in told
+            ]
+        )
+        self.overhead_s += time.perf_counter() - start
+        self.n_told += len(told)
 
     def _use_objectives(self, n: int) -> None:
         self._study = self._optuna.create_study(

@@ -428,8 +428,8 @@ class Campaign:
         executor: Executor | None = None
         with _stop_signals() as stop:
             try:
-                optimizer = self._optimizer(resumed)
                 self._open_mirror()
+                optimizer = self._optimizer(resumed)
                 if resumed < self.options.rollouts:
                     log.info(
                         "%s in %s: %d of %d rollouts done",
@@ -453,12 +453,23 @@ class Campaign:
             return self._finish(optimizer, executor, resumed, time.perf_counter() - started)
 
     def _optimizer(self, resumed: int) -> Optimizer:
-        """The optimiser, told every journal row. Its seed depends on how many rows there are,
-        so a resumed campaign draws new points instead of repeating the first run's."""
+        """The optimiser, told every journal row and rejected proposal: from the study of
+        ``task.storage`` if it reads one (an Optuna optimiser; the study was just made equal to
+        the journal), else from the journal. Its seed depends on how many rows there are, so a
+        resumed campaign draws new points instead of repeating the first run's."""
         seed = int(np.random.SeedSequence([self.spec.seed, resumed]).generate_state(1)[0])
         optimizer = self.spec.optimizer.create(self.space, seed, self.options.initial_random)
         if _multi(self.options):
             optimizer.use_objectives(len(self.options.objectives))
+        if self.mirror is not None and optimizer.reads_study:
+            history = self.mirror.history()
+            optimizer.resume_from_study(history)
+            if history:
+                log.info(
+                    "optimiser rebuilt from study %r in %s (%d trials)",
+                    self.mirror.study.study_name, self.mirror.url, len(history),
+                )
+            return optimizer
         rows = self.journal.rows
         self._tell(optimizer, [{n: row[n] for n in self.space.names} for row in rows], rows)
         self._tell_rejected(optimizer, self.rejected.points())
@@ -491,8 +502,16 @@ class Campaign:
         if not storage:
             return
         name = getattr(self.options, "study_name", None) or self.run_dir.resolve().name
-        self.mirror = StudyMirror(storage, name, self.space)
-        added = self.mirror.sync(self.journal.rows)
+        multi = _multi(self.options)
+        self.mirror = StudyMirror(
+            storage,
+            name,
+            self.space,
+            objectives=self.options.objectives if multi else None,
+            maximize=self.options.maximize if multi else (),
+            failure_penalty=self.spec.cost.failure_penalty,
+        )
+        added = self.mirror.sync(self.journal.rows, self.rejected.points())
         log.info("journal mirrored to study %r in %s (%d rows added)", name, storage, added)
 
     def rejection(self, point: dict[str, float]) -> str | None:
@@ -519,6 +538,10 @@ class Campaign:
                     continue
                 in_a_row += 1
                 self.rejected.append(point, reason)
+                if self.mirror is not None:
+                    self.mirror.add_rejected_quietly(
+                        point, len(self.rejected) - 1, reason, optimizer.sampler_attrs(point)
+                    )
                 log.info("proposal rejected before its rollout: %s", reason)
                 self._tell_rejected(optimizer, [point])
             if in_a_row >= MAX_REJECTED_IN_A_ROW:
@@ -554,7 +577,7 @@ class Campaign:
                 outcome_row(outcome.result, outcome.job.params, outcome.worker, outcome.wall_time_s)
             )
             if self.mirror is not None:
-                self.mirror.add_quietly(row)
+                self.mirror.add_quietly(row, optimizer.sampler_attrs(outcome.job.params))
             if outcome.result.failed:
                 reason = outcome.result.failure_reason
                 log.info("rollout %d (job %d) failed: %s", row["index"], outcome.job.key, reason)
