@@ -1,8 +1,10 @@
 """The plugin registry: duplicate names, unknown names with "did you mean", and the built-in gaits
-registered from the package's conf/gait/*.yaml."""
+registered from the package's conf/gait/*.yaml, and the lazy registration of the built-ins."""
 
 from __future__ import annotations
 
+import importlib
+import sys
 from importlib.resources import files
 
 import pytest
@@ -20,6 +22,7 @@ def scratch_registry(monkeypatch: pytest.MonkeyPatch) -> None:
     """A copy of the registry that the test may change freely."""
     registry.load_plugins()
     monkeypatch.setattr(registry, "_PLUGINS", {k: dict(v) for k, v in registry._PLUGINS.items()})
+    monkeypatch.setattr(registry, "_LAZY", {k: dict(v) for k, v in registry._LAZY.items()})
 
 
 def make_one() -> str:
@@ -107,3 +110,49 @@ def test_an_unregistered_gait_config_works_directly() -> None:
     spec = validate_run(cfg)
     assert spec.gait == GaitConfig(name="canter", phase_offsets=(0.0, 0.1, 0.5, 0.6))
     assert "canter" not in registry.names("gait")
+
+
+def test_every_builtin_resolves_to_the_attribute_it_names() -> None:
+    for kind, table in registry.BUILTINS.items():
+        for name, target in table.items():
+            module, _, attribute = target.partition(":")
+            found = registry.get(kind, name)
+            assert found.factory is getattr(importlib.import_module(module), attribute), target
+            assert found.origin == module
+
+
+def test_a_lazy_registration_imports_its_module_on_first_look_up(
+    scratch_registry: None, tmp_path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    (tmp_path / "lazy_scratch_plugin.py").write_text(
+        "from morti_lab import registry\n"
+        "def make(options):\n    '''A lazily registered task.'''\n    return 'made'\n"
+        "registry.register('task', 'lazy_scratch', make)\n"
+    )
+    monkeypatch.syspath_prepend(str(tmp_path))
+    registry.register("task", "lazy_scratch", "lazy_scratch_plugin:make")
+    assert "lazy_scratch" in registry.names("task")
+    assert "lazy_scratch_plugin" not in sys.modules
+    found = registry.get("task", "lazy_scratch")
+    assert found.factory(None) == "made" and found.description == "A lazily registered task."
+    assert "lazy_scratch_plugin" in sys.modules
+
+
+def test_a_lazy_builtin_name_is_taken_before_its_module_is_imported(
+    scratch_registry: None,
+) -> None:
+    registry._LAZY["backend"]["scratch_sim"] = "morti_lab.backends.scratch_sim:make"
+    with pytest.raises(ValueError, match="backend 'scratch_sim' is already registered by "
+                                         "morti_lab.backends.scratch_sim"):
+        registry.register("backend", "scratch_sim", make_one)
+    with pytest.raises(ValueError, match="must be 'module:attribute'"):
+        registry.register("backend", "other_sim", "no_colon")
+
+
+def test_a_module_that_does_not_register_its_name_is_reported(
+    scratch_registry: None
+) -> None:
+    registry.register("task", "unregistered", "morti_lab.cpg.network:PhaseNetwork")
+    with pytest.raises(ImportError, match="morti_lab.cpg.network did not register task "
+                                          "'unregistered'"):
+        registry.get("task", "unregistered")

@@ -1,5 +1,3 @@
-"""Backends: where rollouts run (base.py holds the protocol). Importing this package registers
-the built-in ``mujoco`` and ``pybullet`` backends; each simulator is imported when a backend is
-built."""
-
-from morti_lab.backends import mujoco, pybullet  # noqa: F401
+"""Backends: where rollouts run. base.py holds the protocol (Observation, Command, Backend), which
+the controller uses too; the simulator modules (mujoco.py, pybullet.py) are imported when their
+backend is first looked up in the registry, and each imports its simulator when it is built."""

@@ -1,10 +1,10 @@
 """Optimisers: the ask/tell interface and its plugins (kind ``optimizer``).
 
-Importing this package registers skopt_gp, tpe, cmaes, gp, nsga2 and random; the optimiser libraries
-themselves (scikit-optimize, Optuna) are imported only when an optimiser is built.
+The registry imports the module of skopt_gp, tpe, cmaes, gp, nsga2 or random when it is first
+looked up; the optimiser libraries themselves (scikit-optimize, Optuna: the extra ``[optim]``) are
+imported only when an optimiser is built.
 """
 
-from morti_lab.optimizers import optuna_samplers, random_search, skopt_gp  # noqa: F401
 from morti_lab.optimizers.base import Optimizer
 from morti_lab.optimizers.space import PAPER_SPACE, Dimension, SearchSpace
 

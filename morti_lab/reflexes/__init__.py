@@ -1,4 +1,3 @@
 """Contact reflexes of supplement S3 (late/early touchdown, late/early toe-off), each a
-registered ``reflex`` plugin behind :class:`morti_lab.reflexes.base.Reflex`."""
-
-from morti_lab.reflexes import etd, eto, ltd, lto  # noqa: F401
+registered ``reflex`` plugin behind :class:`morti_lab.reflexes.base.Reflex` (its module imported
+when the registry first looks it up)."""

@@ -1,4 +1,2 @@
-"""Robots: Morti's parameters and the simulator model files generated from them. Importing this
-package registers the ``morti`` robot."""
-
-from morti_lab.robots import morti  # noqa: F401
+"""Robots: Morti's parameters and the simulator model files generated from them. The ``morti``
+robot is registered when the registry first looks it up (morti.py)."""

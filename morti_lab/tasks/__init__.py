@@ -1,14 +1,2 @@
-"""Tasks: what a run does (each a ``task`` config choice). Importing this package registers them."""
-
-from morti_lab.tasks import (  # noqa: F401
-    bench,
-    calibrate,
-    campaign,
-    compare,
-    cpg,
-    parity,
-    pendulum,
-    plugins,
-    report,
-    rollout,
-)
+"""Tasks: what a run does (each a ``task`` config choice), each module imported when the registry
+first looks its task up."""
