@@ -14,6 +14,7 @@ from morti_lab import registry
 from morti_lab.backends.base import Command, Observation
 from morti_lab.backends.foottile import ContactFaults, FootTile
 from morti_lab.config import RangeError, check_choice, check_range
+from morti_lab.extras import require
 from morti_lab.robots.mjcf import PhysicsSettings, morti_mjcf
 from morti_lab.robots.morti import RobotModel
 
@@ -75,8 +76,7 @@ class MujocoBackend:
     """A :class:`~morti_lab.backends.base.Backend` over one ``MjModel``/``MjData`` pair."""
 
     def __init__(self, options: MujocoOptions, robot: RobotModel, seed: int = 0) -> None:
-        import mujoco
-
+        mujoco = require("mujoco", "backend=mujoco")
         mujoco.set_mju_user_warning(_keep_warning)
         self._mujoco = mujoco
         self._mj_step = mujoco.mj_step

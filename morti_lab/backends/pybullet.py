@@ -20,6 +20,7 @@ from morti_lab import registry
 from morti_lab.backends.base import Command, Observation
 from morti_lab.backends.foottile import ContactFaults, FootTile
 from morti_lab.config import RangeError, check_choice, check_range
+from morti_lab.extras import require
 from morti_lab.robots.morti import RobotModel
 from morti_lab.robots.urdf import morti_urdf
 
@@ -121,13 +122,7 @@ class PybulletBackend:
     """A :class:`~morti_lab.backends.base.Backend` over one PyBullet DIRECT-mode client."""
 
     def __init__(self, options: PybulletOptions, robot: RobotModel, seed: int = 0) -> None:
-        try:
-            import pybullet
-        except ImportError as error:
-            raise ImportError(
-                "backend=pybullet needs PyBullet: pip install 'morti-lab[pybullet]' "
-                "(wheels for Python < 3.12)"
-            ) from error
+        pybullet = require("pybullet", "backend=pybullet")  # wheels for Python < 3.12
 
         self._pb = pybullet
         self.options = options

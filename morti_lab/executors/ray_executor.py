@@ -21,6 +21,7 @@ from morti_lab import registry
 from morti_lab.config import RangeError, check_range
 from morti_lab.executors.base import Evaluation, Executor, Job, Outcome, failed_result, run_job
 from morti_lab.executors.process import HARD_TIMEOUT_GRACE_S
+from morti_lab.extras import require
 
 log = logging.getLogger(__name__)
 
@@ -69,10 +70,7 @@ class RayExecutor(Executor):
     """
 
     def __init__(self, options: RayOptions, evaluation: Evaluation) -> None:
-        try:
-            import ray
-        except ImportError:
-            raise RuntimeError("executor=ray needs Ray: pip install 'morti-lab[ray]'") from None
+        ray = require("ray", "executor=ray")
         super().__init__(evaluation)
         self._ray = ray
         self._owns_ray = not ray.is_initialized()

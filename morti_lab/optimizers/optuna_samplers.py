@@ -17,6 +17,7 @@ from typing import Any
 
 from morti_lab import registry
 from morti_lab.config import RangeError, check_range
+from morti_lab.extras import require
 from morti_lab.optimizers.base import Optimizer
 from morti_lab.optimizers.space import SearchSpace
 
@@ -37,7 +38,7 @@ class OptunaOptimizer(Optimizer):
         initial_random: int,
         multi_objective: bool = False,
     ) -> None:
-        import optuna
+        optuna = require("optuna", "an Optuna optimiser")
 
         super().__init__(space, seed, initial_random)
         self.multi_objective = multi_objective

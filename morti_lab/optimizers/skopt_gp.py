@@ -19,6 +19,7 @@ import numpy as np
 
 from morti_lab import registry
 from morti_lab.config import check_choice, check_range
+from morti_lab.extras import require
 from morti_lab.optimizers.base import Optimizer
 from morti_lab.optimizers.space import SearchSpace
 
@@ -60,6 +61,7 @@ class SkoptGp(Optimizer):
     def __init__(
         self, options: SkoptGpOptions, space: SearchSpace, seed: int, initial_random: int
     ) -> None:
+        require("skopt", "optimizer=skopt_gp")
         from skopt import Optimizer as SkoptOptimizer
         from skopt.space import Real
         from skopt.utils import cook_estimator, normalize_dimensions

@@ -8,6 +8,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from morti_lab.extras import require
+
 FORMATS = ("png", "pdf")
 LEG_COLORS = {"FL": "tab:blue", "FR": "tab:orange", "HL": "tab:green", "HR": "tab:red"}
 """One colour per leg, as in the paper's Fig. 4b (front left blue, front right orange)."""
@@ -26,8 +28,7 @@ class Plotted:
 
 def pyplot() -> Any:
     """``matplotlib.pyplot`` on the non-interactive Agg backend (safe without a display)."""
-    import matplotlib
-
+    matplotlib = require("matplotlib", "a figure")
     matplotlib.use("Agg", force=True)
     import matplotlib.pyplot as plt
 

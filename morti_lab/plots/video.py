@@ -28,6 +28,7 @@ import numpy as np
 
 from morti_lab import LEGS
 from morti_lab.config import ConfigError
+from morti_lab.extras import require
 
 DEBIAN_PACKAGES = "libosmesa6 libegl1 libgl1 libgl1-mesa-dri"
 _EGL_VENDOR_DIRS = (Path("/usr/share/glvnd/egl_vendor.d"), Path("/etc/glvnd/egl_vendor.d"))
@@ -330,7 +331,7 @@ class VideoWriter:
 
     def __init__(self, model: Any, data: Any, path: Path, fps: int = 30, width: int = 640,
                  height: int = 480, recorder: Any = None, **camera: Any) -> None:
-        import imageio.v2 as imageio
+        imageio = require("imageio.v2", "a rollout video")
 
         self.data, self.path, self.fps = data, Path(path), fps
         self.frames = 0

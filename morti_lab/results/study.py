@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from morti_lab.config import ConfigError, RangeError
+from morti_lab.extras import require
 from morti_lab.optimizers.space import SearchSpace
 
 log = logging.getLogger(__name__)
@@ -60,7 +61,7 @@ def check_storage(url: str | None, name: str = "storage") -> None:
 
 def open_storage(url: str) -> Any:
     """The Optuna storage of ``url`` (see the module docstring)."""
-    import optuna
+    optuna = require("optuna", "task.storage")
 
     if "://" in url:
         return optuna.storages.RDBStorage(url)
