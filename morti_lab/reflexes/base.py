@@ -68,15 +68,36 @@ class Reflex(ABC):
         forget their memory of that cycle."""
         self._set(leg, False)
 
-    @staticmethod
-    def _slow_phase(legs: LegState, leg: int, rate: list[float], decay: float) -> None:
-        """One more tick of S17's phase deceleration: ``rate[leg]`` becomes δ_decay^b and
-        scales the leg's phase velocity (cut to 0 below 1e-12: no denormal arithmetic)."""
-        rate[leg] = rate[leg] * decay if rate[leg] > 1e-12 else 0.0
-        legs.phase_rate[leg] *= rate[leg]
-
     def _set(self, leg: int, on: bool) -> None:
         """Record the activity of ``leg`` (the array is only written on a change)."""
         if self._on[leg] is not on:
             self._on[leg] = on
             self.active[leg] = on
+
+
+class DeceleratingReflex(Reflex):
+    """A reflex that may hold a leg's phase back with S17's deceleration: after b consecutive
+    ticks of :meth:`_decelerate` the leg's phase velocity is scaled by δ_decay^b, until
+    :meth:`_release` or the next phase wrap forgets the count."""
+
+    def __init__(self, decay: float) -> None:
+        super().__init__()
+        self._decay = decay
+        self._rate = [1.0] * 4
+        """Per leg δ_decay^b of the current deceleration (1: none)."""
+
+    def new_cycle(self, leg: int) -> None:
+        self._rate[leg] = 1.0
+        super().new_cycle(leg)
+
+    def _decelerate(self, legs: LegState, leg: int) -> None:
+        """One more tick of S17's phase deceleration: the rate becomes δ_decay^b and scales the
+        leg's phase velocity (cut to 0 below 1e-12: no denormal arithmetic)."""
+        rate = self._rate
+        rate[leg] = rate[leg] * self._decay if rate[leg] > 1e-12 else 0.0
+        legs.phase_rate[leg] *= rate[leg]
+
+    def _release(self, leg: int) -> None:
+        """The leg's activity ends: its deceleration starts from 1 next time."""
+        self._set(leg, False)
+        self._rate[leg] = 1.0

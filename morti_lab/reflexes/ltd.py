@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 from morti_lab import registry
 from morti_lab.config import check_range
-from morti_lab.reflexes.base import LegState, Reflex
+from morti_lab.reflexes.base import DeceleratingReflex, LegState
 
 
 @dataclass(frozen=True)
@@ -24,39 +24,35 @@ class LateTouchdownOptions:
         check_range(self, "margin", 0.0, math.pi / 2)
 
 
-class LateTouchdown(Reflex):
+class LateTouchdown(DeceleratingReflex):
     """Phase deceleration while a leg waits for its touchdown (S16-S17)."""
 
     name = "ltd"
 
     def __init__(self, options: LateTouchdownOptions) -> None:
-        super().__init__()
+        super().__init__(options.decay)
         self.options = options
-        self._decay = options.decay
         self._margin = options.margin
         self._touched = [False] * 4
-        self._rate = [1.0] * 4
 
     def new_cycle(self, leg: int) -> None:
         self._touched[leg] = False
-        self._rate[leg] = 1.0
         super().new_cycle(leg)
 
     def update(self, legs: LegState) -> None:
         phase, contact, start = legs.phase, legs.contact, legs.touchdown_end
-        touched, rate, on, margin = self._touched, self._rate, self._on, self._margin
-        decay, slow_phase = self._decay, self._slow_phase
+        touched, on, margin = self._touched, self._on, self._margin
+        decelerate = self._decelerate
         for leg in range(4):
             if contact[leg]:
                 touched[leg] = True
             elif not touched[leg] and start[leg] + margin <= phase[leg] < math.pi:
-                slow_phase(legs, leg, rate, decay)
+                decelerate(legs, leg)
                 if not on[leg]:
                     self._set(leg, True)
                 continue
             if on[leg]:
-                self._set(leg, False)
-                rate[leg] = 1.0
+                self._release(leg)
 
 
 registry.register("reflex", "ltd", LateTouchdown, schema=LateTouchdownOptions)

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 from morti_lab import registry
 from morti_lab.config import check_range
-from morti_lab.reflexes.base import LegState, Reflex
+from morti_lab.reflexes.base import DeceleratingReflex, LegState
 
 
 @dataclass(frozen=True)
@@ -24,41 +24,37 @@ class LateToeOffOptions:
         check_range(self, "margin", 0.0, math.pi / 2)
 
 
-class LateToeOff(Reflex):
+class LateToeOff(DeceleratingReflex):
     """Measures (and optionally waits out) a stance that lasts past the desired toe-off."""
 
     name = "lto"
 
     def __init__(self, options: LateToeOffOptions) -> None:
-        super().__init__()
+        super().__init__(options.decay)
         self.options = options
-        self._decelerate = options.decelerate
-        self._decay = options.decay
+        self._slows = options.decelerate
         self._margin = options.margin
         self._lifted = [False] * 4
-        self._rate = [1.0] * 4
 
     def new_cycle(self, leg: int) -> None:
         self._lifted[leg] = False
-        self._rate[leg] = 1.0
         super().new_cycle(leg)
 
     def update(self, legs: LegState) -> None:
         phase, contact, toe_off = legs.phase, legs.contact, legs.toe_off_end
-        lifted, rate, on, margin = self._lifted, self._rate, self._on, self._margin
+        lifted, on, margin = self._lifted, self._on, self._margin
         for leg in range(4):
             if phase[leg] >= math.pi:
                 if not contact[leg]:
                     lifted[leg] = True
                 elif not lifted[leg] and phase[leg] >= toe_off[leg] + margin:
-                    if self._decelerate:
-                        self._slow_phase(legs, leg, rate, self._decay)
+                    if self._slows:
+                        self._decelerate(legs, leg)
                     if not on[leg]:
                         self._set(leg, True)
                     continue
             if on[leg]:
-                self._set(leg, False)
-                rate[leg] = 1.0
+                self._release(leg)
 
 
 registry.register("reflex", "lto", LateToeOff, schema=LateToeOffOptions)
