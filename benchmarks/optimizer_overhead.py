@@ -19,11 +19,11 @@ import time
 from importlib.resources import files
 
 import yaml
+from hartmann import HARTMANN6_MINIMUM, hartmann6
 
 from morti_lab import registry
 from morti_lab.config import build
 from morti_lab.optimizers import PAPER_SPACE, SearchSpace
-from morti_lab.optimizers.benchmark_functions import HARTMANN6_MINIMUM, hartmann6
 
 
 def load_options(spec: str) -> tuple[str, dict]:

@@ -87,14 +87,14 @@ def test_disabled_hip_gets_no_current() -> None:
     assert out[1] == out[3] == 0.0 and out[0] > 0.0
 
 
-def test_motor_constants_from_mapping_names_a_misspelt_key() -> None:
-    made = MotorConstants.from_mapping({"hip_torque_constant": 0.1, "knee_gear": 10})
+def test_motor_constants_built_from_a_mapping_name_a_misspelt_key() -> None:
+    made = build(MotorConstants, {"hip_torque_constant": 0.1, "knee_gear": 10}, "motor")
     assert made.hip_torque_constant == 0.1 and made.knee_gear == 10.0
     assert made.hip_torque_per_amp == pytest.approx(0.5)
     with pytest.raises(ConfigError, match="did you mean 'knee_gear'"):
-        MotorConstants.from_mapping({"knee_gears": 12})
-    with pytest.raises(ConfigError, match="hip_gear"):
-        MotorConstants.from_mapping({"hip_gear": 0.0})
+        build(MotorConstants, {"knee_gears": 12}, "motor")
+    with pytest.raises(ConfigError, match="motor.hip_gear"):
+        build(MotorConstants, {"hip_gear": 0.0}, "motor")
 
 
 def test_control_yaml_matches_the_schema_defaults() -> None:

@@ -8,11 +8,11 @@ import statistics
 
 import pytest
 from conftest import require
+from toy_evaluators import shifted_sphere
 
 from morti_lab import registry
 from morti_lab.config import ConfigError, RangeError, build, build_plugin_config
 from morti_lab.optimizers import PAPER_SPACE, SearchSpace
-from morti_lab.optimizers.benchmark_functions import shifted_sphere
 
 SPACE = SearchSpace.from_config(PAPER_SPACE)
 FAST_SKOPT = {"acq_optimizer": "sampling", "n_points": 500, "gp_restarts": 0}

@@ -15,8 +15,9 @@ import time
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from morti_lab.executors import stepping, times_stepping_only
-from morti_lab.optimizers.benchmark_functions import shifted_sphere
 from morti_lab.optimizers.space import SearchSpace
 from morti_lab.results.rollout_result import RolloutResult
 
@@ -24,6 +25,14 @@ BAD_HIP_OFFSET = 3.0
 SETUP_S = 0.4
 """How long :func:`slow_setup`'s first call in a process takes outside its stepping."""
 _set_up: list[int] = []
+
+
+def shifted_sphere(space: SearchSpace, point: dict[str, float]) -> float:
+    """Sum of squares around 0.3 of the search-space box scaled to the unit cube, times 10
+    (minimum 0)."""
+    lows, highs = np.asarray(space.lows), np.asarray(space.highs)
+    unit = (np.asarray(space.to_values(point)) - lows) / (highs - lows)
+    return float(10.0 * np.sum((unit - 0.3) ** 2))
 
 
 def quadratic(

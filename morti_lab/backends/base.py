@@ -12,8 +12,6 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-N_LEGS = 4
-
 
 def _legs(dtype: type = np.float64) -> np.ndarray:
     return np.zeros(4, dtype=dtype)

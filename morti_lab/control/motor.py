@@ -3,11 +3,9 @@ limits and the knee spring the feed-forward compensates. Built from the robot co
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
 
-from morti_lab.config import build, check_range
+from morti_lab.config import check_range
 
 
 @dataclass(frozen=True)
@@ -33,11 +31,6 @@ class MotorConstants:
         ):
             check_range(self, name, 1e-9, None)
         check_range(self, "knee_spring_stiffness", 0.0, None)
-
-    @classmethod
-    def from_mapping(cls, values: Mapping[str, Any], key: str = "motor") -> MotorConstants:
-        """Checked construction from a plain mapping (unknown keys raise with "did you mean")."""
-        return build(cls, dict(values), key)
 
     @property
     def hip_torque_per_amp(self) -> float:

@@ -1,7 +1,6 @@
-"""Cheap known functions on a search-space box, for optimiser tests and benchmarks.
-
-Each maps a point ``{name: value}`` of a :class:`SearchSpace` to the unit cube and returns a
-float; the minimum value is known, so a budget's best cost says how well an optimiser did.
+"""The Hartmann 6-D function on a search-space box, for the optimiser benchmark: a point
+``{name: value}`` of a :class:`SearchSpace` is mapped to the unit cube; the minimum value is
+known, so a budget's best cost says how well an optimiser did.
 """
 
 from __future__ import annotations
@@ -46,7 +45,3 @@ def hartmann6(space: SearchSpace, point: Mapping[str, float]) -> float:
     inner = np.sum(_HARTMANN_A * (u - _HARTMANN_P) ** 2, axis=1)
     return float(-np.sum(_HARTMANN_ALPHA * np.exp(-inner)))
 
-
-def shifted_sphere(space: SearchSpace, point: Mapping[str, float]) -> float:
-    """Sum of squares around 0.3 of the unit cube, times 10 (minimum 0)."""
-    return float(10.0 * np.sum((unit(space, point) - 0.3) ** 2))
