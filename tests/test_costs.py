@@ -23,7 +23,7 @@ from morti_lab.costs import (
     rollout_metrics,
 )
 from morti_lab.costs.signals import autocorrelation, event_rate, stride_slices
-from morti_lab.costs.terms import distance_travelled
+from morti_lab.costs.terms import FeedbackOptions, distance_travelled
 from morti_lab.results.trace import Trace, trace_columns
 
 DT = 0.002  # s, one control tick
@@ -108,7 +108,24 @@ def test_feedback_names_a_missing_reflex_column():
     for leg in LEGS:
         del trace.columns[f"reflex_lto_{leg}"]
     with pytest.raises(ValueError, match="reflex_lto"):
-        term("feedback", evaluated(trace))
+        term("feedback", evaluated(trace), reflexes=("ltd", "lto"))
+
+
+def test_feedback_counts_every_recorded_reflex_with_its_weight():
+    trace = make_trace()
+    for leg in LEGS:
+        trace.columns[f"reflex_stumble_{leg}"] = np.zeros(len(trace))
+    set_periodic(trace, "reflex_stumble", LEGS, 0.20)
+    set_periodic(trace, "reflex_ltd", LEGS, 0.10)
+    assert term("feedback", evaluated(trace)) == pytest.approx(0.30, abs=1e-3)
+    halved = term("feedback", evaluated(trace), reflex_weights={"ltd": 0.5})
+    assert halved == pytest.approx(0.25, abs=1e-3)
+
+
+def test_a_reflex_weight_for_an_unknown_reflex_is_refused():
+    with pytest.raises(ConfigError, match=r"reflex_weights.ltdd=0.5: unknown reflex \(did you "
+                                          r"mean 'ltd'\?\)"):
+        build(FeedbackOptions, {"reflex_weights": {"ltdd": 0.5}}, "cost.terms.feedback")
 
 
 # --- S19 distance ------------------------------------------------------------------------------
@@ -454,7 +471,8 @@ def test_an_evaluated_window_of_two_rows_is_scored_and_of_one_is_not():
 
 
 def schema_defaults(schema: type) -> dict:
-    return {f.name: f.default for f in dataclasses.fields(schema)}
+    return {f.name: f.default if f.default_factory is dataclasses.MISSING else f.default_factory()
+            for f in dataclasses.fields(schema)}
 
 
 def test_the_paper_cost_yaml_and_the_schemas_have_the_same_defaults() -> None:

@@ -16,8 +16,8 @@ from conftest import missing, require
 from morti_lab import LEGS
 from morti_lab.config import ConfigError
 from morti_lab.plots import video
+from morti_lab.reflexes.base import reflex_names
 from morti_lab.results.recorder import Recorder
-from morti_lab.results.trace import REFLEXES
 
 BALL = """<mujoco><worldbody><light pos="0 0 3"/><geom type="plane" size="1 1 .1"/>
 <body name="ball" pos="0 0 .5"><freejoint/><geom type="sphere" size=".1" rgba="1 0 0 1"/></body>
@@ -203,7 +203,7 @@ class FakeTick:
                                    contact=zeros(4), hip_angle=zeros(4), knee_angle=zeros(4),
                                    hip_torque=zeros(4), knee_torque=zeros(4))
         self.controller = SimpleNamespace(phase=zeros(4), hip_des=zeros(4), knee_des=zeros(4),
-                                          reflex_active={r: zeros(4) for r in REFLEXES})
+                                          reflex_active={r: zeros(4) for r in reflex_names()})
 
     def record(self, recorder, t, x=0.0, pitch=0.0, phase=0.0, contact=(1, 1, 1, 1),
                reflex=None):

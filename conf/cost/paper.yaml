@@ -7,7 +7,8 @@ failure:
 terms:
   feedback:
     weight: 6.0  # w_feedback: neuroelastic activity (S18)
-    reflexes: [eto, etd, lto, ltd]  # reflexes whose activity counts (trace reflex_<name>_<leg>)
+    reflexes: null  # reflexes whose activity counts (trace reflex_<name>_<leg>); null: every one the trace records
+    reflex_weights: {}  # factor per reflex in the sum (default 1), e.g. {ltd: 0.5}
   distance:
     weight: 9.0  # w_distance: 1/x_body (S19)
     origin: start  # x_body from where the rollout started (S19, "body position") or from the evaluated window's start (window)

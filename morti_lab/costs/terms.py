@@ -8,7 +8,7 @@ Every option schema carries ``weight`` (default: Table S3) and the term's own op
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -23,35 +23,49 @@ from morti_lab.costs.signals import (
     stride_slices,
     time_average,
 )
+from morti_lab.registry import did_you_mean
 
 if TYPE_CHECKING:
     from morti_lab.results.trace import Trace
 
-REFLEX_NAMES = ("eto", "etd", "lto", "ltd")
-
-
 @dataclass(frozen=True)
 class FeedbackOptions:
     weight: float = 6.0  # w_feedback (Table S3)
-    reflexes: tuple[str, ...] = REFLEX_NAMES  # reflexes whose activity counts (trace reflex_<name>)
+    reflexes: tuple[str, ...] | None = None  # reflexes whose activity counts; null: every recorded
+    reflex_weights: dict[str, float] = field(default_factory=dict)  # factor per reflex (default 1)
 
     def __post_init__(self) -> None:
         check_range(self, "weight", 0.0)
-        if not self.reflexes:
+        if self.reflexes is not None and not self.reflexes:
             raise RangeError("reflexes", list(self.reflexes), "must name at least one reflex")
+        known = registry.names("reflex")
+        for name, factor in self.reflex_weights.items():
+            if name not in known:
+                raise RangeError(f"reflex_weights.{name}", factor,
+                                 f"unknown reflex{did_you_mean(name, known)}; known: "
+                                 f"{', '.join(known)}")
+            if factor < 0.0:
+                raise RangeError(f"reflex_weights.{name}", factor, "must lie in [0, inf]")
 
 
 @registry.register("cost_term", "feedback", schema=FeedbackOptions)
 def feedback(options: FeedbackOptions, window: Trace, *, frequency: float) -> float:
     """S18: mean fraction of time a leg has feedback active, summed over the counted reflexes.
 
-    J = (1/(n·T)) · Σ_legs Σ_t (r_ETO + r_ETD + r_LTO + r_LTD)·Δt, dimensionless: the "average
-    percentage of active feedback per step and leg" as a fraction (Table S3's range 0–1; the
-    reflexes act in different parts of the step cycle). S18 as printed also divides by f, which
-    makes it seconds per step; at the paper's f = 1 Hz both agree.
+    J = (1/(n·T)) · Σ_legs Σ_t Σ_r w_r·r_r·Δt over the reflexes r of ``reflexes`` (default: every
+    reflex the trace records, r_ETO + r_ETD + r_LTO + r_LTD for the paper's, and a third party's
+    too), w_r from ``reflex_weights`` (default 1). Dimensionless: the "average percentage of
+    active feedback per step and leg" as a fraction (Table S3's range 0–1; the reflexes act in
+    different parts of the step cycle). S18 as printed also divides by f, which makes it seconds
+    per step; at the paper's f = 1 Hz both agree.
     """
     durations = row_durations(window["t"])
-    active = sum(_reflex_block(window, name) for name in options.reflexes)
+    names = recorded_reflexes(window) if options.reflexes is None else options.reflexes
+    if not names:
+        raise ValueError("the trace has no reflex_<name>_<leg> columns; reflexes recorded: none")
+    weights = options.reflex_weights
+    active = sum(_reflex_block(window, name) if weights.get(name, 1.0) == 1.0
+                 else weights[name] * _reflex_block(window, name) for name in names)
     return float(np.mean(time_average(active, durations)))
 
 

@@ -12,7 +12,7 @@ import numpy as np
 import pandas as pd
 
 from morti_lab import LEGS
-from morti_lab.plots.figure import LEG_COLORS, REFLEX_COLORS, Plotted, pyplot, save_figure
+from morti_lab.plots.figure import LEG_COLORS, Plotted, pyplot, reflex_color, save_figure
 from morti_lab.results.ablation import PERTURBATION_ORDER, REFLEX_ORDER, _ordered
 from morti_lab.results.trace import Trace
 
@@ -98,7 +98,7 @@ def plot_push_traces(traces: dict[str, Trace], out_dir: Path, margin_s: float = 
         for k, name in enumerate(names):
             active = window.legs(f"reflex_{name}").mean(axis=1)
             ax_reflex.fill_between(tw, k, k + 0.8 * active, step="post",
-                                   color=REFLEX_COLORS.get(name, "grey"), linewidth=0)
+                                   color=reflex_color(name), linewidth=0)
         ax_reflex.set_yticks([k + 0.4 for k in range(len(names))], names)
         ax_reflex.set_ylim(-0.1, max(len(names), 1))
         ax_reflex.set_ylabel("reflex activity (share of legs)")

@@ -8,14 +8,23 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from morti_lab import registry
 from morti_lab.extras import require
 
 FORMATS = ("png", "pdf")
 LEG_COLORS = {"FL": "tab:blue", "FR": "tab:orange", "HL": "tab:green", "HR": "tab:red"}
 """One colour per leg, as in the paper's Fig. 4b (front left blue, front right orange)."""
-REFLEX_COLORS = {"ltd": "tab:red", "etd": "tab:purple", "eto": "tab:green", "lto": "gold"}
-"""Reflex colours of Fig. 2d / 4b: late touchdown red, early touchdown purple,
-early toe-off green, late toe-off yellow."""
+UNKNOWN_REFLEX_COLOR = "grey"
+"""The colour of a reflex without one (or recorded by a plugin that is not installed now)."""
+
+
+def reflex_color(name: str) -> str:
+    """The colour of reflex ``name`` in figures: its class's ``color`` (the built-ins those of
+    Fig. 2d / 4b: late touchdown red, early touchdown purple, early toe-off green, late toe-off
+    yellow), :data:`UNKNOWN_REFLEX_COLOR` when it has none."""
+    if name not in registry.names("reflex"):
+        return UNKNOWN_REFLEX_COLOR
+    return getattr(registry.get("reflex", name).factory, "color", "") or UNKNOWN_REFLEX_COLOR
 
 
 @dataclass

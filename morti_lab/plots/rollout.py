@@ -12,8 +12,9 @@ import numpy as np
 
 from morti_lab import LEGS
 from morti_lab.cpg.params import CpgParams
-from morti_lab.plots.figure import LEG_COLORS, REFLEX_COLORS, Plotted, pyplot, save_figure
-from morti_lab.results.trace import REFLEXES, Trace
+from morti_lab.plots.figure import LEG_COLORS, Plotted, pyplot, reflex_color, save_figure
+from morti_lab.reflexes.base import reflex_names as registered_reflexes
+from morti_lab.results.trace import Trace
 
 TWO_PI = 2.0 * math.pi
 
@@ -30,10 +31,11 @@ def rising_edges(t: np.ndarray, signal: np.ndarray) -> np.ndarray:
 
 
 def reflex_names(trace: Trace) -> list[str]:
-    """Reflexes recorded in ``trace``, in the order of :data:`REFLEXES` (unknown ones last)."""
+    """Reflexes recorded in ``trace``, in the registry's order (unregistered ones last)."""
     found = {name[len("reflex_"):-len("_FL")] for name in trace.columns
              if name.startswith("reflex_") and name.endswith("_FL")}
-    return [r for r in REFLEXES if r in found] + sorted(found - set(REFLEXES))
+    known = registered_reflexes()
+    return [r for r in known if r in found] + sorted(found - set(known))
 
 
 def cpg_trajectories(
@@ -97,6 +99,7 @@ def reflex_activity(
     series = {
         "t": t, "legs": legs, "phase": phase, "contact": contact, "active": active,
         "activity_percent": {r: 100.0 * a.mean(axis=0) for r, a in active.items()},
+        "colors": {r: reflex_color(r) for r in names},
     }
     plt = pyplot()
     fig, axes = plt.subplots(len(legs), 1, sharex=True, figsize=(7.0, 2.4 * len(legs)),
@@ -107,7 +110,7 @@ def reflex_activity(
         ax.plot(t, phase[:, i], color=LEG_COLORS[leg], label=f"phase {leg}")
         for r in names:
             ax.plot(t, np.where(active[r][:, i], phase[:, i], np.nan),
-                    color=REFLEX_COLORS.get(r, "k"), linewidth=4, label=r.upper())
+                    color=series["colors"][r], linewidth=4, label=r.upper())
         ax.set_ylabel(f"{leg} phase (rad)")
         ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small")
     axes[-1, 0].set_xlabel("time (s)")

@@ -187,13 +187,16 @@ SWING_RGBA = (0.92, 0.92, 0.92, 1.0)
 
 
 def reflex_rgba() -> dict[str, tuple[float, float, float, float]]:
-    """The reflexes' colours of Fig. 2d / 4b (:data:`morti_lab.plots.figure.REFLEX_COLORS`)."""
+    """Every registered reflex's colour (:func:`morti_lab.plots.figure.reflex_color`: Fig. 2d /
+    4b for the built-ins) as RGBA."""
     from matplotlib.colors import to_rgba
 
-    from morti_lab.plots.figure import REFLEX_COLORS
+    from morti_lab.plots.figure import reflex_color
+    from morti_lab.reflexes.base import reflex_names
 
     colours = {}
-    for name, colour in REFLEX_COLORS.items():
+    for name in reflex_names():
+        colour = reflex_color(name)
         red, green, blue, alpha = to_rgba(colour)
         colours[name] = (float(red), float(green), float(blue), float(alpha))
     return colours

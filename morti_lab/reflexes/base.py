@@ -13,7 +13,16 @@ from abc import ABC, abstractmethod
 
 import numpy as np
 
+from morti_lab import registry
+
 TWO_PI = 2.0 * math.pi
+
+
+def reflex_names() -> tuple[str, ...]:
+    """Every registered reflex, the built-ins first (late/early touchdown, early/late toe-off)
+    then the others as they were registered: the order of a trace's reflex columns. Nothing is
+    imported."""
+    return tuple(registry.ordered_names("reflex"))
 
 
 class LegState:
@@ -47,6 +56,8 @@ class Reflex(ABC):
     """A contact reflex: per-leg activity in :attr:`active` (bool array (4,), updated in place)."""
 
     name = ""
+    color = ""
+    """The reflex's colour in figures and videos (a matplotlib colour; empty: grey)."""
 
     def __init__(self) -> None:
         self.active = np.zeros(4, dtype=bool)

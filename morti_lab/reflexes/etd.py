@@ -35,6 +35,7 @@ class EarlyTouchdown(Reflex):
     """Knee pull-up and hip switch-off on a premature touchdown (S3 C)."""
 
     name = "etd"
+    color = "tab:purple"  # early touchdown purple (Fig. 2d / 4b)
 
     def __init__(self, options: EarlyTouchdownOptions) -> None:
         super().__init__()

@@ -35,6 +35,7 @@ class EarlyToeOff(Reflex):
     """Early knee flexion when a stance foot loses contact after mid-stance (S3 D)."""
 
     name = "eto"
+    color = "tab:green"  # early toe-off green (Fig. 2d / 4b)
 
     def __init__(self, options: EarlyToeOffOptions) -> None:
         super().__init__()

@@ -28,6 +28,7 @@ class LateTouchdown(DeceleratingReflex):
     """Phase deceleration while a leg waits for its touchdown (S16-S17)."""
 
     name = "ltd"
+    color = "tab:red"  # late touchdown red (Fig. 2d / 4b)
 
     def __init__(self, options: LateTouchdownOptions) -> None:
         super().__init__(options.decay)

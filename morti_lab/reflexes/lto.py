@@ -28,6 +28,7 @@ class LateToeOff(DeceleratingReflex):
     """Measures (and optionally waits out) a stance that lasts past the desired toe-off."""
 
     name = "lto"
+    color = "gold"  # late toe-off yellow (Fig. 2d / 4b)
 
     def __init__(self, options: LateToeOffOptions) -> None:
         super().__init__(options.decay)

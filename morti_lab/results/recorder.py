@@ -11,7 +11,8 @@ from typing import Any
 
 import numpy as np
 
-from morti_lab.results.trace import REFLEXES, Trace, trace_columns
+from morti_lab.reflexes.base import reflex_names
+from morti_lab.results.trace import Trace, trace_columns
 
 ANGLE_COLUMNS = ("pitch", "hip_des", "hip", "knee_des", "knee")
 """Columns recorded in radians and written in degrees."""
@@ -20,8 +21,8 @@ ANGLE_COLUMNS = ("pitch", "hip_des", "hip", "knee_des", "knee")
 class Recorder:
     """Stores ``capacity`` ticks of (observation, controller state); ``trace()`` returns them."""
 
-    def __init__(self, capacity: int, reflexes: tuple[str, ...] = REFLEXES) -> None:
-        self.reflexes = reflexes
+    def __init__(self, capacity: int, reflexes: tuple[str, ...] | None = None) -> None:
+        self.reflexes = reflex_names() if reflexes is None else reflexes
         self.columns = trace_columns(reflexes)
         self._rows = np.zeros((capacity, len(self.columns)))
         self._count = 0

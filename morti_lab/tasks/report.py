@@ -324,8 +324,11 @@ def _result_lines(result: RolloutResult) -> list[str]:
         "| Reflex | Active (% of the step cycle) | Paper (Fig. 4b rollout) |",
         "|---|---|---|",
     ]
-    for name, paper in PAPER_REFLEX_PERCENT.items():
-        lines.append(f"| {name.upper()} | {_fmt(result.reflex_activity.get(name))} | {paper:g} |")
+    others = [name for name in result.reflex_activity if name not in PAPER_REFLEX_PERCENT]
+    for name in [*PAPER_REFLEX_PERCENT, *others]:
+        paper = PAPER_REFLEX_PERCENT.get(name)
+        lines.append(f"| {name.upper()} | {_fmt(result.reflex_activity.get(name))} | "
+                     f"{'–' if paper is None else f'{paper:g}'} |")
     return lines
 
 

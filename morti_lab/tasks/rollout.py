@@ -25,7 +25,7 @@ from morti_lab.registry import did_you_mean
 from morti_lab.results.recorder import Recorder
 from morti_lab.results.rollout_result import RolloutResult
 from morti_lab.results.summary import SEED_PREFIX
-from morti_lab.results.trace import REFLEXES, Trace
+from morti_lab.results.trace import Trace
 from morti_lab.robots.world import build_world
 from morti_lab.tasks.spec import RunSpec, validate_run
 
@@ -154,7 +154,7 @@ def _build_setup(cfg: dict[str, Any], seed: int | None = None) -> RolloutSetup:
                          perturbations=perturbations)
     if any(p.seeded_terrain for p in perturbations):
         setup.world_seed = seed
-    setup.recorder = Recorder(setup.ticks + 1, REFLEXES)
+    setup.recorder = Recorder(setup.ticks + 1)
     return setup
 
 
