@@ -75,7 +75,8 @@ BUILTINS: dict[str, dict[str, str]] = {
 """Every built-in plugin but the gaits: kind -> name -> ``"module:attribute"``. The module
 registers the attribute under that name when it is imported."""
 GAIT_MODULE = "morti_lab.cpg.gaits"
-"""Registers the gaits of ``conf/gait/*.yaml`` (data, no heavy import) when it is imported."""
+"""Registers the gaits of ``conf/gait/*.yaml`` (data, no heavy import) when it is imported; once
+the entry points are loaded, it gives every other registered gait its Hydra config node."""
 
 
 class UnknownPluginError(KeyError):
@@ -227,6 +228,7 @@ def load_plugins() -> None:
                 loaded()
         except Exception as error:  # a broken third-party plugin must not break the app
             print(f"morti-lab: plugin entry point {entry.name!r} failed to load: {error}")
+    importlib.import_module(GAIT_MODULE).store_config_nodes()
 
 
 def _register_lazy(kind: str, name: str, target: str) -> None:

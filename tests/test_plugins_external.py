@@ -1,5 +1,5 @@
 """Plugins from outside: the example distribution in plugins/ is installed with pip into a
-temporary folder, and morti-lab finds its gait and cost term through the entry point."""
+temporary folder, and morti-lab finds its gait, cost term and reflex through the entry point."""
 
 from __future__ import annotations
 
@@ -11,8 +11,11 @@ import sys
 from importlib import metadata
 from pathlib import Path
 
+import pandas as pd
 import pytest
 from conftest import pip_install_into
+
+from morti_lab import LEGS
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE_PLUGIN = ROOT / "plugins" / "morti-example-plugin"
@@ -53,6 +56,9 @@ def test_installed_plugin_is_listed_with_its_distribution(plugin_path: Path, tmp
         "effort" in line and "morti-example-plugin" in line for line in sections["cost_term"]
     )
     assert any(line.split()[0] == "trot" for line in sections["gait"])
+    assert any(
+        "mismatch" in line and "morti-example-plugin" in line for line in sections["reflex"]
+    )
 
 
 @pytest.mark.slow
@@ -108,3 +114,46 @@ def _sections(listing: str) -> dict[str, list[str]]:
         elif kind and line.strip():
             sections[kind].append(line.strip())
     return sections
+
+
+@pytest.mark.slow
+def test_third_party_reflex_reaches_the_trace_the_result_the_cost_and_the_figure(
+    plugin_path: Path, tmp_path: Path
+) -> None:
+    short = ["task=rollout", "+reflexes.mismatch.enabled=true", "task.entrainment_s=2",
+             "task.evaluation_s=2"]
+    counted = morti_lab(tmp_path, *short, f"hydra.run.dir={tmp_path / 'on'}", plugin=plugin_path)
+    assert counted.returncode == 0, counted.stderr
+    ignored = morti_lab(tmp_path, *short, "+cost.terms.feedback.reflex_weights.mismatch=0",
+                        f"hydra.run.dir={tmp_path / 'weightless'}", plugin=plugin_path)
+    assert ignored.returncode == 0, ignored.stderr
+    frame = pd.read_csv(tmp_path / "on" / "trace.csv")
+    window = frame[frame["t"] >= 2.0].iloc[:-1]
+    columns = [f"reflex_mismatch_{leg}" for leg in LEGS]
+    assert set(columns) <= set(frame.columns)
+    share = float(window[columns].to_numpy().mean())
+    assert share > 0.0  # the reflex acted
+    result = json.loads((tmp_path / "on" / "result.json").read_text())
+    assert result["reflex_activity"]["mismatch"] == pytest.approx(100 * share, abs=0.1)
+    weightless = json.loads((tmp_path / "weightless" / "result.json").read_text())
+    # Measuring only, the reflex leaves the motion alone: its weight moves the feedback term by
+    # exactly its share of the window.
+    assert weightless["distance_m"] == result["distance_m"]
+    assert result["raw_terms"]["feedback"] - weightless["raw_terms"]["feedback"] == pytest.approx(
+        share, abs=1e-3)
+    figure = subprocess.run(
+        [sys.executable, "-c",
+         "import sys; from pathlib import Path\n"
+         "from morti_lab.plots.rollout import reflex_activity\n"
+         "from morti_lab.results.trace import Trace\n"
+         "trace = Trace.from_csv(Path(sys.argv[1]) / 'trace.csv')\n"
+         "plotted = reflex_activity(trace, 1.0, Path(sys.argv[1]), 2.0)\n"
+         "print(plotted.series['colors']['mismatch'], plotted.series['activity_percent']"
+         "['mismatch'].max() > 0)",
+         str(tmp_path / "on")],
+        capture_output=True, text=True, timeout=120,
+        env={**os.environ, "PYTHONPATH": str(plugin_path)},
+    )
+    assert figure.returncode == 0, figure.stderr
+    assert figure.stdout.split() == ["tab:cyan", "True"]
+    assert (tmp_path / "on" / "fig4b_reflex_activity.png").is_file()

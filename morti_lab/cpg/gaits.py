@@ -4,13 +4,16 @@ A gait YAML in ``conf/gait/`` gives ``phase_offsets`` ψ in cycles for FL, FR, H
 desired phase differences are Φ_jk = ψ_k − ψ_j (wrapped to (−π, π]), so Φ_jk = −Φ_kj always
 holds. This corrects Table S4's typos (Φ_pace's last row and Φ_walk are not antisymmetric).
 Importing this module registers every gait YAML shipped in the package's ``conf/gait/`` as a
-``gait`` plugin; a gait config node works without registration (``gait.phase_offsets=[...]``).
+``gait`` plugin. A gait is chosen one way: ``gait.name`` names a registered gait (the run's
+``gait`` section may override its offsets). A third party registers its gait once
+(:func:`register_gait`); :func:`store_config_nodes` gives every registered gait without a YAML file
+its Hydra config node (group ``gait``), so ``gait=<name>`` composes.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from importlib.resources import files
 
 import numpy as np
@@ -58,20 +61,40 @@ class BuiltinGait:
         return self.gait if options is None else options
 
 
+def register_gait(gait: GaitConfig, *, description: str = "", origin: str | None = None) -> None:
+    """Register ``gait`` as the ``gait`` plugin ``gait.name`` (its config node follows from
+    :func:`store_config_nodes`)."""
+    registry.register("gait", gait.name, BuiltinGait(gait), schema=GaitConfig,
+                      origin=origin or __name__, description=description)
+
+
+def store_config_nodes() -> None:
+    """A Hydra ConfigStore node (group ``gait``) for every registered gait without a YAML file in
+    ``conf/gait/``: the gait's own fields, so ``gait=<name>`` composes and validates like a
+    shipped one. Called when the registry loads its plugins."""
+    from hydra.core.config_store import ConfigStore
+
+    shipped = {path.name.removesuffix(".yaml") for path in _gait_files()}
+    store = ConfigStore.instance()
+    for name in registry.names("gait"):
+        if name not in shipped:
+            found = registry.get("gait", name)
+            node = {key: list(value) if isinstance(value, tuple) else value
+                    for key, value in asdict(found.factory(None)).items()}
+            store.store(group="gait", name=name, node=node, provider=found.origin)
+
+
+def _gait_files() -> list:
+    """The package's ``conf/gait/*.yaml`` files, by name."""
+    folder = files("morti_lab.conf").joinpath("gait")
+    return sorted((p for p in folder.iterdir() if p.name.endswith(".yaml")), key=lambda p: p.name)
+
+
 def register_gait_files() -> None:
     """Register every ``conf/gait/*.yaml`` of the package as a ``gait`` plugin."""
-    for path in sorted(files("morti_lab.conf").joinpath("gait").iterdir(), key=lambda p: p.name):
-        if not path.name.endswith(".yaml"):
-            continue
+    for path in _gait_files():
         gait = build(GaitConfig, load_yaml(path), f"gait ({path.name})")
-        registry.register(
-            "gait",
-            gait.name,
-            BuiltinGait(gait),
-            schema=GaitConfig,
-            origin=__name__,
-            description=_comment(path.read_text()),
-        )
+        register_gait(gait, description=_comment(path.read_text()))
 
 
 def _comment(text: str) -> str:

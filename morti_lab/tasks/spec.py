@@ -94,7 +94,7 @@ def validate_run(cfg: DictConfig | dict[str, Any]) -> RunSpec:
     spec = RunSpec(
         task=task,
         params=build(CpgParams, values["params"], "params"),
-        gait=build(GaitConfig, values["gait"], "gait"),
+        gait=_gait(values["gait"]),
         reflexes=_reflexes(values["reflexes"]),
         robot=Section(*build_plugin_config("robot", values["robot"], "robot")),
         backend=backend,
@@ -151,6 +151,14 @@ def _perturbations(node: Any, backend: Section) -> dict[str, Section]:
             )
         chosen[name] = section
     return chosen
+
+
+def _gait(node: Any) -> GaitConfig:
+    """``gait.name`` names a registered gait; the section's fields (the gait's own, or the
+    command line's overrides of them) are validated by its schema and passed to its factory."""
+    values = dict(to_container(node) or {})
+    found = plugin("gait", values.get("name"), "gait.name")
+    return found.factory(build(found.schema or GaitConfig, values, "gait"))
 
 
 def _reflexes(node: Any) -> dict[str, Section]:

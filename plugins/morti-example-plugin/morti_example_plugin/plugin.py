@@ -1,21 +1,24 @@
-"""Registers a gait and a cost term with morti-lab, the way any third-party distribution does.
+"""Registers a gait, a cost term and a reflex with morti-lab, the way any third-party
+distribution does.
 
-:func:`register` is the ``morti_lab.plugins`` entry point: it adds the gait ``gallop`` to the
-registry and to Hydra's ConfigStore (group ``gait``, so ``gait=gallop`` composes) and the cost
-term ``effort``. morti-lab calls it once per process, before it composes a config.
+:func:`register` is the ``morti_lab.plugins`` entry point: it adds the gait ``gallop`` (registered
+once: morti-lab gives it the Hydra config node ``gait/gallop``, so ``gait=gallop`` composes), the
+cost term ``effort`` and the reflex ``mismatch``. morti-lab calls it once per process, before it
+composes a config.
 """
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+import math
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from hydra.core.config_store import ConfigStore
 
 from morti_lab import registry
 from morti_lab.config import check_range
-from morti_lab.cpg.gaits import BuiltinGait, GaitConfig
+from morti_lab.cpg.gaits import GaitConfig, register_gait
+from morti_lab.reflexes.base import LegState, Reflex
 
 GALLOP = GaitConfig(name="gallop", phase_offsets=(0.0, 0.1, 0.6, 0.5))
 """Transverse gallop: front legs a tenth of a cycle apart, hind legs half a cycle later."""
@@ -36,13 +39,37 @@ def effort(options: EffortOptions, window: Any, *, frequency: float) -> float:
     return float(np.mean(np.sum(torques**2, axis=1))) if len(torques) else 0.0
 
 
+@dataclass(frozen=True)
+class MismatchOptions:
+    margin: float = 0.2  # rad around touchdown (0, 2π) and toe-off (π) where a mismatch is ignored
+
+    def __post_init__(self) -> None:
+        check_range(self, "margin", 0.0, math.pi / 2)
+
+
+class ContactMismatch(Reflex):
+    """Measures (acts on nothing): a leg whose measured contact is not the one its warped phase
+    expects (contact in stance [0, π), none in swing), away from the phase switches."""
+
+    name = "mismatch"
+    color = "tab:cyan"  # in figures and videos
+
+    def __init__(self, options: MismatchOptions) -> None:
+        super().__init__()
+        self.options = options
+        self._margin = options.margin
+
+    def update(self, legs: LegState) -> None:
+        margin, pi = self._margin, math.pi
+        for leg in range(4):
+            phase = legs.phase[leg]
+            settled = margin <= phase < pi - margin or pi + margin <= phase < 2.0 * pi - margin
+            self._set(leg, settled and legs.contact[leg] != (phase < pi))
+
+
 def register() -> None:
-    """Register the gallop gait (registry and ConfigStore) and the effort cost term."""
-    registry.register(
-        "gait", GALLOP.name, BuiltinGait(GALLOP), schema=GaitConfig,
-        origin=__name__, description=GALLOP_DESCRIPTION,
-    )
-    node = {key: list(value) if isinstance(value, tuple) else value
-            for key, value in asdict(GALLOP).items()}
-    ConfigStore.instance().store(group="gait", name=GALLOP.name, node=node, provider=__name__)
+    """Register the gallop gait, the effort cost term and the mismatch reflex."""
+    register_gait(GALLOP, description=GALLOP_DESCRIPTION, origin=__name__)
     registry.register("cost_term", "effort", effort, schema=EffortOptions, origin=__name__)
+    registry.register("reflex", "mismatch", ContactMismatch, schema=MismatchOptions,
+                      origin=__name__)
