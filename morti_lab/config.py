@@ -87,6 +87,29 @@ def load_yaml(path: Any) -> dict[str, Any]:
     return to_container(OmegaConf.load(path)) or {}
 
 
+CONFIG_MODULE = "morti_lab.conf"
+"""The package holding morti-lab's config groups (``conf/`` in the source tree)."""
+
+
+def compose_option(group: str, name: str) -> dict[str, Any] | None:
+    """The config node ``<group>/<name>`` as Hydra composes it: morti-lab's config groups, then
+    Hydra's ConfigStore (where a plugin stores its nodes) and the search-path plugins; None when
+    no such node exists. Works inside and outside a running Hydra app."""
+    from hydra._internal.config_loader_impl import ConfigLoaderImpl
+    from hydra._internal.utils import create_config_search_path
+    from hydra.errors import MissingConfigException
+    from hydra.types import RunMode
+
+    loader = ConfigLoaderImpl(config_search_path=create_config_search_path(f"pkg://{CONFIG_MODULE}"))
+    try:
+        cfg = loader.load_configuration(
+            config_name=None, overrides=[f"+{group}={name}"], run_mode=RunMode.RUN
+        )
+    except MissingConfigException:
+        return None
+    return to_container(cfg[group])
+
+
 def build(schema: type, node: Any, key: str) -> Any:
     """An instance of dataclass ``schema`` from ``node`` (a mapping), checked field by field.
 

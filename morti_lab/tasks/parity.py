@@ -8,14 +8,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
 from omegaconf import OmegaConf
 
 from morti_lab import registry
-from morti_lab.config import RangeError, check_range, to_container
+from morti_lab.config import RangeError, check_range, compose_option
 from morti_lab.results.rollout_result import RolloutResult
 from morti_lab.tasks.rollout import check_params_file, clear_cache, evaluate, rollout_inputs
 from morti_lab.tasks.spec import RunSpec
@@ -47,13 +46,13 @@ class ParityOptions:
 
 def backend_section(cfg: dict[str, Any], name: str) -> dict[str, Any]:
     """The ``backend`` section for ``name``: the run's own where it selected ``name`` (with its
-    overrides), else the config group's file ``backend/<name>.yaml``, else the plugin's
-    defaults."""
+    overrides), else the config node ``backend/<name>`` as Hydra composes it (a file of the
+    group or a plugin's ConfigStore node), else the plugin's defaults."""
     if cfg["backend"]["name"] == name:
         return dict(cfg["backend"])
-    path = resources.files("morti_lab.conf") / "backend" / f"{name}.yaml"
-    if path.is_file():
-        return dict(to_container(OmegaConf.create(path.read_text(encoding="utf-8"))))
+    composed = compose_option("backend", name)
+    if composed is not None:
+        return composed
     schema = registry.get("backend", name).schema
     return {"name": name, **(OmegaConf.to_container(OmegaConf.structured(schema)) or {})}
 

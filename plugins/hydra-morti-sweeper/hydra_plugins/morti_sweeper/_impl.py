@@ -13,7 +13,6 @@ import logging
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from importlib.resources import files
 from pathlib import Path
 from typing import Any
 
@@ -36,7 +35,7 @@ from hydra_plugins.morti_sweeper._study import (
 from omegaconf import DictConfig, ListConfig, OmegaConf
 from optuna.trial import TrialState
 
-from morti_lab.config import Section, build, build_plugin_config, check_range, load_yaml
+from morti_lab.config import Section, build, build_plugin_config, check_range, compose_option
 from morti_lab.optimizers import Optimizer
 from morti_lab.optimizers.space import Dimension, SearchSpace
 
@@ -98,9 +97,9 @@ def directions_of(direction: Any) -> list[str]:
 
 
 def optimizer_section(name: str, options: Any) -> Section:
-    """The optimiser ``name`` with its morti-lab preset's options, ``options`` on top."""
-    preset = files("morti_lab.conf").joinpath("optimizer", f"{name}.yaml")
-    values = load_yaml(preset) if preset.is_file() else {"name": name}
+    """The optimiser ``name`` with its morti-lab preset's options (the config node
+    ``optimizer/<name>`` as Hydra composes it, a plugin's too), ``options`` on top."""
+    values = compose_option("optimizer", name) or {"name": name}
     values.update(OmegaConf.to_container(options) if OmegaConf.is_config(options) else options)
     return Section(*build_plugin_config("optimizer", values, OPTIONS_KEY))
 
