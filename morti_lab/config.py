@@ -96,17 +96,16 @@ def compose_option(group: str, name: str) -> dict[str, Any] | None:
     Hydra's ConfigStore (where a plugin stores its nodes) and the search-path plugins; None when
     no such node exists. Works inside and outside a running Hydra app."""
     from hydra._internal.config_loader_impl import ConfigLoaderImpl
+    from hydra._internal.config_repository import ConfigRepository
     from hydra._internal.utils import create_config_search_path
-    from hydra.errors import MissingConfigException
     from hydra.types import RunMode
 
-    loader = ConfigLoaderImpl(config_search_path=create_config_search_path(f"pkg://{CONFIG_MODULE}"))
-    try:
-        cfg = loader.load_configuration(
-            config_name=None, overrides=[f"+{group}={name}"], run_mode=RunMode.RUN
-        )
-    except MissingConfigException:
+    search_path = create_config_search_path(f"pkg://{CONFIG_MODULE}")
+    if not ConfigRepository(search_path).config_exists(f"{group}/{name}"):
         return None
+    cfg = ConfigLoaderImpl(config_search_path=search_path).load_configuration(
+        config_name=None, overrides=[f"+{group}={name}"], run_mode=RunMode.RUN
+    )
     return to_container(cfg[group])
 
 

@@ -4,7 +4,7 @@ and the config node of a gait a plugin registered once."""
 
 from __future__ import annotations
 
-import copy
+from collections.abc import Iterator
 
 import pytest
 from hydra import compose, initialize_config_module
@@ -16,12 +16,17 @@ from morti_lab.cpg.gaits import GaitConfig, register_gait, store_config_nodes
 from morti_lab.tasks.parity import backend_section
 from morti_lab.tasks.spec import validate_run
 
+SCRATCH_NODES = {"backend": "scratch_node_sim", "optimizer": "scratch_tpe",
+                 "gait": "scratch_amble"}
+
 
 @pytest.fixture(autouse=True)
-def scratch_config_store(monkeypatch: pytest.MonkeyPatch) -> None:
+def scratch_config_store() -> Iterator[None]:
     """The nodes a test stores are gone after it."""
-    store = ConfigStore.instance()
-    monkeypatch.setattr(store, "repo", copy.deepcopy(store.repo))
+    yield
+    repo = ConfigStore.instance().repo
+    for group, name in SCRATCH_NODES.items():
+        repo.get(group, {}).pop(f"{name}.yaml", None)
 
 
 @pytest.fixture
