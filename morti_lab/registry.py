@@ -1,5 +1,5 @@
 """One registry for every component kind (robot, backend, gait, reflex, cost term, optimizer,
-executor, task, perturbation). Built-ins are registered lazily: :data:`BUILTINS` maps
+executor, task, perturbation, evaluator). Built-ins are registered lazily: :data:`BUILTINS` maps
 each name to ``"module:attribute"``, and the module is imported (and registers itself) the first
 time the plugin is looked up, so loading the registry imports no simulator or optimiser. The gaits
 are the YAML files of ``conf/gait/``. Third-party distributions register through the
@@ -18,7 +18,7 @@ from typing import Any
 
 KINDS = (
     "robot", "backend", "gait", "reflex", "cost_term", "optimizer", "executor", "task",
-    "perturbation",
+    "perturbation", "evaluator",
 )
 ENTRY_POINT_GROUP = "morti_lab.plugins"
 
@@ -70,6 +70,10 @@ BUILTINS: dict[str, dict[str, str]] = {
         "rough": "morti_lab.perturbations.terrain:Rough",
         "friction": "morti_lab.perturbations.terrain:Friction",
         "sensor_dropout": "morti_lab.perturbations.dropout:SensorDropout",
+    },
+    "evaluator": {
+        "rollout": "morti_lab.tasks.rollout:evaluate",
+        "calibration": "morti_lab.tasks.calibrate:evaluate",
     },
 }
 """Every built-in plugin but the gaits: kind -> name -> ``"module:attribute"``. The module
@@ -245,6 +249,15 @@ def _register_lazy(kind: str, name: str, target: str) -> None:
                          f"choose another name for the one from {module}")
     if taken is None:
         _LAZY[kind][name] = target
+
+
+def target_of(kind: str, name: str) -> str:
+    """``"module:attribute"`` of the plugin ``name``: how a fresh process (an executor's worker)
+    imports it without the registrations of this one."""
+    target = _target(get(kind, name).factory)
+    if not target:
+        raise ValueError(f"{kind} {name!r} is not a module-level class or function")
+    return target
 
 
 def _target(obj: Any) -> str:

@@ -17,6 +17,7 @@ import toy_evaluators
 import yaml
 from hydra import compose, initialize_config_module
 
+from morti_lab import registry
 from morti_lab.app import run_task
 from morti_lab.cli_checks import preflight
 from morti_lab.config import ConfigError
@@ -31,8 +32,9 @@ from morti_lab.tasks.campaign import (
 )
 from morti_lab.tasks.spec import validate_run
 
-TOY = toy_evaluators.__name__
-TESTS_DIR = str(Path(toy_evaluators.__file__).parent)
+TESTS_DIR = os.pathsep.join([str(Path(toy_evaluators.__file__).parent),
+                            str(toy_evaluators.PLUGIN_PATH)])
+"""The PYTHONPATH of a morti-lab subprocess that sees the toy evaluators."""
 FAST_SKOPT = [
     "optimizer.acq_optimizer=sampling",
     "optimizer.n_points=300",
@@ -46,7 +48,7 @@ def composed(*overrides: str):
 
 
 def campaign(run_dir: Path, *overrides: str, evaluator: str = "quadratic") -> float:
-    cfg = composed(f"task.evaluator={TOY}:{evaluator}", "executor=serial", *overrides)
+    cfg = composed(f"task.evaluator={evaluator}", "executor=serial", *overrides)
     return run_task(cfg, run_dir)
 
 
@@ -60,7 +62,7 @@ def test_the_default_run_is_the_papers_campaign():
     assert spec.task.name == "campaign" and spec.optimizer.name == "skopt_gp"
     assert spec.executor.name == "process" and spec.executor.options.workers is None
     assert (options.rollouts, options.initial_random) == (150, 15)
-    assert options.evaluator == "morti_lab.tasks.rollout:evaluate"
+    assert options.evaluator == "rollout"
     assert spec.optimizer.options.acq_func == "gp_hedge"
 
 
@@ -125,7 +127,7 @@ def test_resuming_a_finished_campaign_only_rewrites_the_summary(tmp_path):
 @pytest.mark.parametrize(
     ("overrides", "key"),
     [
-        (["task.evaluator=no_colon"], "task.evaluator"),
+        (["task.evaluator=quadratik"], "task.evaluator=quadratik: unknown evaluator"),
         (["task.initial_random=20", "task.rollouts=10"], "task.initial_random"),
         (["task.space.hip_offset=[5,-5]"], "task.space.hip_offset"),
         (["task.rollout_timeout_s=0"], "task.rollout_timeout_s"),
@@ -137,9 +139,20 @@ def test_bad_campaign_options_fail_at_composition(overrides, key):
         validate_run(composed(*overrides))
 
 
-def test_an_evaluator_that_does_not_import_fails_before_any_rollout(tmp_path):
-    with pytest.raises(ConfigError, match="task.evaluator.*cannot import"):
-        run_task(composed("task.evaluator=no_such_module:evaluate", "executor=serial"), tmp_path)
+def test_an_unknown_evaluator_is_refused_with_the_registered_ones():
+    with pytest.raises(ConfigError) as caught:
+        validate_run(composed("task.evaluator=quadratik"))
+    message = str(caught.value)
+    assert message.startswith("task.evaluator=quadratik: unknown evaluator (did you mean "
+                              "'quadratic'?); available: ")
+    assert "calibration" in message and "rollout" in message
+
+
+def test_an_evaluator_that_does_not_import_fails_before_any_rollout(tmp_path, monkeypatch):
+    monkeypatch.setattr(registry, "_LAZY", {k: dict(v) for k, v in registry._LAZY.items()})
+    registry.register("evaluator", "unimportable", "no_such_module:evaluate")
+    with pytest.raises(ConfigError, match="task.evaluator=unimportable: cannot import"):
+        run_task(composed("task.evaluator=unimportable", "executor=serial"), tmp_path)
     assert not (tmp_path / "rollouts.csv").exists()
 
 
@@ -182,7 +195,7 @@ def wait_for_rows(run_dir: Path, n: int, process: subprocess.Popen, limit_s: flo
 def test_sigkill_mid_campaign_then_resume_gives_exactly_the_budget(tmp_path):
     budget = 16
     overrides = [
-        f"task.evaluator={TOY}:quadratic",
+        "task.evaluator=quadratic",
         f"task.rollouts={budget}",
         "task.initial_random=4",
         "executor.workers=2",
@@ -206,7 +219,7 @@ def test_sigkill_mid_campaign_then_resume_gives_exactly_the_budget(tmp_path):
 @pytest.mark.slow
 def test_ctrl_c_stops_cleanly_and_says_how_to_resume(tmp_path):
     overrides = [
-        f"task.evaluator={TOY}:quadratic",
+        "task.evaluator=quadratic",
         "task.rollouts=200",
         "task.initial_random=2",
         "optimizer=random",
@@ -226,7 +239,7 @@ def test_ctrl_c_stops_cleanly_and_says_how_to_resume(tmp_path):
 @pytest.mark.slow
 def test_a_crashing_worker_is_retried_then_recorded_and_the_campaign_completes(tmp_path):
     cfg = composed(
-        f"task.evaluator={TOY}:crashing",
+        "task.evaluator=crashing",
         "optimizer=random",
         "task.rollouts=12",
         "task.initial_random=2",

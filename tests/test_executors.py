@@ -16,6 +16,7 @@ from omegaconf import OmegaConf
 from morti_lab import registry
 from morti_lab.config import build
 from morti_lab.executors import Evaluation, Job
+from morti_lab.executors.base import evaluator_target
 from morti_lab.executors.process import ProcessOptions
 from morti_lab.executors.serial import SerialExecutor
 from morti_lab.optimizers import PAPER_SPACE
@@ -167,10 +168,10 @@ def test_mujoco_rollouts_in_a_fresh_worker_with_a_time_out_shorter_than_its_setu
     cfg = rollout_cfg("task.entrainment_s=0.05", "task.evaluation_s=0.05")
     points = [GOOD, {**GOOD, "hip_amplitude": 15.0}, GOOD]
     timeout = 0.08
-    limited = Evaluation(DEFAULT_EVALUATOR, cfg, PENALTY, timeout)
+    limited = Evaluation(evaluator_target(DEFAULT_EVALUATOR), cfg, PENALTY, timeout)
     with registry.get("executor", "process").factory(ProcessOptions(workers=1), limited) as pool:
         in_worker = pool.map(jobs(*points))
-    with SerialExecutor(Evaluation(DEFAULT_EVALUATOR, cfg, PENALTY)) as pool:
+    with SerialExecutor(Evaluation(evaluator_target(DEFAULT_EVALUATOR), cfg, PENALTY)) as pool:
         in_serial = pool.map(jobs(*points))
     assert in_worker[0].wall_time_s > timeout  # the setup alone took longer than the time-out
     assert not any(o.replace_worker for o in in_worker)

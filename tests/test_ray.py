@@ -25,7 +25,7 @@ def test_a_campaign_on_ray_starts_and_stops_its_own_instance(tmp_path, monkeypat
     assert not ray.is_initialized()  # first in this module, before the shared instance
     monkeypatch.setenv("PYTHONPATH", os.pathsep.join([TESTS_DIR, os.environ.get("PYTHONPATH", "")]))
     overrides = [
-        f"task.evaluator={toy_evaluators.__name__}:crashing",
+        "task.evaluator=crashing",
         "executor=ray",
         "executor.workers=2",
         "optimizer=random",

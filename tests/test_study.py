@@ -17,7 +17,7 @@ import optuna
 import pytest
 from conftest import require
 from hydra import compose, initialize_config_module
-from test_campaign import FAST_SKOPT, TOY, cli, journal_rows, wait_for_rows
+from test_campaign import FAST_SKOPT, cli, journal_rows, wait_for_rows
 
 from morti_lab.app import run_task
 from morti_lab.cli_checks import preflight
@@ -31,7 +31,7 @@ def composed(*overrides: str):
 
 
 def campaign(run_dir: Path, *overrides: str, evaluator: str = "quadratic") -> float:
-    cfg = composed(f"task.evaluator={TOY}:{evaluator}", "executor=serial", *overrides)
+    cfg = composed(f"task.evaluator={evaluator}", "executor=serial", *overrides)
     return run_task(cfg, run_dir)
 
 
@@ -149,7 +149,7 @@ def test_optuna_dashboard_serves_the_campaign_over_http(tmp_path):
 def test_after_a_sigkill_and_a_resume_the_study_and_the_journal_agree(tmp_path):
     storage = f"sqlite:///{tmp_path / 'runs.db'}"
     run_dir = tmp_path / "run"
-    overrides = [f"task.evaluator={TOY}:quadratic", "optimizer=tpe", "task.rollouts=6",
+    overrides = ["task.evaluator=quadratic", "optimizer=tpe", "task.rollouts=6",
                  "task.initial_random=2", "executor=serial", f"task.storage={storage}",
                  "task.study_name=killed"]
     process = cli(run_dir, *overrides, sleep_s=0.3)

@@ -32,7 +32,7 @@ TOY_CAMPAIGN = [
     "task=campaign",
     "task.rollouts=6",
     "task.initial_random=3",
-    "task.evaluator=toy_evaluators:quadratic",
+    "task.evaluator=quadratic",
     "executor=serial",
 ]
 
@@ -40,7 +40,8 @@ TOY_CAMPAIGN = [
 def morti_lab(cwd: Path, *args: str, timeout: int = 120) -> subprocess.CompletedProcess[str]:
     """``morti-lab <args>`` in a subprocess (in ``cwd``) that sees the toy evaluators and the
     sweeper source."""
-    path = os.pathsep.join([str(TESTS), str(SWEEPER_DIR), os.environ.get("PYTHONPATH", "")])
+    path = os.pathsep.join([str(TESTS), str(TESTS / "toy_plugin"), str(SWEEPER_DIR),
+                            os.environ.get("PYTHONPATH", "")])
     return subprocess.run(
         [sys.executable, "-m", "morti_lab.app", *args],
         capture_output=True,

@@ -1,4 +1,6 @@
-"""Cheap stand-ins for ``morti_lab.tasks.rollout:evaluate`` (``task.evaluator`` paths in tests).
+"""Cheap stand-ins for the ``rollout`` evaluator, each registered as an ``evaluator`` plugin under
+its function's name (``task.evaluator=quadratic``) when this module is imported; a morti-lab
+subprocess imports it through the entry point of :data:`PLUGIN_PATH` (on ``PYTHONPATH``).
 
 The cost is a shifted sphere over the campaign's search-space box; ``TOY_SLEEP_S`` in the
 environment makes each evaluation sleep that long. The misbehaving variants misbehave only for
@@ -17,10 +19,13 @@ from typing import Any
 
 import numpy as np
 
+from morti_lab import registry
 from morti_lab.executors import stepping, times_stepping_only
 from morti_lab.optimizers.space import SearchSpace
 from morti_lab.results.rollout_result import RolloutResult
 
+PLUGIN_PATH = Path(__file__).parent / "toy_plugin"
+"""A folder whose dist-info names this module as a ``morti_lab.plugins`` entry point."""
 BAD_HIP_OFFSET = 3.0
 SETUP_S = 0.4
 """How long :func:`slow_setup`'s first call in a process takes outside its stepping."""
@@ -135,3 +140,7 @@ def tradeoff(
     result.cost += 4.0 * (1.0 - share) ** 2
     result.normalized_torque = 1.0 + 3.0 * share**2
     return result
+
+
+for _evaluator in (quadratic, crashing, raising, nan_cost, hanging, stubborn, slow_setup, tradeoff):
+    registry.register("evaluator", _evaluator.__name__, _evaluator)

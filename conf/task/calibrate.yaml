@@ -6,7 +6,7 @@ weights: {}  # feature -> weight in the error (default 1 each), e.g. {term_conta
 params_file: null  # a best_params.yaml for the fixed CPG parameters (default: params.*, Table S6)
 rollouts: 60  # budget: rollouts in all, the random ones included
 initial_random: 12  # random rollouts before the optimiser's model is used
-evaluator: morti_lab.tasks.calibrate:evaluate  # module:function run for each rollout
+evaluator: calibration  # the registered evaluator (kind evaluator) run for each rollout
 rollout_timeout_s: 300.0  # wall-clock limit of one rollout, s (null: none); over it: failed
 resume: null  # run directory of a stopped calibration to continue (its stored config is used)
 entrainment_s: 10.0  # s, each rollout's entrainment from standing still, not evaluated

@@ -10,7 +10,7 @@ space:  # optimised CPG parameters (params.* names): [low, high] in config units
   overswing: [-0.6283185307179586, 0.6283185307179586]  # δ_overSwing, rad: ±0.2π
 rollouts: 150  # budget: rollouts in all, the random ones included (paper: 150)
 initial_random: 15  # random rollouts before the optimiser's model is used (paper: 15)
-evaluator: morti_lab.tasks.rollout:evaluate  # module:function run for each rollout
+evaluator: rollout  # the registered evaluator (kind evaluator) run for each rollout
 rollout_timeout_s: 300.0  # wall-clock limit of one rollout, s (null: none); over it: failed
 resume: null  # run directory of a stopped campaign to continue (its stored config is used)
 entrainment_s: 10.0  # s, each rollout's entrainment from standing still, not evaluated

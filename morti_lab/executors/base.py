@@ -20,7 +20,10 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass, replace
 from typing import Any
 
+from morti_lab import registry
+from morti_lab.config import RangeError
 from morti_lab.executors.timeout import RolloutTimeout, stepping_only, time_limit
+from morti_lab.registry import did_you_mean
 from morti_lab.results.rollout_result import RolloutResult
 
 Evaluator = Callable[..., RolloutResult]
@@ -56,6 +59,25 @@ class Outcome:
     worker: str
     wall_time_s: float
     replace_worker: bool = False  # the rollout timed out or its evaluator raised
+
+
+def check_evaluator(name: str) -> None:
+    """Raise :class:`RangeError` (key ``evaluator``) unless ``name`` is a registered evaluator
+    (nothing is imported)."""
+    known = registry.names("evaluator")
+    if name not in known:
+        raise RangeError("evaluator", name, f"unknown evaluator{did_you_mean(name, known)}; "
+                                            f"available: {', '.join(known)}")
+
+
+def evaluator_target(name: str) -> str:
+    """The ``"module:function"`` of the registered evaluator ``name``, which an
+    :class:`Evaluation` carries to the workers; an evaluator that does not import raises
+    ``ValueError`` saying why."""
+    try:
+        return registry.target_of("evaluator", name)
+    except ImportError as error:
+        raise ValueError(f"cannot import the evaluator {name!r}: {error}") from None
 
 
 def load_evaluator(path: str) -> Evaluator:

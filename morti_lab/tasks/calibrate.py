@@ -22,6 +22,7 @@ from morti_lab import registry
 from morti_lab.calibration.spec import CalibrationConfig, apply_free, check_against, value_at
 from morti_lab.calibration.target import Target, achieved_features, load_target
 from morti_lab.config import RangeError, check_range, to_container
+from morti_lab.executors.base import check_evaluator
 from morti_lab.executors.timeout import times_stepping_only
 from morti_lab.optimizers.space import SearchSpace
 from morti_lab.results.rollout_result import RolloutResult, json_safe
@@ -38,7 +39,6 @@ from morti_lab.tasks.spec import RunSpec
 
 RESULT_FILE = "calibration.json"
 ROBOT_FILE = Path("conf") / "robot" / "calibrated.yaml"
-EVALUATOR = "morti_lab.tasks.calibrate:evaluate"
 
 
 @dataclass(frozen=True)
@@ -48,7 +48,7 @@ class CalibrateOptions:
     params_file: str | None = None  # a best_params.yaml for the fixed CPG parameters
     rollouts: int = 60  # budget: rollouts in all, the random ones included
     initial_random: int = 12  # random rollouts before the optimiser's model is used
-    evaluator: str = EVALUATOR  # module:function run for each rollout
+    evaluator: str = "calibration"  # the registered evaluator run for each rollout
     rollout_timeout_s: float | None = 300.0  # wall-clock limit of one rollout, s
     resume: str | None = None  # run directory of a stopped calibration to continue
     entrainment_s: float = 10.0  # s, each rollout's entrainment, not evaluated
@@ -58,6 +58,7 @@ class CalibrateOptions:
     def __post_init__(self) -> None:
         check_range(self, "rollouts", 1)
         check_range(self, "initial_random", 1, self.rollouts)
+        check_evaluator(self.evaluator)
         check_range(self, "rollout_timeout_s", 0.001)
         check_range(self, "entrainment_s", 0.0, 600.0)
         check_range(self, "evaluation_s", 0.01, 600.0)
@@ -119,6 +120,7 @@ class Calibration(Campaign):
         )
 
 
+@registry.register("evaluator", "calibration")
 @times_stepping_only
 def evaluate(
     cfg: dict[str, Any], params: dict[str, float], seed: int, run_dir: Any = None

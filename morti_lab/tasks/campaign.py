@@ -39,7 +39,14 @@ from morti_lab.config import (
     to_container,
 )
 from morti_lab.cpg.params import CpgParams
-from morti_lab.executors.base import Evaluation, Executor, Job, load_evaluator
+from morti_lab.executors.base import (
+    Evaluation,
+    Executor,
+    Job,
+    check_evaluator,
+    evaluator_target,
+    load_evaluator,
+)
 from morti_lab.executors.ray_executor import RAYLET_LOGGER
 from morti_lab.optimizers.base import Optimizer
 from morti_lab.optimizers.space import PAPER_SPACE, SearchSpace
@@ -68,7 +75,7 @@ OUTPUT_FILES = (
     JOURNAL_FILE, CONFIG_FILE, LOG_FILE, SUMMARY_FILE, BEST_PARAMS_FILE, REJECTED_FILE
 )
 """Every file a campaign writes in its run directory."""
-DEFAULT_EVALUATOR = "morti_lab.tasks.rollout:evaluate"
+DEFAULT_EVALUATOR = "rollout"
 MAX_REJECTED_IN_A_ROW = 500
 """Proposals the CPG rejects one after another before the campaign gives up on its space."""
 
@@ -80,7 +87,7 @@ class CampaignOptions:
     )  # name -> [low, high]
     rollouts: int = 150  # budget: rollouts in all, the initial random ones included
     initial_random: int = 15  # random rollouts before the optimiser's model is used
-    evaluator: str = DEFAULT_EVALUATOR  # "module:function" run for each rollout
+    evaluator: str = DEFAULT_EVALUATOR  # the registered evaluator run for each rollout
     rollout_timeout_s: float | None = 300.0  # wall-clock limit of one rollout (None: no limit)
     resume: str | None = None  # run directory of a campaign to continue
     entrainment_s: float = 10.0  # s, rollout entrainment from standing still, not evaluated
@@ -100,9 +107,7 @@ class CampaignOptions:
         check_range(self, "rollout_timeout_s", 0.001)
         check_range(self, "entrainment_s", 0.0, 600.0)
         check_range(self, "evaluation_s", 0.01, 600.0)
-        module, _, function = self.evaluator.partition(":")
-        if not module or not function:
-            raise RangeError("evaluator", self.evaluator, "must be 'package.module:function'")
+        check_evaluator(self.evaluator)
 
     def search_space(self, spec: RunSpec) -> SearchSpace:
         """What the optimiser searches: the CPG parameters of ``task.space``."""
@@ -369,7 +374,7 @@ def check_writable(run_dir: Path, names: tuple[str, ...]) -> None:
 
 def _check_evaluator(options: CampaignOptions) -> None:
     try:
-        load_evaluator(options.evaluator)
+        load_evaluator(evaluator_target(options.evaluator))
     except ValueError as error:
         raise ConfigError("task.evaluator", options.evaluator, str(error)) from None
 
@@ -532,7 +537,7 @@ class Campaign:
 
     def _evaluation(self) -> Evaluation:
         return Evaluation(
-            evaluator=self.options.evaluator,
+            evaluator=evaluator_target(self.options.evaluator),
             cfg=self.plain,
             failure_penalty=self.spec.cost.failure_penalty,
             timeout_s=self.options.rollout_timeout_s,

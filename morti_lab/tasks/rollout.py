@@ -242,6 +242,7 @@ def initial_phases(setup: RolloutSetup) -> list[float]:
     return [2.0 * math.pi * offset for offset in setup.spec.gait.phase_offsets]
 
 
+@registry.register("evaluator", "rollout")
 @times_stepping_only
 def evaluate(cfg: dict[str, Any], params: dict[str, float], seed: int,
              run_dir: Path | None = None) -> RolloutResult:
