@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
-from conftest import pip_install_into
+from conftest import pip_install_into, require
 
 from morti_lab import LEGS
 
@@ -120,6 +120,8 @@ def _sections(listing: str) -> dict[str, list[str]]:
 def test_third_party_reflex_reaches_the_trace_the_result_the_cost_and_the_figure(
     plugin_path: Path, tmp_path: Path
 ) -> None:
+    require("mujoco", "mujoco")
+    require("matplotlib", "plots")
     short = ["task=rollout", "+reflexes.mismatch.enabled=true", "task.entrainment_s=2",
              "task.evaluation_s=2"]
     counted = morti_lab(tmp_path, *short, f"hydra.run.dir={tmp_path / 'on'}", plugin=plugin_path)

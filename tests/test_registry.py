@@ -11,7 +11,7 @@ import pytest
 from hydra import compose, initialize_config_module
 
 from morti_lab import registry
-from morti_lab.config import build, load_yaml
+from morti_lab.config import ConfigError, build, load_yaml
 from morti_lab.cpg.gaits import GaitConfig
 from morti_lab.registry import UnknownPluginError
 from morti_lab.tasks.spec import validate_run
@@ -97,19 +97,15 @@ def test_every_reflex_and_gait_appears_in_the_plugin_table() -> None:
             assert (kind, name) in rows
 
 
-def test_an_unregistered_gait_config_works_directly() -> None:
+def test_a_run_uses_a_registered_gait_whose_offsets_it_may_override() -> None:
     with initialize_config_module("morti_lab.conf", version_base="1.3"):
-        cfg = compose(
-            "config",
-            overrides=[
-                "task=cpg",
-                "gait.name=canter",
-                "gait.phase_offsets=[0.0,0.1,0.5,0.6]",
-            ],
-        )
-    spec = validate_run(cfg)
-    assert spec.gait == GaitConfig(name="canter", phase_offsets=(0.0, 0.1, 0.5, 0.6))
-    assert "canter" not in registry.names("gait")
+        tuned = compose("config", overrides=["task=cpg", "gait=trot",
+                                             "gait.phase_offsets=[0.0,0.45,0.5,0.0]"])
+        unregistered = compose("config", overrides=["task=cpg", "gait.name=canter"])
+    assert validate_run(tuned).gait == GaitConfig(name="trot", phase_offsets=(0.0, 0.45, 0.5, 0.0))
+    known = ", ".join(registry.names("gait"))
+    with pytest.raises(ConfigError, match=f"gait.name=canter: unknown gait; available: {known}"):
+        validate_run(unregistered)
 
 
 def test_every_builtin_resolves_to_the_attribute_it_names() -> None:
