@@ -45,3 +45,13 @@ def pip_install_into(target: Path, source: Path) -> None:
         check=True, capture_output=True, text=True, timeout=240,
         env={**os.environ, "PIP_DISABLE_PIP_VERSION_CHECK": "1"},
     )
+
+
+@pytest.fixture
+def scratch_registry(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A copy of the plugin registry that the test may change freely."""
+    from morti_lab import registry
+
+    registry.load_plugins()
+    monkeypatch.setattr(registry, "_PLUGINS", {k: dict(v) for k, v in registry._PLUGINS.items()})
+    monkeypatch.setattr(registry, "_LAZY", {k: dict(v) for k, v in registry._LAZY.items()})

@@ -10,7 +10,6 @@ import pytest
 from hydra import compose, initialize_config_module
 from hydra.core.config_store import ConfigStore
 
-from morti_lab import registry
 from morti_lab.config import compose_option
 from morti_lab.cpg.gaits import GaitConfig, register_gait, store_config_nodes
 from morti_lab.tasks.parity import backend_section
@@ -27,13 +26,6 @@ def scratch_config_store() -> Iterator[None]:
     repo = ConfigStore.instance().repo
     for group, name in SCRATCH_NODES.items():
         repo.get(group, {}).pop(f"{name}.yaml", None)
-
-
-@pytest.fixture
-def scratch_registry(monkeypatch: pytest.MonkeyPatch) -> None:
-    registry.load_plugins()
-    monkeypatch.setattr(registry, "_PLUGINS", {k: dict(v) for k, v in registry._PLUGINS.items()})
-    monkeypatch.setattr(registry, "_LAZY", {k: dict(v) for k, v in registry._LAZY.items()})
 
 
 def test_a_group_file_is_composed() -> None:

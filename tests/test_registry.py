@@ -17,14 +17,6 @@ from morti_lab.registry import UnknownPluginError
 from morti_lab.tasks.spec import validate_run
 
 
-@pytest.fixture
-def scratch_registry(monkeypatch: pytest.MonkeyPatch) -> None:
-    """A copy of the registry that the test may change freely."""
-    registry.load_plugins()
-    monkeypatch.setattr(registry, "_PLUGINS", {k: dict(v) for k, v in registry._PLUGINS.items()})
-    monkeypatch.setattr(registry, "_LAZY", {k: dict(v) for k, v in registry._LAZY.items()})
-
-
 def make_one() -> str:
     """A factory."""
     return "one"
