@@ -72,8 +72,8 @@ BUILTINS: dict[str, dict[str, str]] = {
         "sensor_dropout": "morti_lab.perturbations.dropout:SensorDropout",
     },
     "evaluator": {
-        "rollout": "morti_lab.tasks.rollout:evaluate",
-        "calibration": "morti_lab.tasks.calibrate:evaluate",
+        "rollout": "morti_lab.rollout.evaluate:evaluate",
+        "calibration": "morti_lab.rollout.calibration:evaluate",
     },
 }
 """Every built-in plugin but the gaits: kind -> name -> ``"module:attribute"``. The module

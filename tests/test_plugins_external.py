@@ -83,8 +83,8 @@ def test_third_party_cost_term_enters_the_cost(plugin_path: Path, tmp_path: Path
         "task=rollout",
         "+cost.terms.effort.weight=0.001",
         "task.write_trace=false",
-        "task.entrainment_s=2",
-        "task.evaluation_s=2",
+        "rollout.entrainment_s=2",
+        "rollout.evaluation_s=2",
         f"hydra.run.dir={tmp_path}",
         plugin=plugin_path,
     )
@@ -122,8 +122,8 @@ def test_third_party_reflex_reaches_the_trace_the_result_the_cost_and_the_figure
 ) -> None:
     require("mujoco", "mujoco")
     require("matplotlib", "plots")
-    short = ["task=rollout", "+reflexes.mismatch.enabled=true", "task.entrainment_s=2",
-             "task.evaluation_s=2"]
+    short = ["task=rollout", "+reflexes.mismatch.enabled=true", "rollout.entrainment_s=2",
+             "rollout.evaluation_s=2"]
     counted = morti_lab(tmp_path, *short, f"hydra.run.dir={tmp_path / 'on'}", plugin=plugin_path)
     assert counted.returncode == 0, counted.stderr
     ignored = morti_lab(tmp_path, *short, "+cost.terms.feedback.reflex_weights.mismatch=0",

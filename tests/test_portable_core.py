@@ -89,8 +89,8 @@ def test_a_cpg_only_task_runs_without_simulators_optimisers_or_plots(tmp_path: P
 
 @pytest.mark.slow
 def test_a_rollout_without_its_simulator_names_the_extra(tmp_path: Path) -> None:
-    result = python(["-m", "morti_lab.app", "task=rollout", "task.entrainment_s=0.1",
-                     "task.evaluation_s=0.1", f"hydra.run.dir={tmp_path / 'run'}"],
+    result = python(["-m", "morti_lab.app", "task=rollout", "rollout.entrainment_s=0.1",
+                     "rollout.evaluation_s=0.1", f"hydra.run.dir={tmp_path / 'run'}"],
                     tmp_path, blocked=BLOCKED)
     assert result.returncode == 2
     assert result.stderr.strip().splitlines()[-1] == (

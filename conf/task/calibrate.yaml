@@ -9,6 +9,3 @@ initial_random: 12  # random rollouts before the optimiser's model is used
 evaluator: calibration  # the registered evaluator (kind evaluator) run for each rollout
 rollout_timeout_s: 300.0  # wall-clock limit of one rollout, s (null: none); over it: failed
 resume: null  # run directory of a stopped calibration to continue (its stored config is used)
-entrainment_s: 10.0  # s, each rollout's entrainment from standing still, not evaluated
-evaluation_s: 10.0  # s, each rollout's evaluated window
-stop_at_fall: true  # end a rollout's simulation at a fall
