@@ -163,6 +163,26 @@ def _default(value: Any) -> Any:
     except TypeError:
         return dataclasses.field(default_factory=functools.partial(copy.deepcopy, value))
     return value
+CONFIG_MODULE = "morti_lab.conf"
+"""The package holding morti-lab's config groups (``conf/`` in the source tree)."""
+
+
+def compose_option(group: str, name: str) -> dict[str, Any] | None:
+    """The config node ``<group>/<name>`` as Hydra composes it: morti-lab's config groups, then
+    Hydra's ConfigStore (where a plugin stores its nodes) and the search-path plugins; None when
+    no such node exists. Works inside and outside a running Hydra app."""
+    from hydra._internal.config_loader_impl import ConfigLoaderImpl
+    from hydra._internal.config_repository import ConfigRepository
+    from hydra._internal.utils import create_config_search_path
+    from hydra.types import RunMode
+
+    search_path = create_config_search_path(f"pkg://{CONFIG_MODULE}")
+    if not ConfigRepository(search_path).config_exists(f"{group}/{name}"):
+        return None
+    cfg = ConfigLoaderImpl(config_search_path=search_path).load_configuration(
+        config_name=None, overrides=[f"+{group}={name}"], run_mode=RunMode.RUN
+    )
+    return to_container(cfg[group])
 
 
 def build(schema: type, node: Any, key: str) -> Any:

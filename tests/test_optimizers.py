@@ -8,11 +8,11 @@ import statistics
 
 import pytest
 from conftest import require
+from toy_evaluators import shifted_sphere
 
 from morti_lab import registry
 from morti_lab.config import ConfigError, RangeError, build, build_plugin_config
 from morti_lab.optimizers import SearchSpace
-from morti_lab.optimizers.benchmark_functions import shifted_sphere
 from morti_lab.tasks.campaign import CampaignOptions
 
 SPACE = SearchSpace.from_config(CampaignOptions().space)

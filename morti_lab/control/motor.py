@@ -4,11 +4,10 @@ limits and the knee spring the feed-forward compensates. Built from the robot co
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from morti_lab.config import build, check_range
+from morti_lab.config import check_range
 
 
 @dataclass(frozen=True)
@@ -49,11 +48,6 @@ class MotorConstants:
             knee_spring_stiffness=springs.knee_stiffness * 1000.0,
             knee_cam_radius=springs.knee_cam_radius,
         )
-
-    @classmethod
-    def from_mapping(cls, values: Mapping[str, Any], key: str = "motor") -> MotorConstants:
-        """Checked construction from a plain mapping (unknown keys raise with "did you mean")."""
-        return build(cls, dict(values), key)
 
     @property
     def hip_torque_per_amp(self) -> float:

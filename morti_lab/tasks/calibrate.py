@@ -21,6 +21,7 @@ from morti_lab import registry
 from morti_lab.calibration.spec import CalibrationConfig, check_against, value_at
 from morti_lab.calibration.target import Target, achieved_features, load_target
 from morti_lab.config import ConfigError, check_range, defaults_from, to_container
+from morti_lab.executors.base import check_evaluator
 from morti_lab.optimizers.space import SearchSpace
 from morti_lab.results.rollout_result import RolloutResult, json_safe
 from morti_lab.results.trace import Trace
@@ -41,13 +42,14 @@ class CalibrateOptions:
     params_file: str | None  # a best_params.yaml for the fixed CPG parameters
     rollouts: int  # budget: rollouts in all, the random ones included
     initial_random: int  # random rollouts before the optimiser's model is used
-    evaluator: str  # module:function run for each rollout
+    evaluator: str  # the registered evaluator run for each rollout
     rollout_timeout_s: float | None  # wall-clock limit of one rollout, s
     resume: str | None  # run directory of a stopped calibration to continue
 
     def __post_init__(self) -> None:
         check_range(self, "rollouts", 1)
         check_range(self, "initial_random", 1, self.rollouts)
+        check_evaluator(self.evaluator)
         check_range(self, "rollout_timeout_s", 0.001)
         check_params_file(self)
 

@@ -13,6 +13,7 @@ from typing import Any
 
 from morti_lab import registry
 from morti_lab.config import ConfigError, RangeError, check_range, defaults_from
+from morti_lab.executors.base import check_evaluator
 from morti_lab.optimizers.space import SearchSpace
 from morti_lab.registry import did_you_mean
 from morti_lab.results.journal import journal_columns
@@ -28,7 +29,7 @@ class CampaignOptions:
     space: dict[str, list[float]]  # name -> [low, high]
     rollouts: int  # budget: rollouts in all, the initial random ones included
     initial_random: int  # random rollouts before the optimiser's model is used
-    evaluator: str  # "module:function" run for each rollout
+    evaluator: str  # the registered evaluator run for each rollout
     rollout_timeout_s: float | None  # wall-clock limit of one rollout (None: no limit)
     resume: str | None  # run directory of a campaign to continue
     objectives: tuple[str, ...]  # journal columns optimised (more than one: a front)
@@ -43,9 +44,7 @@ class CampaignOptions:
         check_range(self, "rollouts", 1)
         check_range(self, "initial_random", 1, self.rollouts)
         check_range(self, "rollout_timeout_s", 0.001)
-        module, _, function = self.evaluator.partition(":")
-        if not module or not function:
-            raise RangeError("evaluator", self.evaluator, "must be 'package.module:function'")
+        check_evaluator(self.evaluator)
 
     def search_space(self, spec: RunSpec) -> SearchSpace:
         """What the optimiser searches: the CPG parameters of ``task.space``."""
