@@ -13,6 +13,7 @@ from morti_lab.config import check_range
 from morti_lab.costs.falls import first_fall_row, first_nonfinite_row
 from morti_lab.costs.signals import row_durations
 from morti_lab.costs.terms import distance_travelled
+from morti_lab.results.rollout_result import failed_terms
 
 if TYPE_CHECKING:
     from morti_lab.results.trace import Trace
@@ -82,7 +83,7 @@ def evaluate_cost(
     names = list(cost.terms)
 
     def failure(reason: str, fell_at_s: float | None = None) -> CostBreakdown:
-        nan = dict.fromkeys(names, math.nan)
+        nan = failed_terms(names)
         return CostBreakdown(float(cost.failure_penalty), nan, dict(nan), True, fell_at_s, reason)
 
     if diverged:

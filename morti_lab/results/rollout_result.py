@@ -15,6 +15,11 @@ HEADLINE_FIELDS = (
 """The scalar figures of a result, in the order a row of a table carries them."""
 
 
+def failed_terms(names: Iterable[str]) -> dict[str, float]:
+    """The terms of a failed rollout: NaN for every term name (weighted and raw alike)."""
+    return dict.fromkeys(names, math.nan)
+
+
 @dataclass
 class RolloutResult:
     cost: float  # total cost J (S24), or the failure penalty
@@ -39,7 +44,7 @@ class RolloutResult:
                 extra: dict[str, Any] | None = None) -> RolloutResult:
         """A failed rollout without figures of its own: ``penalty`` as its cost, every term of
         ``terms`` NaN, ``reason`` for a person."""
-        nan = dict.fromkeys(terms, math.nan)
+        nan = failed_terms(terms)
         return cls(
             cost=float(penalty), terms=nan, raw_terms=dict(nan), failed=True, fell_at_s=None,
             distance_m=math.nan, normalized_torque=math.nan, reflex_activity={},
