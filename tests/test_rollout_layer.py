@@ -18,7 +18,7 @@ import pytest
 import toy_evaluators
 import yaml
 from hydra import compose, initialize_config_module
-from omegaconf import OmegaConf
+from test_rollout import fresh_cache, plain  # noqa: F401 (fresh_cache: an autouse fixture)
 
 import morti_lab
 from morti_lab import rollout
@@ -44,19 +44,6 @@ def composed(*overrides: str):
         return compose("config", overrides=list(overrides))
 
 
-def plain(*overrides: str) -> dict:
-    values = OmegaConf.to_container(composed(*overrides), resolve=True)
-    values.pop("hydra", None)
-    return values
-
-
-@pytest.fixture(autouse=True)
-def fresh_cache():
-    rollout.clear_cache()
-    yield
-    rollout.clear_cache()
-
-
 @pytest.mark.slow
 def test_the_default_rollouts_trace_is_unchanged(tmp_path):
     run_task(composed("task=rollout"), tmp_path)
@@ -75,7 +62,7 @@ def test_every_task_that_rolls_out_reads_the_rollout_section(task):
 
 
 def test_a_rollout_runs_as_long_as_the_rollout_section_says():
-    result = rollout.evaluate(plain(*SHORT, "rollout.evaluation_s=0.5"), {}, 0)
+    result = rollout.evaluate(plain([*SHORT, "rollout.evaluation_s=0.5"]), {}, 0)
     assert result.sim_time_s == pytest.approx(1.5, abs=0.003)
     assert result.extra["entrainment_s"] == 1.0
 
@@ -95,7 +82,7 @@ def test_an_old_key_on_the_command_line_names_the_new_one(old):
 
 
 def test_an_old_key_in_a_config_names_the_new_one():
-    cfg = plain("task=campaign")
+    cfg = plain(["task=campaign"])
     cfg["task"]["evaluation_s"] = 4.0
     with pytest.raises(ConfigError, match=r"task.evaluation_s=4.0: has moved: set "
                                           r"rollout.evaluation_s instead"):
@@ -149,7 +136,7 @@ def test_a_control_rate_the_backend_does_not_run_is_refused():
 
 
 def test_a_backend_that_hides_its_rate_is_checked_when_built():
-    cfg = plain(*SHORT)
+    cfg = plain(SHORT)
     spec = validate_run(cfg)
     mismatched = replace(spec, control=replace(spec.control, control_hz=250.0))
     with pytest.raises(ConfigError, match=r"^control.control_hz=250.0: must equal backend "
@@ -173,7 +160,7 @@ def test_the_validated_spec_flows_down(monkeypatch, tmp_path):
 
 def test_bench_profiles_the_same_ticks_as_the_rollout():
     for overrides in (SHORT, [*SHORT, "cost.failure.min_height_m=10"]):
-        setup = rollout.setup_for(plain(*overrides))
+        setup = rollout.setup_for(plain(overrides))
         cpg = setup.spec.params
         trace, _ = rollout.simulate(setup, rollout.make_controller(setup, cpg), 0, cpg.frequency)
         controls, spent = _profile_parts(setup, cpg, 0)
@@ -217,13 +204,13 @@ def test_one_failed_result_everywhere():
     assert failed.failed and failed.cost == 100.0 and failed.failure_reason == "because"
     assert all(math.isnan(v) for v in [*failed.terms.values(), *failed.raw_terms.values()])
     assert list(failed.terms) == ["distance", "pitch"] and failed.wall_time_s == 0.5
-    result = rollout.evaluate(plain(*SHORT), {"hip_amplitude": 400.0}, 0)
-    assert result.failed and list(result.terms) == list(plain(*SHORT)["cost"]["terms"])
+    result = rollout.evaluate(plain(SHORT), {"hip_amplitude": 400.0}, 0)
+    assert result.failed and list(result.terms) == list(plain(SHORT)["cost"]["terms"])
     assert result.extra["backend"] == "mujoco"
 
 
 def test_the_journal_row_is_the_results_own_row():
-    result = rollout.evaluate(plain(*SHORT), {}, 0)
+    result = rollout.evaluate(plain(SHORT), {}, 0)
     row = outcome_row(result, {"hip_amplitude": 16.0}, "here/1", 2.5)
     flat = result.row()
     assert list(flat)[: len(HEADLINE_FIELDS)] == list(HEADLINE_FIELDS)
@@ -241,7 +228,7 @@ def test_backends_are_released_however_a_task_ends(monkeypatch, tmp_path):
     spec = validate_run(cfg)
 
     def failing(spec, cfg, run_dir):
-        setup = rollout.setup_for(plain(*SHORT))
+        setup = rollout.setup_for(plain(SHORT))
         real = setup.backend.close
         monkeypatch.setattr(setup.backend, "close", lambda: closed.append(True) or real())
         raise RuntimeError("the task broke")
