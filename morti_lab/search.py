@@ -35,7 +35,7 @@ from morti_lab.config import (
     to_container,
 )
 from morti_lab.cpg.params import CpgParams
-from morti_lab.executors.base import Evaluation, Executor, Job, load_evaluator
+from morti_lab.executors.base import Evaluation, Executor, Job, evaluator_target, load_evaluator
 from morti_lab.executors.ray_executor import RAYLET_LOGGER
 from morti_lab.optimizers.base import Optimizer
 from morti_lab.results.journal import (
@@ -275,7 +275,7 @@ def check_writable(run_dir: Path, names: tuple[str, ...]) -> None:
 
 def _check_evaluator(options: Any) -> None:
     try:
-        load_evaluator(options.evaluator)
+        load_evaluator(evaluator_target(options.evaluator))
     except ValueError as error:
         raise ConfigError("task.evaluator", options.evaluator, str(error)) from None
 
@@ -461,7 +461,7 @@ class Campaign:
 
     def _evaluation(self) -> Evaluation:
         return Evaluation(
-            evaluator=self.options.evaluator,
+            evaluator=evaluator_target(self.options.evaluator),
             cfg=self.plain,
             failure_penalty=self.spec.cost.failure_penalty,
             timeout_s=self.options.rollout_timeout_s,

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import toy_evaluators
+import toy_evaluators  # noqa: F401 (registers the toy evaluators)
 import yaml
 from hydra import compose, initialize_config_module
 from test_rollout import fresh_cache, plain  # noqa: F401 (fresh_cache: an autouse fixture)
@@ -35,7 +35,6 @@ from morti_lab.tasks.bench import _profile_parts
 DEFAULT_TRACE_MD5 = "2a261796e29ae9ba567aa6a17eac2435"
 """md5 of trace.csv of ``morti-lab task=rollout`` (MuJoCo, the paper's defaults)."""
 SHORT = ["task=rollout", "rollout.entrainment_s=1", "rollout.evaluation_s=1"]
-TOY = toy_evaluators.__name__
 TASKS_DIR = Path(morti_lab.__file__).parent / "tasks"
 
 
@@ -106,14 +105,14 @@ def test_a_stored_config_with_the_old_keys_is_upgraded():
                        "evaluator": "morti_lab.tasks.rollout:evaluate"}, "seed": 1}
     upgraded = upgrade_stored(stored)
     assert upgraded["rollout"] == {"entrainment_s": 3.0, "stop_at_fall": False}
-    assert upgraded["task"] == {"name": "campaign", "evaluator": "morti_lab.rollout:evaluate"}
+    assert upgraded["task"] == {"name": "campaign", "evaluator": "rollout"}
     assert stored["task"]["entrainment_s"] == 3.0  # a copy
     current = {"task": {"name": "rollout"}, "rollout": {"evaluation_s": 2.0}}
     assert upgrade_stored(current) is current
 
 
 def test_a_campaign_stored_with_the_old_keys_resumes(tmp_path):
-    cfg = composed(f"task.evaluator={TOY}:quadratic", "executor=serial", "task.rollouts=3",
+    cfg = composed("task.evaluator=quadratic", "executor=serial", "task.rollouts=3",
                    "task.initial_random=2", "rollout.entrainment_s=0.7")
     run_task(cfg, tmp_path)
     stored = yaml.safe_load((tmp_path / CONFIG_FILE).read_text())
