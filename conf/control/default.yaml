@@ -33,3 +33,4 @@ knee_pid:  # knee position loop (S15) plus the knee-spring feed-forward, gains a
   kd: 0.4  # N m s/rad (docs/robot.md, model log 8: measured against 0.2 and 0.55)
   integral_limit: 0.2  # rad·s: anti-windup bound of the error integral
 knee_flex_only: true  # clip the knee current to >= 0: the cable drive can only flex the knee
+engine: compiled  # the control tick: compiled (numba, one call per tick) or python (the readable reference); docs/rollout.md

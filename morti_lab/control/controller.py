@@ -9,15 +9,17 @@ targets of S13. After each tick ``phase``, ``warped_phase``, ``hip_des``, ``knee
 
 from __future__ import annotations
 
+import logging
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, fields
+from typing import Any
 
 import numpy as np
 
 from morti_lab import registry
 from morti_lab.backends.base import Command, Observation
-from morti_lab.config import RangeError, Section, check_range
+from morti_lab.config import RangeError, Section, check_choice, check_range
 from morti_lab.control.motor import MotorConstants
 from morti_lab.control.pid import JointPid, PidGains
 from morti_lab.cpg.gaits import GaitConfig
@@ -27,6 +29,8 @@ from morti_lab.cpg.smoothing import Smoother
 from morti_lab.cpg.trajectories import TWO_PI, KneeTiming, Warp, hip_angle, knee_angle, warp_phase
 from morti_lab.reflexes.base import LegState, Reflex
 
+ENGINES = ("compiled", "python")
+"""``control.engine``: the compiled tick (morti_lab.control.compiled) or this module's."""
 PAIRS = (0, 2)
 """First leg of each pair (FL of FL, FR; HL of HL, HR) that shares its CPG parameters."""
 SMOOTHED_AS_CONFIGURED = (
@@ -84,8 +88,10 @@ class ControlConfig:
     hip_pid: PidGains = PidGains(kp=15.0, ki=0.0, kd=0.8)  # hip position loop (S14)
     knee_pid: PidGains = PidGains(kp=15.0, ki=0.0, kd=0.4)  # knee position loop (S15)
     knee_flex_only: bool = True  # clip knee current to >= 0: the cable drive can only flex
+    engine: str = "compiled"  # the tick: compiled (numba) or python (the readable reference)
 
     def __post_init__(self) -> None:
+        check_choice(self, "engine", ENGINES)
         check_range(self, "control_hz", 50.0, 10000.0)
         check_range(self, "coupling_gain", 0.0, 100.0)
         if not 2.0 <= self.knee_transition <= 100.0:
@@ -350,3 +356,39 @@ def _internal(params: CpgParams, initial: InitialParams | None = None) -> dict[s
         else:
             values[name] = legs.tolist()
     return values
+
+
+_log = logging.getLogger(__name__)
+_SAID: set[str] = set()
+
+
+def _say_once(message: str) -> None:
+    if message not in _SAID:
+        _SAID.add(message)
+        _log.info(message)
+
+
+def make_controller(
+    params: CpgParams,
+    gait: GaitConfig,
+    reflexes: dict[str, Section],
+    control: ControlConfig,
+    motor: MotorConstants,
+) -> Controller | Any:
+    """The controller of ``control.engine``: the compiled one where numba is installed and every
+    reflex is a built-in one, else this module's :class:`Controller` (said once in the log)."""
+    if control.engine == "compiled":
+        try:
+            from morti_lab.control.compiled import CompiledController, compiled_reflexes
+        except ImportError:
+            _say_once("control.engine=compiled needs numba (pip install 'morti-lab[compiled]'): "
+                      "running the python engine")
+        else:
+            made = {name: section.create() for name, section in reflexes.items()}
+            if compiled_reflexes(made):
+                return CompiledController(params, gait, made, control, motor)
+            others = sorted(name for name, reflex in made.items()
+                            if type(reflex).__module__.split(".")[:2] != ["morti_lab", "reflexes"])
+            _say_once(f"reflexes {', '.join(others) or sorted(made)} have no compiled tick: "
+                      "running the python engine")
+    return Controller(params, gait, reflexes, control, motor)

@@ -55,10 +55,7 @@ class Smoother:
         """(Re)start the transition of ``name``: the error shrinks by (1 − gain) per tick, so it
         is within ``tolerance`` after ln(tolerance/|error|)/ln(1 − gain) ticks."""
         value, target, gain = self.value[name], self.target[name], self.gain[name]
-        error = max(abs(t - v) for t, v in zip(target, value, strict=True))
-        ticks = 0
-        if error > self.tolerance:
-            ticks = 1 + math.ceil(math.log(self.tolerance / error) / math.log(1.0 - gain))
+        ticks = transition_ticks(value, target, gain, self.tolerance)
         self._moving = [entry for entry in self._moving if entry[0] != name]
         self._moving.append([name, value, target, gain, ticks, name in self.paired])
 
@@ -91,3 +88,13 @@ class Smoother:
                 del moving[index]
             changed.append(entry[0])
         return changed
+
+
+def transition_ticks(value: Sequence[float], target: Sequence[float], gain: float,
+                     tolerance: float) -> int:
+    """Ticks until the largest error between ``value`` and ``target`` is within ``tolerance``
+    when it shrinks by (1 − ``gain``) per tick (0 when it is already)."""
+    error = max(abs(float(t) - float(v)) for t, v in zip(target, value, strict=True))
+    if error <= tolerance:
+        return 0
+    return 1 + math.ceil(math.log(tolerance / error) / math.log(1.0 - gain))

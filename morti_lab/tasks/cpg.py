@@ -20,7 +20,7 @@ import pandas as pd
 from morti_lab import LEGS, registry
 from morti_lab.backends.base import Observation
 from morti_lab.config import RangeError, check_range
-from morti_lab.control.controller import Controller, MotorConstants
+from morti_lab.control.controller import MotorConstants, make_controller
 
 
 @dataclass(frozen=True)
@@ -58,7 +58,7 @@ class CpgTrace:
         return pd.DataFrame(columns)
 
 
-def run_open_loop(controller: Controller, duration: float) -> CpgTrace:
+def run_open_loop(controller: Any, duration: float) -> CpgTrace:
     """Drive ``controller`` (already reset) for ``duration`` s with the contacts it expects."""
     ticks = max(1, round(duration / controller.dt))
     obs = Observation()
@@ -115,7 +115,8 @@ def summary(trace: CpgTrace, phase_differences: np.ndarray, enabled: Iterable[st
 def run_cpg(spec: Any, cfg: Any, run_dir: Path) -> None:
     """Run the CPG controller without physics and write cpg_trace.csv."""
     options: CpgTaskOptions = spec.task.options
-    controller = Controller(spec.params, spec.gait, spec.reflexes, spec.control, MotorConstants())
+    controller = make_controller(spec.params, spec.gait, spec.reflexes, spec.control,
+                                 MotorConstants())
     controller.reset(spec.seed, options.initial_phases)
     trace = run_open_loop(controller, options.duration)
     run_dir.mkdir(parents=True, exist_ok=True)

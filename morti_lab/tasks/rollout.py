@@ -159,10 +159,10 @@ def _build_setup(cfg: dict[str, Any], seed: int | None = None) -> RolloutSetup:
 
 
 def make_controller(setup: RolloutSetup, params: CpgParams) -> Any:
-    from morti_lab.control.controller import Controller
+    from morti_lab.control.controller import make_controller as build
 
     spec = setup.spec
-    return Controller(params, spec.gait, spec.reflexes, spec.control, setup.motor)
+    return build(params, spec.gait, spec.reflexes, spec.control, setup.motor)
 
 
 def simulate(setup: RolloutSetup, controller: Any, seed: int, frequency: float
