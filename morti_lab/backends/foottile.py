@@ -84,6 +84,11 @@ class FootTile:
         random = self.pressure_noise > 0 or self.faults is not None
         self.sample = self._sample_random if random else self._sample_exact
 
+    @property
+    def random(self) -> bool:
+        """Whether sampling draws random numbers (pressure noise or contact faults)."""
+        return self.sample == self._sample_random
+
     def reset(self, normal_force: np.ndarray) -> None:
         """Start the lag at ``normal_force`` (N) without delay."""
         self.force[:] = normal_force

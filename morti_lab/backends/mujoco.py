@@ -91,6 +91,7 @@ class MujocoBackend:
         self.contact_dt = options.timestep * options.contact_substeps
         """Seconds between two FootTile contact samples."""
         self._max_speed_sq = options.max_speed**2
+        self._glue: Any = None
         self._index_model()
         self._make_buffers()
         self.reset(seed)
@@ -224,14 +225,34 @@ class MujocoBackend:
 
     def replay_physics(self, controls: np.ndarray) -> None:
         """Bare physics: one control period per row of ``controls`` (as from
-        :meth:`applied_controls`), no observation, no checks (benchmarking)."""
+        :meth:`applied_controls`), no observation, no checks (benchmarking); in compiled code
+        where numba is installed, as the compiled rollout loop steps."""
+        glue = self.kernel_glue()
+        if glue is not None:
+            from morti_lab.backends.mujoco_kernels import replay
+
+            replay(glue.counts, self.data.ctrl, np.ascontiguousarray(controls, dtype=float))
+            return
         mj, m, d, n = self._mujoco, self.model, self.data, self._substeps
         ctrl = d.ctrl
         for row in controls:
             ctrl[:] = row
             mj.mj_step(m, d, nstep=n)
 
+    def kernel_glue(self) -> Any:
+        """This backend's step for compiled code (:class:`~morti_lab.backends.mujoco_kernels.Glue`,
+        built once), or None without numba."""
+        if self._glue is None:
+            try:
+                from morti_lab.backends.mujoco_kernels import Glue
+            except ImportError:
+                self._glue = False
+            else:
+                self._glue = Glue(self)
+        return self._glue or None
+
     def close(self) -> None:
+        self._glue = None
         self.model = None  # type: ignore[assignment]
         self.data = None  # type: ignore[assignment]
 

@@ -18,27 +18,34 @@ ANGLE_COLUMNS = ("pitch", "hip_des", "hip", "knee_des", "knee")
 
 
 class Recorder:
-    """Stores ``capacity`` ticks of (observation, controller state); ``trace()`` returns them."""
+    """Stores ``capacity`` ticks of (observation, controller state); ``trace()`` returns them.
+
+    Storage is one preallocated array per column (``columns`` × ``capacity``, each column
+    contiguous); a tick writes one entry of each and allocates no array.
+    """
 
     def __init__(self, capacity: int, reflexes: tuple[str, ...] = REFLEXES) -> None:
         self.reflexes = reflexes
         self.columns = trace_columns(reflexes)
-        self._rows = np.zeros((capacity, len(self.columns)))
-        self._count = 0
+        self.data = np.zeros((len(self.columns), capacity))
+        """Column-major storage: ``data[column, tick]``, angles in radians."""
+        self.count = np.zeros(1, dtype=np.intp)
+        """Ticks recorded (an array, so that compiled code can append)."""
         self._bound: tuple[Any, Any] = (None, None)
         self._sources: tuple[np.ndarray, ...] = ()
+        self._per_leg = self.data[4:]
 
     def clear(self) -> None:
-        self._count = 0
+        self.count[0] = 0
 
     def __len__(self) -> int:
-        return self._count
+        return int(self.count[0])
 
     @property
     def rows(self) -> np.ndarray:
         """The ticks recorded so far, (ticks, columns) in the order of ``columns``: a read-only
         view (angles still in radians), for observers such as the video's overlay."""
-        view = self._rows[: self._count]
+        view = self.data[:, : len(self)].T
         view.flags.writeable = False
         return view
 
@@ -47,30 +54,35 @@ class Recorder:
         ``knee_des`` and ``reflex_active`` (arrays over the legs, updated in place)."""
         if self._bound[0] is not obs or self._bound[1] is not controller:
             self._bind(obs, controller)
-        row = self._rows[self._count]
-        row[0] = obs.time
-        row[1] = obs.body_x
-        row[2] = obs.body_z
-        row[3] = obs.body_pitch
-        np.concatenate(self._sources, out=row[4:])
-        self._count += 1
+        data, count = self.data, self.count
+        tick = count[0]
+        data[0, tick] = obs.time
+        data[1, tick] = obs.body_x
+        data[2, tick] = obs.body_z
+        data[3, tick] = obs.body_pitch
+        np.concatenate(self._sources, out=self._per_leg[:, tick])
+        count[0] = tick + 1
 
-    def _bind(self, obs: Any, controller: Any) -> None:
+    def sources(self, obs: Any, controller: Any) -> tuple[np.ndarray, ...]:
         """The per-leg arrays of a row, in the order of PER_LEG_COLUMNS in
-        morti_lab.results.trace, then the reflexes: the same objects every tick, so the tuple is
-        built once per (observation, controller) pair."""
+        morti_lab.results.trace, then the reflexes."""
         active = controller.reflex_active
-        self._sources = (
+        return (
             controller.phase, obs.contact, controller.hip_des, obs.hip_angle,
             controller.knee_des, obs.knee_angle, obs.hip_torque, obs.knee_torque,
             *[active[name] for name in self.reflexes],
         )
+
+    def _bind(self, obs: Any, controller: Any) -> None:
+        """The same objects every tick, so the tuple is built once per (observation,
+        controller) pair."""
+        self._sources = self.sources(obs, controller)
         self._bound = (obs, controller)
 
     def trace(self, meta: dict[str, float] | None = None) -> Trace:
         """The recorded ticks as a :class:`Trace` (angles in degrees, phases in radians)."""
-        rows = self._rows[: self._count]
-        columns = {name: rows[:, i].copy() for i, name in enumerate(self.columns)}
+        data = self.data[:, : len(self)]
+        columns = {name: data[i].copy() for i, name in enumerate(self.columns)}
         degrees = 180.0 / math.pi
         for name in self.columns:
             if name == "pitch" or name.rsplit("_", 1)[0] in ANGLE_COLUMNS:

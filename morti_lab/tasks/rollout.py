@@ -177,10 +177,13 @@ def simulate(setup: RolloutSetup, controller: Any, seed: int, frequency: float
     x_start = obs.body_x
     controller.reset(seed, initial_phases(setup))
     done, diverged = 0, False
+    fast = compiled_loop(setup, controller)
     with stepping():  # the only place a rollout's time-out interrupts
         for at, actions in [*schedule(setup, seed), (setup.ticks, [])]:
             if at > done:
-                obs, ran, diverged, stopped = _run_ticks(setup, controller, obs, at - done)
+                obs, ran, diverged, stopped = (
+                    fast(at - done) if fast is not None
+                    else _run_ticks(setup, controller, obs, at - done))
                 done += ran
                 if diverged or stopped:
                     break
@@ -198,6 +201,18 @@ def simulate(setup: RolloutSetup, controller: Any, seed: int, frequency: float
         trace.columns[f"perturbation_{perturbation.name}"] = perturbation.activity(
             trace, seed, setup.robot)
     return trace, diverged
+
+
+def compiled_loop(setup: RolloutSetup, controller: Any) -> Any:
+    """The compiled loop's runner for this setup and controller (``run(ticks)``, as
+    :func:`_run_ticks`), or None: without numba, for the python engine, other backends,
+    observers, or random sensor inputs (morti_lab.rollout.compiled)."""
+    try:
+        from morti_lab.rollout.compiled import compiled_runner
+    except ImportError:
+        return None
+    return compiled_runner(setup.backend, controller, setup.recorder, setup.observers,
+                           fall_limits(setup))
 
 
 def _run_ticks(setup: RolloutSetup, controller: Any, obs: Any, ticks: int

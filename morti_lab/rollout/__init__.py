@@ -1,0 +1,1 @@
+"""One rollout, below the tasks: the compiled control loop (:mod:`.compiled`)."""
