@@ -1,0 +1,218 @@
+"""control.engine=compiled against the readable Python tick: the same numbers over every gait,
+every reflex set (none, each alone, all, each ablation), parameter and gait changes while the
+CPG runs, and MuJoCo rollouts through the compiled loop; a reflex without a compiled tick runs
+the Python engine and says so once."""
+
+from __future__ import annotations
+
+import logging
+import math
+from importlib.resources import files
+
+import numpy as np
+import pytest
+from hydra import compose, initialize_config_dir
+from hydra.core.global_hydra import GlobalHydra
+
+from morti_lab import registry
+from morti_lab.backends.base import Observation
+from morti_lab.config import ConfigError, Section, build, to_container
+from morti_lab.control.controller import (
+    _SAID,
+    ControlConfig,
+    Controller,
+    MotorConstants,
+    make_controller,
+)
+from morti_lab.cpg.params import CpgParams
+from morti_lab.reflexes.base import Reflex
+from morti_lab.tasks.spec import validate_run
+
+pytest.importorskip("numba")
+
+from morti_lab.control.compiled import CompiledController  # noqa: E402
+
+CONF = str(files("morti_lab.conf"))
+GAITS = ("trot", "pace", "bound", "walk")
+REFLEX_SETS = tuple(sorted(p.name[:-5] for p in files("morti_lab.conf").joinpath(
+    "reflexes").iterdir() if p.name.endswith(".yaml")))
+OTHER = CpgParams(hip_offset=2.0, hip_amplitude=12.0, knee_amplitude=25.0, knee_offset=7.0,
+                  frequency=1.3, knee_phase_shift=0.2, duty_factor_front=0.5,
+                  duty_factor_hind=0.62, overswing=-0.05)
+
+
+def spec_of(*overrides: str):
+    GlobalHydra.instance().clear()
+    with initialize_config_dir(config_dir=CONF, version_base="1.3"):
+        cfg = compose("config", overrides=["task=rollout", *overrides])
+    GlobalHydra.instance().clear()
+    return {k: v for k, v in to_container(cfg).items() if k != "hydra"}
+
+
+def open_loop(engine: type, gait: str, reflex_set: str, ticks: int = 4000) -> np.ndarray:
+    """The controller against contacts around its expected stance that end early or late (by
+    0.4 rad, alternating every second) and flip at random, with noisy joint readings, new
+    parameters every 1.2 s and a gait change at 4 s."""
+    spec = validate_run(spec_of(f"gait={gait}", f"reflexes={reflex_set}"))
+    made = engine(CpgParams(), spec.gait, spec.reflexes, spec.control, MotorConstants())
+    made.reset(3)
+    obs = Observation()
+    rng = np.random.default_rng(7)
+    flips = rng.random((ticks, 4)) < 0.03
+    noise = rng.normal(0.0, 0.02, (ticks, 4, 3))
+    other_gait = registry.get("gait", "pace" if gait != "pace" else "trot").factory()
+    names = sorted(made.reflex_active)
+    rows = np.zeros((ticks, 4, 7 + len(names)))
+    for tick in range(ticks):
+        if tick % 600 == 0:
+            made.set_params(OTHER if (tick // 600) % 2 else CpgParams())
+        if tick == 2000:
+            made.set_gait(other_gait)
+        lag = 0.4 if (tick // 500) % 2 else -0.4
+        np.not_equal(made.warped_phase < math.pi + lag, flips[tick], out=obs.contact)
+        obs.hip_angle[:] = made.hip_des + noise[tick, :, 0]
+        obs.knee_angle[:] = made.knee_des + noise[tick, :, 1]
+        obs.hip_velocity[:] = noise[tick, :, 2]
+        command = made(obs)
+        rows[tick, :, :7] = np.array([made.phase, made.warped_phase, made.hip_des,
+                                      made.knee_des, command.hip_current, command.knee_current,
+                                      command.hip_enabled]).T
+        rows[tick, :, 7:] = np.array([made.reflex_active[name] for name in names]).T
+    return rows
+
+
+@pytest.mark.parametrize("gait", GAITS)
+@pytest.mark.parametrize("reflex_set", REFLEX_SETS)
+def test_engines_agree_open_loop(gait: str, reflex_set: str) -> None:
+    reference = open_loop(Controller, gait, reflex_set)
+    compiled = open_loop(CompiledController, gait, reflex_set)
+    assert np.abs(reference - compiled).max() <= 1e-9
+    hip_switched_off = reference[:, :, 6].min() == 0.0
+    assert hip_switched_off == (reflex_set in ("all", "etd", "no_eto", "no_ltd", "no_lto"))
+
+
+def test_reflexes_fire_in_the_open_loop_run() -> None:
+    """The comparison above exercises each reflex: every one is active somewhere."""
+    rows = open_loop(CompiledController, "trot", "all")
+    assert rows[:, :, 7:].any(axis=(0, 1)).sum() >= 4
+
+
+def rollout(engine: str, *overrides: str) -> dict[str, np.ndarray]:
+    from morti_lab.tasks.rollout import clear_cache, evaluate_with_trace
+
+    cfg = spec_of(f"control.engine={engine}", "task.entrainment_s=3", "task.evaluation_s=2",
+                  *overrides)
+    try:
+        result, trace = evaluate_with_trace(cfg, {}, 1)
+    finally:
+        clear_cache()
+    assert not result.failed or result.fell_at_s is not None, result.failure_reason
+    return trace.columns
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("overrides", [
+    (), ("gait=pace", "reflexes=none"), ("gait=bound", "reflexes=etd"),
+    ("gait=walk", "reflexes=no_eto"), ("params.hip_offset=-5",),
+    ("reflexes=ltd", "params.duty_factor_front=0.45", "params.duty_factor_hind=0.45"),
+])
+def test_engines_agree_on_mujoco(overrides: tuple[str, ...]) -> None:
+    reference, compiled = rollout("python", *overrides), rollout("compiled", *overrides)
+    assert reference.keys() == compiled.keys()
+    for name in reference:
+        assert np.abs(reference[name] - compiled[name]).max() <= 1e-9, name
+
+
+@pytest.mark.slow
+def test_compiled_loop_follows_parameter_changes() -> None:
+    """Runs of the compiled loop with set_params / set_gait between them match the Python
+    loop tick for tick."""
+    from morti_lab.rollout.compiled import compiled_runner
+    from morti_lab.tasks.rollout import (
+        _run_ticks,
+        clear_cache,
+        fall_limits,
+        initial_phases,
+        make_controller,
+        setup_for,
+    )
+
+    traces = {}
+    cfg = spec_of("task.entrainment_s=4", "task.evaluation_s=1")
+    for engine in ("python", "compiled"):
+        cfg["control"]["engine"] = engine
+        setup = setup_for(cfg)
+        controller = make_controller(setup, CpgParams())
+        setup.recorder.clear()
+        obs = setup.backend.reset(0)
+        controller.reset(0, initial_phases(setup))
+        run = compiled_runner(setup.backend, controller, setup.recorder, (), fall_limits(setup))
+        assert (run is None) == (engine == "python")
+        for part, change in enumerate((OTHER, registry.get("gait", "pace").factory(), None)):
+            if run is None:
+                obs, ran, diverged, fell = _run_ticks(setup, controller, obs, 700)
+            else:
+                obs, ran, diverged, fell = run(700)
+            assert (ran, diverged, fell) == (700, False, False), part
+            if isinstance(change, CpgParams):
+                controller.set_params(change)
+            elif change is not None:
+                controller.set_gait(change)
+        traces[engine] = setup.recorder.trace().columns
+        clear_cache()
+    for name, column in traces["python"].items():
+        assert len(column) == 2100
+        assert np.abs(column - traces["compiled"][name]).max() <= 1e-9, name
+
+
+class Watching(Reflex):
+    """A third-party reflex: active whenever the leg has contact."""
+
+    name = "watching"
+
+    def __init__(self, options: object = None) -> None:
+        super().__init__()
+
+    def update(self, legs) -> None:  # noqa: ANN001
+        for leg in range(4):
+            self._set(leg, legs.contact[leg])
+
+
+def test_a_python_reflex_runs_the_python_engine(caplog: pytest.LogCaptureFixture) -> None:
+    spec = validate_run(spec_of())
+    chosen = dict(spec.reflexes)
+    chosen["watching"] = Section(registry.Plugin("reflex", "watching", Watching), None)
+    _SAID.clear()
+    with caplog.at_level(logging.INFO, logger="morti_lab.control.controller"):
+        made = [make_controller(CpgParams(), spec.gait, chosen, spec.control, MotorConstants())
+                for _ in range(2)]
+    assert all(type(m) is Controller for m in made)
+    said = [r.getMessage() for r in caplog.records if "watching" in r.getMessage()]
+    assert len(said) == 1
+    obs = Observation()
+    obs.contact[:] = True
+    made[0](obs)
+    assert made[0].reflex_active["watching"].all()
+    builtin = make_controller(CpgParams(), spec.gait, spec.reflexes, spec.control,
+                              MotorConstants())
+    assert type(builtin) is CompiledController
+
+
+def test_engine_is_checked() -> None:
+    with pytest.raises(ConfigError, match="engine"):
+        build(ControlConfig, {"engine": "fortran"}, "control")
+
+
+@pytest.mark.slow
+def test_time_view_reads_mujoco_time() -> None:
+    from morti_lab.backends.mujoco_kernels import time_view
+    from morti_lab.tasks.rollout import clear_cache, setup_for
+
+    setup = setup_for(spec_of())
+    try:
+        data = setup.backend.data
+        view = time_view(data)
+        data.time = 1.25
+        assert view[0] == 1.25
+    finally:
+        clear_cache()
