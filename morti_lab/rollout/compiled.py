@@ -3,7 +3,8 @@ backend: per tick the controller's kernel, the backend's kernel (currents, ``mj_
 sensors) and the recorder's row, then the divergence and fall checks, in the order of the
 Python loop, so that the trace is the same. :func:`compiled_runner` gives the runner of a
 (setup, controller) pair, or None where the Python loop must run (another backend or
-controller, observers, or a FootTile with random inputs).
+controller, observers, a backend step replaced on the instance, or a FootTile with random
+inputs).
 """
 
 from __future__ import annotations
@@ -70,7 +71,8 @@ def compiled_runner(backend: Any, controller: Any, recorder: Any, observers: Any
     None where it does not apply (the Python loop runs instead)."""
     kernel_glue = getattr(backend, "kernel_glue", None)
     if (observers or getattr(controller, "engine", "python") != "compiled"
-            or kernel_glue is None or recorder.reflexes != REFLEXES):
+            or kernel_glue is None or "step" in vars(backend)  # a step wrapped by its caller
+            or recorder.reflexes != REFLEXES):
         return None
     glue = kernel_glue()
     if glue is None or not glue.usable():
