@@ -1,7 +1,7 @@
 """``task=bench``: how fast a rollout runs. Times the rollout loop (backend, controller,
 recorder), the bare physics of the same model replaying the motor currents of that very rollout
-(the same ``mj_step`` calls, sensors included), and each part per tick; writes bench.json
-(a benchmark: it prints figures, it asserts nothing).
+(the same ``mj_step`` calls, sensors included), and each part per tick in an instrumented pass
+of the Python loop; writes bench.json (a benchmark: it prints figures, it asserts nothing).
 """
 
 from __future__ import annotations
@@ -20,6 +20,7 @@ from morti_lab.config import build, check_range, to_container
 from morti_lab.cpg.params import CpgParams
 from morti_lab.tasks.rollout import (
     clear_cache,
+    compiled_loop,
     fall_limits,
     initial_phases,
     make_controller,
@@ -46,6 +47,8 @@ class BenchOptions:
 @dataclass
 class BenchResult:
     backend: str  # the backend's name
+    engine: str  # the controller's tick that ran: compiled or python (control.engine)
+    loop: str  # the rollout loop that ran: compiled (one numba call per run of ticks) or python
     simulated_s: float  # simulated seconds of one rollout
     ticks: int  # control ticks of one rollout
     physics_steps: int  # physics steps of one rollout (control_substeps per tick)
@@ -83,8 +86,11 @@ def measure(cfg: dict[str, Any], seed: int, repeats: int) -> BenchResult:
     ticks = len(controls)
     steps = ticks * backend.options.control_substeps
     simulated = ticks * backend.control_dt
+    controller = make_controller(setup, cpg)
     return BenchResult(
         backend=setup.spec.backend.name,
+        engine=getattr(controller, "engine", "python"),
+        loop="python" if compiled_loop(setup, controller) is None else "compiled",
         simulated_s=simulated,
         ticks=ticks,
         physics_steps=steps,
