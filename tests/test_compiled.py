@@ -26,7 +26,7 @@ from morti_lab.control.controller import (
 )
 from morti_lab.cpg.params import CpgParams
 from morti_lab.reflexes.base import Reflex
-from morti_lab.tasks.spec import validate_run
+from morti_lab.spec import validate_run
 
 pytest.importorskip("numba")
 
@@ -98,10 +98,10 @@ def test_reflexes_fire_in_the_open_loop_run() -> None:
 
 
 def rollout(engine: str, *overrides: str) -> dict[str, np.ndarray]:
-    from morti_lab.tasks.rollout import clear_cache, evaluate_with_trace
+    from morti_lab.rollout import clear_cache, evaluate_with_trace
 
-    cfg = spec_of(f"control.engine={engine}", "task.entrainment_s=3", "task.evaluation_s=2",
-                  *overrides)
+    cfg = spec_of(f"control.engine={engine}", "rollout.entrainment_s=3",
+                  "rollout.evaluation_s=2", *overrides)
     try:
         result, trace = evaluate_with_trace(cfg, {}, 1)
     finally:
@@ -127,18 +127,18 @@ def test_engines_agree_on_mujoco(overrides: tuple[str, ...]) -> None:
 def test_compiled_loop_follows_parameter_changes() -> None:
     """Runs of the compiled loop with set_params / set_gait between them match the Python
     loop tick for tick."""
-    from morti_lab.rollout.compiled import compiled_runner
-    from morti_lab.tasks.rollout import (
-        _run_ticks,
+    from morti_lab.rollout import (
         clear_cache,
         fall_limits,
         initial_phases,
         make_controller,
+        run_ticks,
         setup_for,
     )
+    from morti_lab.rollout.compiled import compiled_runner
 
     traces = {}
-    cfg = spec_of("task.entrainment_s=4", "task.evaluation_s=1")
+    cfg = spec_of("rollout.entrainment_s=4", "rollout.evaluation_s=1")
     for engine in ("python", "compiled"):
         cfg["control"]["engine"] = engine
         setup = setup_for(cfg)
@@ -150,7 +150,9 @@ def test_compiled_loop_follows_parameter_changes() -> None:
         assert (run is None) == (engine == "python")
         for part, change in enumerate((OTHER, registry.get("gait", "pace").factory(), None)):
             if run is None:
-                obs, ran, diverged, fell = _run_ticks(setup, controller, obs, 700)
+                obs, ran, diverged, fell = run_ticks(
+                    controller, setup.backend.step, obs, 700, setup.recorder.record,
+                    fall=fall_limits(setup))
             else:
                 obs, ran, diverged, fell = run(700)
             assert (ran, diverged, fell) == (700, False, False), part
@@ -206,7 +208,7 @@ def test_engine_is_checked() -> None:
 @pytest.mark.slow
 def test_time_view_reads_mujoco_time() -> None:
     from morti_lab.backends.mujoco_kernels import time_view
-    from morti_lab.tasks.rollout import clear_cache, setup_for
+    from morti_lab.rollout import clear_cache, setup_for
 
     setup = setup_for(spec_of())
     try:

@@ -65,10 +65,11 @@ def run_ticks(ticks, fall, legs, flags, counts, constants, links, glue, plant_co
 
 
 def compiled_runner(backend: Any, controller: Any, recorder: Any, observers: Any,
-                    fall: tuple[bool, float, float]
+                    fall: tuple[float, float] | None
                     ) -> Callable[[int], tuple[Any, int, bool, bool]] | None:
     """``run(ticks) -> (observation, ticks run, diverged, fell)`` over the compiled loop, or
-    None where it does not apply (the Python loop runs instead)."""
+    None where it does not apply (the Python loop runs instead). ``fall``: (min body height m,
+    max |pitch| rad) of a fall that ends the run, or None."""
     kernel_glue = getattr(backend, "kernel_glue", None)
     if (observers or getattr(controller, "engine", "python") != "compiled"
             or kernel_glue is None or "step" in vars(backend)  # a step wrapped by its caller
@@ -86,7 +87,7 @@ def compiled_runner(backend: Any, controller: Any, recorder: Any, observers: Any
                               for name in recorder.reflexes], dtype=np.intp)
     if any(type(controller.reflexes[name]).name != name for name in enabled):
         return None
-    limits = np.array([float(fall[0]), fall[1], fall[2]])
+    limits = np.zeros(3) if fall is None else np.array([1.0, fall[0], fall[1]])
     arguments = (
         limits, *controller.kernel_arguments(), *glue.arguments, *glue.outputs, obs.hip_angle,
         obs.hip_velocity, obs.knee_angle, obs.knee_velocity, command.hip_current,
