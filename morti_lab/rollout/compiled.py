@@ -93,7 +93,12 @@ def compiled_runner(backend: Any, controller: Any, recorder: Any, observers: Any
         obs.hip_velocity, obs.knee_angle, obs.knee_velocity, command.hip_current,
         command.knee_current, command.hip_enabled, recorder.data, recorder.count, activity_rows)
 
+    capacity = recorder.data.shape[1]
+
     def run(ticks: int) -> tuple[Any, int, bool, bool]:
+        if len(recorder) + ticks > capacity:
+            raise ValueError(f"the recorder holds {capacity} ticks: {len(recorder)} recorded, "
+                             f"{ticks} more asked for")
         done, status = 0, RUNNING
         glue.start()
         try:
