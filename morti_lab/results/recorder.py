@@ -11,7 +11,8 @@ from typing import Any
 
 import numpy as np
 
-from morti_lab.results.trace import REFLEXES, Trace, trace_columns
+from morti_lab.reflexes.base import reflex_names
+from morti_lab.results.trace import Trace, trace_columns
 
 ANGLE_COLUMNS = ("pitch", "hip_des", "hip", "knee_des", "knee")
 """Columns recorded in radians and written in degrees."""
@@ -24,8 +25,8 @@ class Recorder:
     contiguous); a tick writes one entry of each and allocates no array.
     """
 
-    def __init__(self, capacity: int, reflexes: tuple[str, ...] = REFLEXES) -> None:
-        self.reflexes = reflexes
+    def __init__(self, capacity: int, reflexes: tuple[str, ...] | None = None) -> None:
+        self.reflexes = reflex_names() if reflexes is None else reflexes
         self.columns = trace_columns(reflexes)
         self.data = np.zeros((len(self.columns), capacity))
         """Column-major storage: ``data[column, tick]``, angles in radians."""

@@ -13,6 +13,7 @@ from typing import Any
 
 from morti_lab import registry
 from morti_lab.config import ConfigError, RangeError, check_range
+from morti_lab.executors.base import check_evaluator
 from morti_lab.optimizers.space import PAPER_SPACE, SearchSpace
 from morti_lab.registry import did_you_mean
 from morti_lab.results.journal import journal_columns
@@ -21,7 +22,7 @@ from morti_lab.results.study import check_storage
 from morti_lab.search import Campaign, check_campaign, run_search
 from morti_lab.spec import RunSpec
 
-DEFAULT_EVALUATOR = "morti_lab.rollout:evaluate"
+DEFAULT_EVALUATOR = "rollout"
 
 
 @dataclass(frozen=True)
@@ -31,7 +32,7 @@ class CampaignOptions:
     )  # name -> [low, high]
     rollouts: int = 150  # budget: rollouts in all, the initial random ones included
     initial_random: int = 15  # random rollouts before the optimiser's model is used
-    evaluator: str = DEFAULT_EVALUATOR  # "module:function" run for each rollout
+    evaluator: str = DEFAULT_EVALUATOR  # the registered evaluator run for each rollout
     rollout_timeout_s: float | None = 300.0  # wall-clock limit of one rollout (None: no limit)
     resume: str | None = None  # run directory of a campaign to continue
     objectives: tuple[str, ...] = ("cost",)  # journal columns optimised (more than one: a front)
@@ -46,9 +47,7 @@ class CampaignOptions:
         check_range(self, "rollouts", 1)
         check_range(self, "initial_random", 1, self.rollouts)
         check_range(self, "rollout_timeout_s", 0.001)
-        module, _, function = self.evaluator.partition(":")
-        if not module or not function:
-            raise RangeError("evaluator", self.evaluator, "must be 'package.module:function'")
+        check_evaluator(self.evaluator)
 
     def search_space(self, spec: RunSpec) -> SearchSpace:
         """What the optimiser searches: the CPG parameters of ``task.space``."""
