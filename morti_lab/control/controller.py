@@ -9,6 +9,7 @@ targets of S13. After each tick ``phase``, ``warped_phase``, ``hip_des``, ``knee
 
 from __future__ import annotations
 
+import importlib.util
 import logging
 import math
 from collections.abc import Sequence
@@ -378,12 +379,12 @@ def make_controller(
     """The controller of ``control.engine``: the compiled one where numba is installed and every
     reflex is a built-in one, else this module's :class:`Controller` (said once in the log)."""
     if control.engine == "compiled":
-        try:
-            from morti_lab.control.compiled import CompiledController, compiled_reflexes
-        except ImportError:
+        if importlib.util.find_spec("numba") is None:
             _say_once("control.engine=compiled needs numba (pip install 'morti-lab[compiled]'): "
                       "running the python engine")
         else:
+            from morti_lab.control.compiled import CompiledController, compiled_reflexes
+
             made = {name: section.create() for name, section in reflexes.items()}
             if compiled_reflexes(made):
                 return CompiledController(params, gait, made, control, motor)

@@ -17,7 +17,7 @@ from numba import njit
 
 from morti_lab.backends import mujoco_kernels as plant
 from morti_lab.control import kernels as control
-from morti_lab.results.trace import PER_LEG_COLUMNS, REFLEXES
+from morti_lab.results.trace import PER_LEG_COLUMNS
 
 CHUNK = 1000
 """Ticks per compiled call: a time-out's signal is handled between two calls (2 s simulated)."""
@@ -72,8 +72,7 @@ def compiled_runner(backend: Any, controller: Any, recorder: Any, observers: Any
     max |pitch| rad) of a fall that ends the run, or None."""
     kernel_glue = getattr(backend, "kernel_glue", None)
     if (observers or getattr(controller, "engine", "python") != "compiled"
-            or kernel_glue is None or "step" in vars(backend)  # a step wrapped by its caller
-            or recorder.reflexes != REFLEXES):
+            or kernel_glue is None or "step" in vars(backend)):  # a step wrapped by its caller
         return None
     glue = kernel_glue()
     if glue is None or not glue.usable():

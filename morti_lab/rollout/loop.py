@@ -10,6 +10,7 @@ controller on MuJoCo runs the same loop compiled (:mod:`morti_lab.rollout.compil
 
 from __future__ import annotations
 
+import importlib.util
 from collections.abc import Callable, Iterable
 from typing import Any
 
@@ -52,10 +53,10 @@ def compiled_loop(setup: RolloutSetup, controller: Any) -> Any:
     """The compiled loop's runner for this setup and controller (``run(ticks)`` returning what
     :func:`run_ticks` returns), or None: without numba, for the python engine, other backends,
     observers, or random sensor inputs (:mod:`morti_lab.rollout.compiled`)."""
-    try:
-        from morti_lab.rollout.compiled import compiled_runner
-    except ImportError:
+    if importlib.util.find_spec("numba") is None:
         return None
+    from morti_lab.rollout.compiled import compiled_runner
+
     return compiled_runner(setup.backend, controller, setup.recorder, setup.observers,
                            fall_limits(setup))
 
