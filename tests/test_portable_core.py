@@ -120,7 +120,7 @@ def test_every_extra_named_for_a_module_is_an_extra_of_the_distribution() -> Non
     assert set(EXTRAS.values()) <= set(extras)
     (everything,) = extras["all"]
     assert set(everything.removeprefix("morti-lab[").removesuffix("]").split(",")) == {
-        "mujoco", "pybullet", "optim", "plots", "ray", "launchers", "test", "dashboard"}
+        "mujoco", "pybullet", "optim", "plots", "compiled", "ray", "launchers", "test", "dashboard"}
     core = {req.split(">")[0].split("<")[0].split("=")[0] for req in
             pyproject["project"]["dependencies"]}
     assert core == {"hydra-core", "omegaconf", "numpy", "pandas"}
