@@ -21,6 +21,7 @@ EXTRAS = {
     "imageio": "plots",
     "imageio_ffmpeg": "plots",
     "ray": "ray",
+    "numba": "compiled",
 }
 """The top-level module -> the extra of ``morti-lab`` that installs it."""
 

@@ -123,10 +123,11 @@ def check_control_period(spec: RunSpec, backend: Any) -> None:
 
 
 def make_controller(setup: RolloutSetup, params: CpgParams) -> Any:
-    from morti_lab.control.controller import Controller
+    """The controller of ``control.engine`` (compiled, or the python reference)."""
+    from morti_lab.control.controller import make_controller as build
 
     spec = setup.spec
-    return Controller(params, spec.gait, spec.reflexes, spec.control, setup.motor)
+    return build(params, spec.gait, spec.reflexes, spec.control, setup.motor)
 
 
 def initial_phases(setup: RolloutSetup) -> list[float]:

@@ -21,7 +21,7 @@ import pandas as pd
 from morti_lab import LEGS, registry
 from morti_lab.backends.base import Observation
 from morti_lab.config import RangeError, check_range, defaults_from
-from morti_lab.control.controller import Controller, MotorConstants
+from morti_lab.control.controller import MotorConstants, make_controller
 from morti_lab.rollout import run_ticks
 
 
@@ -68,7 +68,7 @@ class CpgTrace:
         return pd.DataFrame(columns)
 
 
-def run_open_loop(controller: Controller, duration: float) -> CpgTrace:
+def run_open_loop(controller: Any, duration: float) -> CpgTrace:
     """Drive ``controller`` (already reset) for ``duration`` s with the contacts it expects,
     through the one control loop (:func:`morti_lab.rollout.run_ticks`)."""
     ticks = max(1, round(duration / controller.dt))
@@ -93,7 +93,7 @@ def run_open_loop(controller: Controller, duration: float) -> CpgTrace:
         obs.time = controller.time
         return obs
 
-    def record(obs: Observation, controller: Controller) -> None:
+    def record(obs: Observation, controller: Any) -> None:
         nonlocal tick
         trace.time[tick] = controller.time
         trace.phase[tick] = controller.phase
@@ -141,7 +141,7 @@ def run_cpg(spec: Any, cfg: Any, run_dir: Path) -> None:
     """Run the CPG controller without physics and write cpg_trace.csv."""
     options: CpgTaskOptions = spec.task.options
     motor = MotorConstants.from_robot(spec.robot.options)
-    controller = Controller(spec.params, spec.gait, spec.reflexes, spec.control, motor)
+    controller = make_controller(spec.params, spec.gait, spec.reflexes, spec.control, motor)
     controller.reset(spec.seed, options.initial_phases)
     trace = run_open_loop(controller, options.duration)
     run_dir.mkdir(parents=True, exist_ok=True)
