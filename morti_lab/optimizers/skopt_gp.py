@@ -37,6 +37,8 @@ class SkoptGpOptions:
     gp_restarts: int = 2  # extra random starts of the GP hyperparameter fit (gp_minimize: 2)
     hyperparameter_refit_every: int = 1  # fit kernel hyperparameters every k-th model update
     cost_transform: str = "none"  # what the GP models: the cost (none) or log(1 + cost) (log1p)
+    fast_prediction: bool = False  # vectorised GP prediction, same values (skopt's own: false)
+    warm_start_kernel: bool = False  # start each hyperparameter fit from the last fit's values
 
     def __post_init__(self) -> None:
         check_choice(self, "acq_func", ("gp_hedge", "LCB", "EI", "PI"))
@@ -78,6 +80,10 @@ class SkoptGp(Optimizer):
             noise=options.noise,
         )
         estimator.set_params(n_restarts_optimizer=options.gp_restarts)
+        if options.fast_prediction:
+            from morti_lab.optimizers.fast_gp import FastPredictionGP
+
+            estimator = FastPredictionGP(**estimator.get_params(deep=False))
         self._estimator = estimator
         self._opt = SkoptOptimizer(
             dimensions,
@@ -158,7 +164,9 @@ class SkoptGp(Optimizer):
         refit = (
             self._last_kernel is None or self._fits % self.options.hyperparameter_refit_every == 0
         )
-        if refit:
+        if refit and self.options.warm_start_kernel and self._last_kernel is not None:
+            opt.base_estimator_ = copy.copy(self._estimator).set_params(kernel=self._last_kernel)
+        elif refit:
             opt.base_estimator_ = self._estimator
         else:
             opt.base_estimator_ = copy.copy(self._estimator).set_params(

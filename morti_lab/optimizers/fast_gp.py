@@ -1,0 +1,130 @@
+"""scikit-optimize's GP regressor with a vectorised prediction for its default kernel.
+
+``cook_estimator("GP")`` builds constant × Matern ν=2.5 (plus a white-noise term that is zero
+at prediction). :class:`FastPredictionGP` computes the same mean, standard deviation and their
+gradients as skopt's ``GaussianProcessRegressor.predict`` for that kernel with plain array
+operations instead of sklearn's kernel objects (each call of skopt's acquisition optimiser
+predicts one point, so the per-call bookkeeping dominated), and reuses the prediction of a
+candidate batch that the ``gp_hedge`` acquisitions evaluate one after another. Any other kernel,
+and ``return_cov``, go to skopt's own ``predict``. The model (fit, hyperparameters) is skopt's.
+"""
+
+from __future__ import annotations
+
+import warnings
+from typing import Any
+
+import numpy as np
+from scipy.spatial.distance import cdist
+from sklearn.gaussian_process.kernels import (
+    ConstantKernel,
+    Matern,
+    Product,
+    Sum,
+    WhiteKernel,
+)
+from skopt.learning import GaussianProcessRegressor
+
+SQRT5 = np.sqrt(5.0)
+
+
+def matern52_parts(kernel: Any) -> tuple[float, np.ndarray] | None:
+    """``(constant, length scales)`` of constant × Matern ν=2.5 with an optional zero white
+    term, the kernel skopt predicts with; None for any other kernel."""
+    if isinstance(kernel, Sum) and isinstance(kernel.k2, WhiteKernel):
+        if kernel.k2.noise_level != 0.0:
+            return None
+        kernel = kernel.k1
+    if not isinstance(kernel, Product):
+        return None
+    constant, matern = kernel.k1, kernel.k2
+    if not isinstance(constant, ConstantKernel) or not isinstance(matern, Matern):
+        return None
+    if matern.nu != 2.5:
+        return None
+    return float(constant.constant_value), np.atleast_1d(np.asarray(matern.length_scale, float))
+
+
+class FastPredictionGP(GaussianProcessRegressor):
+    """skopt's ``GaussianProcessRegressor`` whose ``predict`` is vectorised for the Matern 5/2
+    kernel of ``cook_estimator("GP")`` (same values; other kernels use skopt's code)."""
+
+    def fit(self, X: Any, y: Any) -> FastPredictionGP:
+        super().fit(X, y)
+        parts = matern52_parts(self.kernel_)
+        self._parts = parts
+        self._batch: tuple[np.ndarray, tuple[np.ndarray, np.ndarray]] | None = None
+        if parts is not None:
+            self._scaled_train = self.X_train_ / parts[1]
+        return self
+
+    def predict(
+        self,
+        X: Any,
+        return_std: bool = False,
+        return_cov: bool = False,
+        return_mean_grad: bool = False,
+        return_std_grad: bool = False,
+    ) -> Any:
+        parts = getattr(self, "_parts", None)
+        if parts is None or return_cov or (return_std_grad and not return_std):
+            return super().predict(X, return_std, return_cov, return_mean_grad, return_std_grad)
+        X = np.asarray(X, dtype=float)
+        if X.ndim != 2 or (X.shape[0] != 1 and (return_mean_grad or return_std_grad)):
+            return super().predict(X, return_std, return_cov, return_mean_grad, return_std_grad)
+        if X.shape[0] > 1:
+            mean, std = self._batch_prediction(X)
+            return (mean, std) if return_std else mean
+        constant, length_scale = parts
+        scaled = (X[0] - self.X_train_) / length_scale
+        distance = np.sqrt(np.einsum("ij,ij->i", scaled, scaled))
+        decay = np.exp(-SQRT5 * distance)
+        k_trans = constant * (1.0 + SQRT5 * distance + (5.0 / 3.0) * distance**2) * decay
+        y_std_train = self.y_train_std_
+        mean = y_std_train * (k_trans @ self.alpha_) + self.y_train_mean_
+        k_trans = k_trans[None, :]
+        mean = np.atleast_1d(mean)
+        if not return_std and not return_mean_grad:
+            return mean
+        if return_std:
+            std, k_inv_k = self._std(k_trans, constant)
+        if not return_mean_grad:
+            return mean, std
+        # d k(x, x_i) / dx = -(5/3) c (1 + sqrt5 d) exp(-sqrt5 d) (x - x_i) / l^2
+        factor = -(5.0 / 3.0) * constant * (1.0 + SQRT5 * distance) * decay
+        grad = (factor[:, None] * scaled) / length_scale
+        grad_mean = (grad.T @ self.alpha_) * y_std_train
+        if not return_std:
+            return mean, grad_mean
+        if not return_std_grad:
+            return mean, std, grad_mean
+        grad_std = np.zeros(X.shape[1])
+        if std[0] > 1e-8:  # skopt: not np.allclose(std, 0)
+            grad_std = -(k_inv_k[0] @ grad) / std * y_std_train**2
+        return mean, std, grad_mean, grad_std
+
+    def _std(self, k_trans: np.ndarray, constant: float) -> tuple[np.ndarray, np.ndarray]:
+        """Predictive standard deviations, and K(x, X) K⁻¹ for the gradient."""
+        k_inv_k = k_trans @ self.K_inv_
+        variance = constant - np.sum(k_inv_k * k_trans, axis=1)
+        negative = variance < 0
+        if np.any(negative):
+            warnings.warn(
+                "Predicted variances smaller than 0. Setting those variances to 0.", stacklevel=3
+            )
+            variance[negative] = 0.0
+        return np.sqrt(variance * self.y_train_std_**2), k_inv_k
+
+    def _batch_prediction(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Mean and standard deviation of a candidate batch; the last batch's are reused."""
+        if self._batch is not None and np.array_equal(self._batch[0], X):
+            mean, std = self._batch[1]
+            return mean.copy(), std.copy()
+        constant, length_scale = self._parts
+        distance = cdist(X / length_scale, self._scaled_train)
+        k_trans = constant * (1.0 + SQRT5 * distance + (5.0 / 3.0) * distance**2)
+        k_trans *= np.exp(-SQRT5 * distance)
+        mean = self.y_train_std_ * (k_trans @ self.alpha_) + self.y_train_mean_
+        std = self._std(k_trans, constant)[0]
+        self._batch = (X.copy(), (mean.copy(), std.copy()))
+        return mean, std

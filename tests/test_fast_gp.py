@@ -1,0 +1,106 @@
+"""The vectorised GP of ``optimizer.fast_prediction``: the same fit, predictions and gradients
+as scikit-optimize's code, and the same proposals."""
+
+from __future__ import annotations
+
+import numpy as np
+from conftest import require
+
+require("skopt", "all")
+
+from skopt.learning import GaussianProcessRegressor as SkoptGP  # noqa: E402
+from skopt.learning.gaussian_process.kernels import RBF, WhiteKernel  # noqa: E402
+from skopt.space import Real  # noqa: E402
+from skopt.utils import cook_estimator, normalize_dimensions  # noqa: E402
+
+from morti_lab import registry  # noqa: E402
+from morti_lab.config import build  # noqa: E402
+from morti_lab.optimizers import PAPER_SPACE, SearchSpace  # noqa: E402
+from morti_lab.optimizers.benchmark_functions import hartmann6  # noqa: E402
+from morti_lab.optimizers.fast_gp import FastPredictionGP, matern52_parts  # noqa: E402
+
+SPACE = SearchSpace.from_config(PAPER_SPACE)
+
+
+def data(n: int = 40, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    rng = np.random.RandomState(seed)
+    X = rng.rand(n, 6)
+    return X, np.sin(3 * X.sum(axis=1)) + 0.05 * rng.randn(n)
+
+
+def pair(**params: object) -> tuple[SkoptGP, FastPredictionGP]:
+    dimensions = normalize_dimensions([Real(0.0, 1.0)] * 6)
+    skopt = cook_estimator("GP", space=dimensions, random_state=0, noise="gaussian")
+    skopt.set_params(**params)
+    return skopt, FastPredictionGP(**skopt.get_params(deep=False))
+
+
+def assert_same_predictions(fast: FastPredictionGP, rng) -> None:
+    """``fast.predict`` against skopt's ``predict`` run on the same fitted model."""
+    def skopt(X, **flags):
+        return SkoptGP.predict(fast, X, **flags)
+
+    batch = rng.rand(300, 6)
+    for theirs, ours in zip(skopt(batch, return_std=True), fast.predict(batch, return_std=True),
+                            strict=True):
+        np.testing.assert_allclose(ours, theirs, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(fast.predict(batch), skopt(batch), rtol=1e-9, atol=1e-12)
+    for point in rng.rand(5, 1, 6):
+        flags = {"return_std": True, "return_mean_grad": True, "return_std_grad": True}
+        for theirs, ours in zip(skopt(point, **flags), fast.predict(point, **flags), strict=True):
+            assert np.shape(ours) == np.shape(theirs)
+            np.testing.assert_allclose(ours, theirs, rtol=1e-9, atol=1e-12)
+        theirs = skopt(point, return_mean_grad=True)
+        ours = fast.predict(point, return_mean_grad=True)
+        np.testing.assert_allclose(ours[1], theirs[1], rtol=1e-9, atol=1e-12)
+
+
+def test_predictions_and_gradients_are_skopts_for_a_fitted_kernel():
+    skopt, fast = pair(n_restarts_optimizer=0)
+    X, y = data()
+    skopt.fit(X, y)
+    fast.fit(X, y)
+    assert matern52_parts(fast.kernel_) is not None
+    np.testing.assert_array_equal(fast.kernel_.theta, skopt.kernel_.theta)  # skopt's fit
+    assert_same_predictions(fast, np.random.RandomState(1))
+
+
+def test_predictions_are_skopts_for_a_kernel_held_fixed():
+    fitted, _ = pair(n_restarts_optimizer=0)
+    X, y = data(seed=2)
+    fitted.fit(X, y)
+    kernel = fitted.kernel_.clone_with_theta(fitted.kernel_.theta)
+    kernel.set_params(k2=WhiteKernel(noise_level=0.02))
+    skopt, fast = pair(kernel=kernel, optimizer=None)
+    skopt.fit(X, y)
+    fast.fit(X, y)
+    assert_same_predictions(fast, np.random.RandomState(3))
+    np.testing.assert_allclose(fast.predict(X[:7]), skopt.predict(X[:7]), rtol=1e-9)
+
+
+def test_another_kernel_is_left_to_skopt():
+    X, y = data(seed=6)
+    kwargs = {"kernel": RBF(np.ones(6)), "normalize_y": True, "noise": "gaussian"}
+    fast = FastPredictionGP(**kwargs)
+    fast.fit(X, y)
+    assert matern52_parts(fast.kernel_) is None
+    assert_same_predictions(fast, np.random.RandomState(7))
+
+
+def proposals(fast: bool, seed: int) -> list[list[float]]:
+    plugin = registry.get("optimizer", "skopt_gp")
+    values = {"n_points": 300, "gp_restarts": 0, "hyperparameter_refit_every": 1,
+              "n_restarts_optimizer": 1, "acq_optimizer": "lbfgs", "fast_prediction": fast}
+    optimizer = plugin.factory(build(plugin.schema, values, "optimizer"), SPACE, seed, 5)
+    asked = []
+    for _ in range(9):
+        point = optimizer.ask(1)[0]
+        optimizer.tell([point], [hartmann6(SPACE, point)])
+        asked.append(list(point.values()))
+    return asked
+
+
+def test_fast_prediction_proposes_the_points_skopt_proposes():
+    """The first model-based proposals agree; later ones drift apart from rounding (the
+    acquisition's L-BFGS amplifies differences of 1e-15)."""
+    np.testing.assert_allclose(proposals(True, seed=3), proposals(False, seed=3), atol=1e-6)
