@@ -1,5 +1,5 @@
 # scikit-optimize's GP with gp_hedge, built as gp_minimize does (the paper's optimiser, III-E),
-# with a lighter acquisition search and fewer kernel fits (optimizer=skopt_gp_faithful has
+# with a lighter acquisition search, fewer kernel fits and a vectorised prediction (optimizer=skopt_gp_faithful has
 # gp_minimize's values; docs/campaign.md gives the measured overhead and best costs of both).
 name: skopt_gp
 acq_func: gp_hedge  # probabilistic choice of LCB, EI and PI (gp_minimize: gp_hedge)
@@ -10,5 +10,6 @@ xi: 0.01  # EI/PI improvement margin (gp_minimize: 0.01)
 kappa: 1.96  # LCB exploration weight (gp_minimize: 1.96)
 noise: gaussian  # GP noise level learnt with the kernel (gp_minimize: gaussian)
 gp_restarts: 0  # extra random starts of the GP hyperparameter fit (gp_minimize: 2)
-hyperparameter_refit_every: 3  # fit kernel hyperparameters every 3rd update (gp_minimize: 1)
+hyperparameter_refit_every: 5  # fit kernel hyperparameters every 5th update (gp_minimize: 1)
+fast_prediction: true  # vectorised GP prediction for the Matern 5/2 kernel, the same values (gp_minimize: skopt's code)
 cost_transform: none  # the GP models the cost (none, as gp_minimize) or log(1 + cost) (log1p; docs/campaign.md)

@@ -10,3 +10,4 @@ noise: gaussian  # GP noise level learnt with the kernel
 gp_restarts: 2  # extra random starts of the GP hyperparameter fit
 hyperparameter_refit_every: 1  # refit the kernel hyperparameters at every model update
 cost_transform: none  # the GP models the cost itself
+fast_prediction: false  # skopt's own GP prediction code

@@ -12,10 +12,13 @@ and ``return_cov``, go to skopt's own ``predict``. The model (fit, hyperparamete
 from __future__ import annotations
 
 import warnings
+from collections.abc import Iterator
+from contextlib import contextmanager
 from typing import Any
 
 import numpy as np
 from scipy.spatial.distance import cdist
+from scipy.special import ndtr
 from sklearn.gaussian_process.kernels import (
     ConstantKernel,
     Matern,
@@ -26,6 +29,44 @@ from sklearn.gaussian_process.kernels import (
 from skopt.learning import GaussianProcessRegressor
 
 SQRT5 = np.sqrt(5.0)
+SQRT_2PI = np.sqrt(2.0 * np.pi)
+
+
+class StandardNormal:
+    """``scipy.stats.norm``'s ``cdf`` and ``pdf`` of the standard normal, the same formulas
+    (``ndtr``; ``exp(-x²/2) / sqrt(2π)``) without the distribution framework's argument
+    handling, which cost more than the GP prediction in each acquisition call."""
+
+    @staticmethod
+    def cdf(x: Any) -> Any:
+        return ndtr(x)
+
+    @staticmethod
+    def pdf(x: Any) -> Any:
+        x = np.asarray(x, dtype=float)
+        return np.exp(-(x**2) / 2.0) / SQRT_2PI
+
+
+@contextmanager
+def light_acquisitions() -> Iterator[None]:
+    """While open, skopt's EI and PI acquisitions use :class:`StandardNormal` (the same values);
+    anything else of ``skopt.acquisition.norm`` falls back to scipy's."""
+    from skopt import acquisition
+
+    original = acquisition.norm
+    acquisition.norm = _Normal(original)
+    try:
+        yield
+    finally:
+        acquisition.norm = original
+
+
+class _Normal(StandardNormal):
+    def __init__(self, fallback: Any) -> None:
+        self._fallback = fallback
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._fallback, name)
 
 
 def matern52_parts(kernel: Any) -> tuple[float, np.ndarray] | None:

@@ -12,6 +12,7 @@ compete with the rollout workers for the cores (on a loaded machine they slow th
 from __future__ import annotations
 
 import copy
+from contextlib import AbstractContextManager, nullcontext
 from dataclasses import dataclass
 from typing import Any
 
@@ -38,7 +39,6 @@ class SkoptGpOptions:
     hyperparameter_refit_every: int = 1  # fit kernel hyperparameters every k-th model update
     cost_transform: str = "none"  # what the GP models: the cost (none) or log(1 + cost) (log1p)
     fast_prediction: bool = False  # vectorised GP prediction, same values (skopt's own: false)
-    warm_start_kernel: bool = False  # start each hyperparameter fit from the last fit's values
 
     def __post_init__(self) -> None:
         check_choice(self, "acq_func", ("gp_hedge", "LCB", "EI", "PI"))
@@ -108,7 +108,7 @@ class SkoptGp(Optimizer):
         self._last_kernel: Any = None
 
     def _ask(self, n: int) -> list[list[float]]:
-        with self._threads.limit(limits=1):
+        with self._threads.limit(limits=1), self._acquisitions():
             return self._propose(n)
 
     def _propose(self, n: int) -> list[list[float]]:
@@ -139,8 +139,16 @@ class SkoptGp(Optimizer):
         return raw
 
     def _tell(self, values: list[list[float]], costs: list[float]) -> None:
-        with self._threads.limit(limits=1):
+        with self._threads.limit(limits=1), self._acquisitions():
             self._record(values, costs)
+
+    def _acquisitions(self) -> AbstractContextManager[None]:
+        """With ``fast_prediction``, skopt's acquisitions without scipy.stats' overhead."""
+        if not self.options.fast_prediction:
+            return nullcontext()
+        from morti_lab.optimizers.fast_gp import light_acquisitions
+
+        return light_acquisitions()
 
     def _record(self, values: list[list[float]], costs: list[float]) -> None:
         for value in values:
@@ -164,9 +172,7 @@ class SkoptGp(Optimizer):
         refit = (
             self._last_kernel is None or self._fits % self.options.hyperparameter_refit_every == 0
         )
-        if refit and self.options.warm_start_kernel and self._last_kernel is not None:
-            opt.base_estimator_ = copy.copy(self._estimator).set_params(kernel=self._last_kernel)
-        elif refit:
+        if refit:
             opt.base_estimator_ = self._estimator
         else:
             opt.base_estimator_ = copy.copy(self._estimator).set_params(
