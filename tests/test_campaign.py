@@ -82,6 +82,27 @@ def test_a_short_campaign_writes_journal_summary_and_best_params(tmp_path, capsy
     assert (tmp_path / "campaign.log").read_text()
 
 
+def test_a_proposal_waits_queued_beside_the_running_rollouts(tmp_path, monkeypatch):
+    """With ``queued_ahead`` the campaign keeps workers + queued_ahead points in flight, so a
+    worker that finishes has its next rollout at once; the budget and journal stay exact."""
+    in_flight = []
+    submit = SerialExecutor.submit
+
+    def counting(self, job):
+        submit(self, job)
+        in_flight.append(self.pending)
+
+    monkeypatch.setattr(SerialExecutor, "queued_ahead", 1)
+    monkeypatch.setattr(SerialExecutor, "submit", counting)
+    campaign(tmp_path, "task.rollouts=9", "task.initial_random=3", *FAST_SKOPT)
+    rows = journal_rows(tmp_path)
+    assert [r["index"] for r in rows] == list(range(9))
+    assert max(in_flight) == 2 and len(in_flight) == 9
+    assert all(r["started_at"] is not None for r in rows)
+    summary = json.loads((tmp_path / SUMMARY_FILE).read_text())
+    assert 0.0 <= summary["worker_idle_share"] < 1.0
+
+
 @pytest.mark.parametrize("evaluator", ["raising", "nan_cost"])
 def test_failed_rollouts_get_the_penalty_and_the_campaign_goes_on(tmp_path, evaluator):
     campaign(

@@ -6,6 +6,7 @@ from __future__ import annotations
 import logging
 import math
 import os
+import time
 
 import pytest
 import toy_evaluators
@@ -182,3 +183,29 @@ def test_mujoco_rollouts_in_a_fresh_worker_with_a_time_out_shorter_than_its_setu
         ]
     distances = [o.result.distance_m for o in in_worker]
     assert distances[0] == distances[2] != distances[1] and math.isfinite(distances[1])
+
+
+@pytest.mark.slow
+def test_a_queued_job_starts_when_a_worker_frees_not_when_the_caller_submits(monkeypatch):
+    """The campaign proposes while the workers run: the job waiting in the queue is handed to
+    the worker that finished before next_done returns, not at the caller's next submit."""
+    monkeypatch.setenv("TOY_SLEEP_S", "0.3")
+    with executor("process", "quadratic", workers=1) as pool:
+        assert pool.queued_ahead == 1
+        pool.submit(Job(0, GOOD, seed=0))
+        pool.submit(Job(1, {**GOOD, "hip_offset": -1.0}, seed=0))
+        first = pool.next_done()
+        returned = time.time()
+        time.sleep(1.0)  # the caller's model fit
+        second = pool.next_done()
+    assert first.started_at is not None and second.started_at is not None
+    assert second.started_at < returned + 0.5
+    assert second.started_at >= first.started_at + first.wall_time_s - 0.05
+
+
+def test_serial_keeps_no_job_waiting_and_stamps_each_start():
+    with executor("serial", "quadratic") as pool:
+        assert pool.queued_ahead == 0
+        before = time.time()
+        outcome = pool.map(jobs(GOOD))[0]
+    assert before <= outcome.started_at <= time.time()

@@ -7,7 +7,14 @@ import os
 
 import pytest
 
-from morti_lab.results.journal import Journal, JournalError, journal_columns, outcome_row
+from morti_lab.results.journal import (
+    Journal,
+    JournalError,
+    checked_rows,
+    journal_columns,
+    outcome_row,
+    read_rows,
+)
 from morti_lab.results.rollout_result import RolloutResult
 
 COLUMNS = journal_columns(["hip_offset", "overswing"], ["distance", "pitch"], ["ltd", "etd"])
@@ -32,7 +39,7 @@ def result(cost: float, failed: bool = False) -> RolloutResult:
 
 def row(cost: float, hip_offset: float = 0.1, failed: bool = False) -> dict:
     params = {"hip_offset": hip_offset, "overswing": 1 / 3}
-    return outcome_row(result(cost, failed), params, "host/12", 0.41)
+    return outcome_row(result(cost, failed), params, "host/12", 0.41, 1_800_000_000.25)
 
 
 def test_columns_follow_the_documented_order():
@@ -50,6 +57,7 @@ def test_columns_follow_the_documented_order():
         "normalized_torque",
         "reflex_ltd",
         "reflex_etd",
+        "started_at",
         "wall_time_s",
         "worker",
         "failure_reason",
@@ -71,7 +79,19 @@ def test_rows_round_trip_exactly(tmp_path):
     assert rows[0]["fell_at_s"] is None and rows[1]["fell_at_s"] == 3.25
     assert rows[1]["distance_m"] is None
     assert rows[1]["failure_reason"] == "fell" and rows[0]["failure_reason"] is None
-    assert rows[0]["worker"] == "host/12"
+    assert rows[0]["worker"] == "host/12" and rows[0]["started_at"] == 1_800_000_000.25
+
+
+def test_a_journal_from_before_the_start_column_goes_on_without_it(tmp_path):
+    path = tmp_path / "rollouts.csv"
+    older = [c for c in COLUMNS if c != "started_at"]
+    with Journal(path, older) as journal:
+        journal.append(row(3.0))
+    assert checked_rows(path, COLUMNS)[0]["cost"] == 3.0
+    with Journal(path, COLUMNS) as journal:
+        assert journal.append(row(4.0))["index"] == 1
+    assert path.read_text().splitlines()[0].split(",") == older
+    assert [r["cost"] for r in read_rows(path)] == [3.0, 4.0]
 
 
 def test_each_row_is_on_disk_when_append_returns(tmp_path):

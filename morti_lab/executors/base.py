@@ -56,6 +56,7 @@ class Outcome:
     worker: str
     wall_time_s: float
     replace_worker: bool = False  # the rollout timed out or its evaluator raised
+    started_at: float | None = None  # Unix time the worker started the job (None: lost)
 
 
 def load_evaluator(path: str) -> Evaluator:
@@ -103,6 +104,7 @@ def failed_result(
 
 def run_job(evaluation: Evaluation, job: Job) -> Outcome:
     """Run one rollout in this process; never raises for a rollout failure."""
+    started_at = time.time()
     start = time.perf_counter()
     broken = True
     try:
@@ -122,7 +124,7 @@ def run_job(evaluation: Evaluation, job: Job) -> Outcome:
         result = failed_result(
             job.params, evaluation.failure_penalty, reason, time.perf_counter() - start
         )
-    return Outcome(job, result, worker_name(), time.perf_counter() - start, broken)
+    return Outcome(job, result, worker_name(), time.perf_counter() - start, broken, started_at)
 
 
 def _checked(result: Any, job: Job, penalty: float, wall_time_s: float) -> RolloutResult:
@@ -139,6 +141,9 @@ class Executor(ABC):
     """Runs jobs on ``workers`` workers; :meth:`map` is a convenience on top of the queue."""
 
     workers: int
+    queued_ahead: int = 0
+    """Jobs a campaign keeps waiting beyond the ``workers`` running ones: a worker that finishes
+    starts the next job at once, while the optimiser proposes the one after it."""
 
     def __init__(self, evaluation: Evaluation) -> None:
         self.evaluation = evaluation

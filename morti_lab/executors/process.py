@@ -40,9 +40,11 @@ def available_cpus() -> int:
 class ProcessOptions:
     workers: int | None = None  # worker processes (None: the CPUs this process may use)
     start_method: str = "spawn"  # how workers start: spawn or forkserver
+    queued_ahead: int = 1  # proposals waiting beyond the running rollouts (0: none)
 
     def __post_init__(self) -> None:
         check_range(self, "workers", 1)
+        check_range(self, "queued_ahead", 0)
         check_choice(self, "start_method", ("spawn", "forkserver"))
 
 
@@ -76,6 +78,7 @@ class ProcessExecutor(Executor):
     def __init__(self, options: ProcessOptions, evaluation: Evaluation) -> None:
         super().__init__(evaluation)
         self.workers = options.workers or available_cpus()
+        self.queued_ahead = options.queued_ahead
         self._context = multiprocessing.get_context(options.start_method)
         self._queue: deque[Job] = deque()
         self._done: deque[Outcome] = deque()
@@ -110,6 +113,7 @@ class ProcessExecutor(Executor):
             )
             for worker in busy:
                 self._collect(worker, ready)
+        self._dispatch()  # a freed worker starts a queued job before the caller proposes more
         return self._done.popleft()
 
     def _dispatch(self) -> None:

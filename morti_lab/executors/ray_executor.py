@@ -38,9 +38,11 @@ class RayOptions:
     )
     workers: int | None = None  # rollouts in flight (None: the cluster's CPUs / cpus_per_rollout)
     cpus_per_rollout: float = 1.0  # CPUs Ray reserves for each rollout task
+    queued_ahead: int = 1  # proposals waiting beyond the running rollouts (0: none)
 
     def __post_init__(self) -> None:
         check_range(self, "workers", 1)
+        check_range(self, "queued_ahead", 0)
         if self.cpus_per_rollout <= 0:
             raise RangeError("cpus_per_rollout", self.cpus_per_rollout, "must be > 0")
 
@@ -89,6 +91,7 @@ class RayExecutor(Executor):
         self._printer = _divert_raylet_messages()
         cpus = ray.cluster_resources().get("CPU", 1.0)
         self.workers = options.workers or max(1, int(cpus // options.cpus_per_rollout))
+        self.queued_ahead = options.queued_ahead
         self._actor_class = ray.remote(num_cpus=options.cpus_per_rollout, max_restarts=0)(
             _RolloutWorker
         )
@@ -122,6 +125,7 @@ class RayExecutor(Executor):
             ready, _ = self._ray.wait(list(busy), num_returns=1, timeout=self._wait_s())
             outcome = self._collect(busy[ready[0]]) if ready else self._overrun()
             if outcome is not None:
+                self._dispatch()  # a freed actor starts a queued job at once
                 return outcome
 
     def _wait_s(self) -> float | None:

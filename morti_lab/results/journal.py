@@ -32,6 +32,9 @@ log = logging.getLogger(__name__)
 JOURNAL_FILE = "rollouts.csv"
 
 
+OPTIONAL_COLUMNS = ("started_at",)
+"""Columns a journal written before they existed may lack (its rows keep going without them)."""
+
 RECOVERY_COLUMNS = ("phase_relock_s", "footfall_relock_s", "relocked", "reflex_after_total")
 """Recovery metrics a perturbed campaign journals (``recovery_<name>``; relocked as 1/0)."""
 
@@ -41,8 +44,8 @@ def journal_columns(
 ) -> list[str]:
     """Column names in file order: index, the parameters, cost, ``term_<name>`` (weighted),
     failed, fell_at_s, distance_m, x_body_m, normalized_torque, ``reflex_<name>`` (% of the cycle),
-    with ``recovery`` the ``recovery_<name>`` of :data:`RECOVERY_COLUMNS`, wall_time_s, worker,
-    failure_reason."""
+    with ``recovery`` the ``recovery_<name>`` of :data:`RECOVERY_COLUMNS`, started_at,
+    wall_time_s, worker, failure_reason."""
     return [
         "index",
         *params,
@@ -55,6 +58,7 @@ def journal_columns(
         "normalized_torque",
         *(f"reflex_{r}" for r in reflexes),
         *(f"recovery_{name}" for name in (RECOVERY_COLUMNS if recovery else ())),
+        "started_at",
         "wall_time_s",
         "worker",
         "failure_reason",
@@ -162,7 +166,7 @@ def checked_rows(path: Path, columns: Sequence[str]) -> list[dict[str, Any]]:
 def _check_header(path: Path, header: list[str], columns: list[str]) -> None:
     """Raise :class:`JournalError` unless ``header`` holds exactly ``columns``, in any order."""
     extra = [c for c in header if c not in columns]
-    missing = [c for c in columns if c not in header]
+    missing = [c for c in columns if c not in header and c not in OPTIONAL_COLUMNS]
     twice = sorted({c for c in header if header.count(c) > 1})
     problems = [
         f"column{'s' * (len(extra) > 1)} {', '.join(extra)} not written by this campaign"
@@ -228,9 +232,14 @@ def _parse_row(path: Path, header: list[str], cells: list[str], line: int) -> di
 
 
 def outcome_row(
-    result: RolloutResult, params: Mapping[str, float], worker: str, wall_time_s: float
+    result: RolloutResult,
+    params: Mapping[str, float],
+    worker: str,
+    wall_time_s: float,
+    started_at: float | None = None,
 ) -> dict[str, Any]:
-    """The journal row of a finished rollout (``index`` is assigned by :meth:`Journal.append`)."""
+    """The journal row of a finished rollout (``index`` is assigned by :meth:`Journal.append`);
+    ``started_at``: Unix time its worker started it (None where unknown: a lost worker)."""
     row: dict[str, Any] = dict(params)
     row.update(
         cost=result.cost,
@@ -239,6 +248,7 @@ def outcome_row(
         distance_m=result.distance_m,
         x_body_m=result.x_body_m,
         normalized_torque=result.normalized_torque,
+        started_at=started_at,
         wall_time_s=wall_time_s,
         worker=worker,
         failure_reason=result.failure_reason,

@@ -54,6 +54,7 @@ from morti_lab.results.journal import (
 from morti_lab.results.pareto import objective_columns, objective_vector, pareto_front
 from morti_lab.results.progress import Progress
 from morti_lab.results.study import StudyMirror, check_storage
+from morti_lab.results.utilisation import utilisation
 from morti_lab.tasks.spec import RunSpec, validate_run
 
 log = logging.getLogger(__name__)
@@ -544,14 +545,21 @@ class Campaign:
         progress = Progress(budget, len(self.journal), label=self.spec.task.name)
         key = 0
         while len(self.journal) < budget:
-            free = min(executor.workers, budget - len(self.journal)) - executor.pending
+            in_flight = executor.workers + executor.queued_ahead
+            free = min(in_flight, budget - len(self.journal)) - executor.pending
             if free > 0:
                 for point in self._ask(optimizer, free):
                     executor.submit(Job(key, point, self.spec.seed))
                     key += 1
             outcome = executor.next_done()
             row = self.journal.append(
-                outcome_row(outcome.result, outcome.job.params, outcome.worker, outcome.wall_time_s)
+                outcome_row(
+                    outcome.result,
+                    outcome.job.params,
+                    outcome.worker,
+                    outcome.wall_time_s,
+                    outcome.started_at,
+                )
             )
             if self.mirror is not None:
                 self.mirror.add_quietly(row)
@@ -594,6 +602,9 @@ class Campaign:
             "resumed_rows": resumed,
             "wall_time_s": wall_s,
             "optimizer_overhead_s": optimizer.overhead_s,
+            "worker_idle_share": utilisation(
+                rows[resumed:], executor.workers if executor is not None else None
+            ).idle_share,
         }
         if _multi(self.options):
             summary["objectives"] = list(self.options.objectives)
