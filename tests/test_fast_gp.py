@@ -104,3 +104,18 @@ def test_fast_prediction_proposes_the_points_skopt_proposes():
     """The first model-based proposals agree; later ones drift apart from rounding (the
     acquisition's L-BFGS amplifies differences of 1e-15)."""
     np.testing.assert_allclose(proposals(True, seed=3), proposals(False, seed=3), atol=1e-6)
+
+
+def test_the_light_normal_gives_scipys_values_and_is_undone_afterwards():
+    from scipy.stats import norm
+    from skopt import acquisition
+
+    from morti_lab.optimizers.fast_gp import light_acquisitions
+
+    z = np.linspace(-40.0, 40.0, 2001)
+    with light_acquisitions():
+        assert acquisition.norm is not norm
+        np.testing.assert_array_equal(acquisition.norm.cdf(z), norm.cdf(z))
+        np.testing.assert_array_equal(acquisition.norm.pdf(z), norm.pdf(z))
+        assert acquisition.norm.logcdf(0.3) == norm.logcdf(0.3)
+    assert acquisition.norm is norm
