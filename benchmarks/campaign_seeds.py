@@ -52,7 +52,8 @@ def main() -> None:
             print(
                 f"  {optimizer} seed {seed}: best {summary['best_cost']:.3f} "
                 f"(rollout {summary['best_index']}, {summary['n_failed']} failed), "
-                f"optimizer_overhead_s {summary['optimizer_overhead_s']:.1f}, "
+                f"optimizer_overhead_s {summary['optimizer_overhead_s']:.1f} "
+                f"({summary.get('optimizer_cpu_s', float('nan')):.1f} s CPU), "
                 f"campaign {summary['wall_time_s']:.0f} s",
                 file=sys.stderr,
                 flush=True,

@@ -1,11 +1,12 @@
 """The default campaign's speed: ``morti-lab`` run with ``executor=serial`` and with
 ``executor=process executor.workers=2``, each as its own command.
 
-For each it prints the command's wall time, the campaign's own wall time and
-``optimizer_overhead_s`` (campaign.json), the CPU seconds of the command and its children, the
-rollouts' summed wall time, and the workers' idle share (from the journal's ``started_at`` and
-``wall_time_s``: 0 when no worker ever waited) with the mean and longest pause between two
-rollouts of one worker. Then the ratio serial / process of the campaigns' wall times. Extra
+For each it prints the command's wall time, the campaign's own wall time,
+``optimizer_overhead_s`` and ``optimizer_cpu_s`` (campaign.json), the CPU seconds of the
+command and its children, the rollouts' summed wall time, and the workers' idle share (from
+the journal's ``started_at`` and ``wall_time_s``: 0 when no worker ever waited) with the mean
+and longest pause between two rollouts of one worker. Then the ratio serial / process of the
+campaigns' wall times. Extra
 arguments are Hydra overrides given to both runs (``task.rollouts=40``).
 
     python benchmarks/campaign_speed.py
@@ -55,6 +56,7 @@ def run(name: str, overrides: list[str], root: Path) -> dict[str, float]:
         "command_s": wall,
         "campaign_s": summary["wall_time_s"],
         "optimizer_s": summary["optimizer_overhead_s"],
+        "optimizer_cpu_s": summary.get("optimizer_cpu_s", float("nan")),
         "cpu_s": cpu,
         "rollouts_s": use.busy_s,
         "idle_share": use.idle_share,
@@ -83,7 +85,8 @@ def main() -> None:
             f = figures[name] = run(name, overrides, root)
             print(
                 f"  {' '.join(EXECUTORS[name])}: {f['command_s']:.1f} s command, "
-                f"{f['campaign_s']:.1f} s campaign, optimizer_overhead_s {f['optimizer_s']:.2f}, "
+                f"{f['campaign_s']:.1f} s campaign, optimizer_overhead_s {f['optimizer_s']:.2f} "
+                f"({f['optimizer_cpu_s']:.2f} s CPU), "
                 f"{f['cpu_s']:.1f} s CPU, rollouts {f['rollouts_s']:.1f} s summed; "
                 f"workers idle {100 * f['idle_share']:.1f}% (pause between rollouts mean "
                 f"{1000 * f['gap_mean_s']:.0f} ms, max {1000 * f['gap_max_s']:.0f} ms); "

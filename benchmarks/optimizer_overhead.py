@@ -15,7 +15,6 @@ import argparse
 import os
 import statistics
 import sys
-import time
 from importlib.resources import files
 
 import yaml
@@ -37,19 +36,18 @@ def load_options(spec: str) -> tuple[str, dict]:
 
 
 def run(spec: str, seed: int, budget: int, initial: int) -> tuple[float, float, float]:
-    """(overhead wall seconds, CPU seconds, best cost) of one sequential campaign."""
+    """(ask/tell wall seconds, their CPU seconds, best cost) of one sequential campaign."""
     name, values = load_options(spec)
     plugin = registry.get("optimizer", name)
     space = SearchSpace.from_config(PAPER_SPACE)
     optimizer = plugin.factory(build(plugin.schema, values, "optimizer"), space, seed, initial)
     best = float("inf")
-    cpu = time.process_time()
     for _ in range(budget):
         point = optimizer.ask(1)[0]
         cost = hartmann6(space, point)
         best = min(best, cost)
         optimizer.tell([point], [cost])
-    return optimizer.overhead_s, time.process_time() - cpu, best
+    return optimizer.overhead_s, optimizer.overhead_cpu_s, best
 
 
 def main() -> None:

@@ -73,6 +73,7 @@ def test_a_short_campaign_writes_journal_summary_and_best_params(tmp_path, capsy
     assert summary["n_rollouts"] == 8 and summary["n_failed"] == 0
     assert summary["optimizer"] == "skopt_gp" and summary["executor"] == "serial"
     assert summary["optimizer_overhead_s"] > 0 and summary["wall_time_s"] > 0
+    assert 0 < summary["optimizer_cpu_s"] <= summary["optimizer_overhead_s"] + 0.05
     best_row = rows[summary["best_index"]]
     params = yaml.safe_load((tmp_path / BEST_PARAMS_FILE).read_text())
     assert set(params) == set(composed().params)

@@ -85,7 +85,7 @@ def test_ask_returns_distinct_points_inside_the_box(name):
         optimizer.tell(batch[:2], [shifted_sphere(SPACE, p) for p in batch[:2]])
     assert all(SPACE.contains(p) and list(p) == SPACE.names for p in points)
     assert len({tuple(p.values()) for p in points}) == len(points)
-    assert optimizer.n_told == 8 and optimizer.overhead_s > 0
+    assert optimizer.n_told == 8 and optimizer.overhead_s > 0 and optimizer.overhead_cpu_s > 0
 
 
 @pytest.mark.parametrize("name", AVAILABLE)

@@ -16,7 +16,8 @@ from __future__ import annotations
 import math
 import time
 from abc import ABC, abstractmethod
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
+from contextlib import contextmanager
 
 from morti_lab.optimizers.space import SearchSpace
 
@@ -25,7 +26,9 @@ class Optimizer(ABC):
     """Subclasses implement :meth:`_ask` and :meth:`_tell` on value lists in dimension order.
 
     The public methods convert to and from named points, check the inputs and add the time
-    spent to :attr:`overhead_s` (the optimiser's own cost, apart from the rollouts).
+    spent to :attr:`overhead_s` (the optimiser's own cost, apart from the rollouts; wall
+    seconds) and the CPU time of the calling thread to :attr:`overhead_cpu_s` (steadier on a
+    loaded machine; the optimisers keep their numerical work on that thread).
     """
 
     def __init__(self, space: SearchSpace, seed: int, initial_random: int) -> None:
@@ -33,6 +36,7 @@ class Optimizer(ABC):
         self.seed = seed
         self.initial_random = initial_random
         self.overhead_s = 0.0
+        self.overhead_cpu_s = 0.0
         self.n_told = 0
         self.n_objectives = 1
 
@@ -72,11 +76,8 @@ class Optimizer(ABC):
         if not points:
             return
         values = [self.space.to_values(p) for p in points]
-        start = time.perf_counter()
-        try:
+        with self._timed():
             self._tell_vectors(values, checked)
-        finally:
-            self.overhead_s += time.perf_counter() - start
         self.n_told += len(points)
 
     def _use_objectives(self, n: int) -> None:
@@ -91,11 +92,8 @@ class Optimizer(ABC):
         """``n`` new points to evaluate, distinct from each other and from pending ones."""
         if n < 1:
             raise ValueError(f"ask(n) needs n >= 1, got {n}")
-        start = time.perf_counter()
-        try:
+        with self._timed():
             values = self._ask(n)
-        finally:
-            self.overhead_s += time.perf_counter() - start
         return [self.space.to_point(v) for v in values]
 
     def tell(self, points: Sequence[Mapping[str, float]], costs: Sequence[float]) -> None:
@@ -110,12 +108,19 @@ class Optimizer(ABC):
                     f"tell needs finite costs, got {cost!r}: record failures with the penalty"
                 )
         values = [self.space.to_values(p) for p in points]
-        start = time.perf_counter()
-        try:
+        with self._timed():
             self._tell(values, [float(c) for c in costs])
+        self.n_told += len(points)
+
+    @contextmanager
+    def _timed(self) -> Iterator[None]:
+        """Add the wall and CPU time of the block to the overhead."""
+        start, cpu = time.perf_counter(), time.thread_time()
+        try:
+            yield
         finally:
             self.overhead_s += time.perf_counter() - start
-        self.n_told += len(points)
+            self.overhead_cpu_s += time.thread_time() - cpu
 
     @abstractmethod
     def _ask(self, n: int) -> list[list[float]]:

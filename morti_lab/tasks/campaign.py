@@ -602,6 +602,7 @@ class Campaign:
             "resumed_rows": resumed,
             "wall_time_s": wall_s,
             "optimizer_overhead_s": optimizer.overhead_s,
+            "optimizer_cpu_s": optimizer.overhead_cpu_s,
             "worker_idle_share": utilisation(
                 rows[resumed:], executor.workers if executor is not None else None
             ).idle_share,
