@@ -18,6 +18,7 @@ import time
 from abc import ABC, abstractmethod
 from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
+from typing import Any
 
 from morti_lab.optimizers.space import SearchSpace
 
@@ -42,6 +43,19 @@ class Optimizer(ABC):
 
     multi_objective = False
     """Whether :meth:`use_objectives` and :meth:`tell_vectors` are supported."""
+
+    reads_study = False
+    """Whether a resumed campaign with ``task.storage`` rebuilds this optimiser from the stored
+    Optuna study (:meth:`resume_from_study`) rather than from the journal's rows."""
+
+    def sampler_attrs(self, point: Mapping[str, float]) -> dict[str, Any]:
+        """What the optimiser noted on the pending ``point`` (stored with its trial)."""
+        return {}
+
+    def resume_from_study(self, told: Sequence[Any]) -> None:
+        """Take the trials of a stored study (:class:`morti_lab.results.study.Told`), before
+        anything is told; optimisers with :attr:`reads_study` implement it."""
+        raise NotImplementedError(f"{type(self).__name__} is rebuilt from the journal")
 
     def use_objectives(self, n: int) -> None:
         """Optimise ``n`` objectives, told by :meth:`tell_vectors`; before any ask or tell."""

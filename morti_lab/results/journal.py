@@ -240,21 +240,8 @@ def outcome_row(
 ) -> dict[str, Any]:
     """The journal row of a finished rollout (``index`` is assigned by :meth:`Journal.append`);
     ``started_at``: Unix time its worker started it (None where unknown: a lost worker)."""
-    row: dict[str, Any] = dict(params)
-    row.update(
-        cost=result.cost,
-        failed=result.failed,
-        fell_at_s=result.fell_at_s,
-        distance_m=result.distance_m,
-        x_body_m=result.x_body_m,
-        normalized_torque=result.normalized_torque,
-        started_at=started_at,
-        wall_time_s=wall_time_s,
-        worker=worker,
-        failure_reason=result.failure_reason,
-    )
-    row.update({f"term_{k}": v for k, v in result.terms.items()})
-    row.update({f"reflex_{k}": v for k, v in result.reflex_activity.items()})
+    row: dict[str, Any] = {**dict(params), **result.row(), "started_at": started_at,
+                           "wall_time_s": wall_time_s, "worker": worker}
     row.update({
         f"recovery_{name}": float(value) if isinstance(value, bool) else value
         for name, value in result.recovery.items() if name in RECOVERY_COLUMNS
