@@ -7,6 +7,8 @@ choice of LCB, EI and PI) picks each point (III-E). Points in flight are handled
 constant liar ``cl_min``: they are told at the best cost seen so far before the next proposal.
 BLAS runs single-threaded inside ask/tell: the GP's matrices are small and extra threads only
 compete with the rollout workers for the cores (on a loaded machine they slow the fits down).
+With ``fast_prediction`` the fitted model predicts through :mod:`morti_lab.optimizers.fast_gp`
+(the same values, a fraction of the time).
 """
 
 from __future__ import annotations
