@@ -45,10 +45,12 @@ MOVED_KEYS = {f"task.{name}": f"rollout.{name}"
               for name in ("entrainment_s", "evaluation_s", "stop_at_fall")}
 """Keys of earlier versions and where they are now (an old key is refused, naming the new)."""
 MOVED_EVALUATORS = {
-    "morti_lab.tasks.rollout:evaluate": "morti_lab.rollout:evaluate",
-    "morti_lab.tasks.calibrate:evaluate": "morti_lab.rollout.calibration:evaluate",
+    "morti_lab.tasks.rollout:evaluate": "rollout",
+    "morti_lab.rollout:evaluate": "rollout",
+    "morti_lab.tasks.calibrate:evaluate": "calibration",
+    "morti_lab.rollout.calibration:evaluate": "calibration",
 }
-"""``task.evaluator`` paths of earlier versions and where those functions are now."""
+"""``task.evaluator`` paths of earlier versions and the registered evaluators they were."""
 
 
 @dataclass(frozen=True)
@@ -121,7 +123,7 @@ def validate_run(cfg: DictConfig | dict[str, Any]) -> RunSpec:
     spec = RunSpec(
         task=task,
         params=build(CpgParams, values["params"], "params"),
-        gait=build(GaitConfig, values["gait"], "gait"),
+        gait=_gait(values["gait"]),
         reflexes=_reflexes(values["reflexes"]),
         robot=Section(*build_plugin_config("robot", values["robot"], "robot")),
         backend=backend,
@@ -226,6 +228,14 @@ def _perturbations(node: Any, backend: Section) -> dict[str, Section]:
             )
         chosen[name] = section
     return chosen
+
+
+def _gait(node: Any) -> GaitConfig:
+    """``gait.name`` names a registered gait; the section's fields (the gait's own, or the
+    command line's overrides of them) are validated by its schema and passed to its factory."""
+    values = dict(to_container(node) or {})
+    found = plugin("gait", values.get("name"), "gait.name")
+    return found.factory(build(found.schema or GaitConfig, values, "gait"))
 
 
 def _reflexes(node: Any) -> dict[str, Section]:

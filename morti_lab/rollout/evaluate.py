@@ -10,6 +10,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from morti_lab import registry
 from morti_lab.config import build
 from morti_lab.costs import evaluate_cost, rollout_metrics
 from morti_lab.costs.recovery import recovery_metrics
@@ -25,6 +26,7 @@ RESULT_FILE = "result.json"
 TRACE_FILE = "trace.csv"
 
 
+@registry.register("evaluator", "rollout")
 @times_stepping_only
 def evaluate(cfg: dict[str, Any], params: dict[str, float], seed: int,
              run_dir: Path | None = None, spec: RunSpec | None = None) -> RolloutResult:

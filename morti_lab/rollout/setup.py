@@ -16,7 +16,6 @@ from typing import Any
 from morti_lab.config import ConfigError
 from morti_lab.cpg.params import CpgParams
 from morti_lab.results.recorder import Recorder
-from morti_lab.results.trace import REFLEXES
 from morti_lab.robots.world import build_world
 from morti_lab.spec import RolloutConfig, RunSpec, validate_run
 
@@ -121,7 +120,7 @@ def _build_setup(spec: RunSpec, seed: int | None = None) -> RolloutSetup:
                          perturbations=perturbations)
     if any(p.seeded_terrain for p in perturbations):
         setup.world_seed = seed
-    setup.recorder = Recorder(setup.ticks + 1, REFLEXES)
+    setup.recorder = Recorder(setup.ticks + 1)
     return setup
 
 

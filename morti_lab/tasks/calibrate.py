@@ -21,11 +21,12 @@ from morti_lab import registry
 from morti_lab.calibration.spec import CalibrationConfig, check_against, value_at
 from morti_lab.calibration.target import Target, achieved_features, load_target
 from morti_lab.config import ConfigError, check_range, to_container
+from morti_lab.executors.base import check_evaluator
 from morti_lab.optimizers.space import SearchSpace
 from morti_lab.results.rollout_result import RolloutResult, json_safe
 from morti_lab.results.trace import Trace
 from morti_lab.rollout import check_params_file, load_params_file
-from morti_lab.rollout.calibration import EVALUATOR, calibration_rollout, entrainment_of, target_of
+from morti_lab.rollout.calibration import calibration_rollout, entrainment_of, target_of
 from morti_lab.search import Campaign, check_campaign, run_search
 from morti_lab.spec import RunSpec
 
@@ -40,13 +41,14 @@ class CalibrateOptions:
     params_file: str | None = None  # a best_params.yaml for the fixed CPG parameters
     rollouts: int = 60  # budget: rollouts in all, the random ones included
     initial_random: int = 12  # random rollouts before the optimiser's model is used
-    evaluator: str = EVALUATOR  # module:function run for each rollout
+    evaluator: str = "calibration"  # the registered evaluator run for each rollout
     rollout_timeout_s: float | None = 300.0  # wall-clock limit of one rollout, s
     resume: str | None = None  # run directory of a stopped calibration to continue
 
     def __post_init__(self) -> None:
         check_range(self, "rollouts", 1)
         check_range(self, "initial_random", 1, self.rollouts)
+        check_evaluator(self.evaluator)
         check_range(self, "rollout_timeout_s", 0.001)
         check_params_file(self)
 
