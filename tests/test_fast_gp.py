@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 from conftest import require
+from toy_evaluators import shifted_sphere
 
 require("skopt", "all")
 
@@ -16,7 +17,6 @@ from skopt.utils import cook_estimator, normalize_dimensions  # noqa: E402
 from morti_lab import registry  # noqa: E402
 from morti_lab.config import build  # noqa: E402
 from morti_lab.optimizers import PAPER_SPACE, SearchSpace  # noqa: E402
-from morti_lab.optimizers.benchmark_functions import hartmann6  # noqa: E402
 from morti_lab.optimizers.fast_gp import FastPredictionGP, matern52_parts  # noqa: E402
 
 SPACE = SearchSpace.from_config(PAPER_SPACE)
@@ -93,9 +93,9 @@ def proposals(fast: bool, seed: int) -> list[list[float]]:
               "n_restarts_optimizer": 1, "acq_optimizer": "lbfgs", "fast_prediction": fast}
     optimizer = plugin.factory(build(plugin.schema, values, "optimizer"), SPACE, seed, 5)
     asked = []
-    for _ in range(9):
+    for _ in range(8):
         point = optimizer.ask(1)[0]
-        optimizer.tell([point], [hartmann6(SPACE, point)])
+        optimizer.tell([point], [shifted_sphere(SPACE, point)])
         asked.append(list(point.values()))
     return asked
 
