@@ -54,7 +54,8 @@ def open_loop(engine: type, gait: str, reflex_set: str, ticks: int = 4000) -> np
     0.4 rad, alternating every second) and flip at random, with noisy joint readings, new
     parameters every 1.2 s and a gait change at 4 s."""
     spec = validate_run(spec_of(f"gait={gait}", f"reflexes={reflex_set}"))
-    made = engine(CpgParams(), spec.gait, spec.reflexes, spec.control, MotorConstants())
+    motor = MotorConstants.from_robot(spec.robot.options)
+    made = engine(CpgParams(), spec.gait, spec.reflexes, spec.control, motor)
     made.reset(3)
     obs = Observation()
     rng = np.random.default_rng(7)
@@ -186,7 +187,8 @@ def test_a_python_reflex_runs_the_python_engine(caplog: pytest.LogCaptureFixture
     chosen["watching"] = Section(registry.Plugin("reflex", "watching", Watching), None)
     _SAID.clear()
     with caplog.at_level(logging.INFO, logger="morti_lab.control.controller"):
-        made = [make_controller(CpgParams(), spec.gait, chosen, spec.control, MotorConstants())
+        motor = MotorConstants.from_robot(spec.robot.options)
+        made = [make_controller(CpgParams(), spec.gait, chosen, spec.control, motor)
                 for _ in range(2)]
     assert all(type(m) is Controller for m in made)
     said = [r.getMessage() for r in caplog.records if "watching" in r.getMessage()]
@@ -196,7 +198,7 @@ def test_a_python_reflex_runs_the_python_engine(caplog: pytest.LogCaptureFixture
     made[0](obs)
     assert made[0].reflex_active["watching"].all()
     builtin = make_controller(CpgParams(), spec.gait, spec.reflexes, spec.control,
-                              MotorConstants())
+                              MotorConstants.from_robot(spec.robot.options))
     assert type(builtin) is CompiledController
 
 

@@ -16,10 +16,11 @@ from skopt.utils import cook_estimator, normalize_dimensions  # noqa: E402
 
 from morti_lab import registry  # noqa: E402
 from morti_lab.config import build  # noqa: E402
-from morti_lab.optimizers import PAPER_SPACE, SearchSpace  # noqa: E402
+from morti_lab.optimizers import SearchSpace  # noqa: E402
 from morti_lab.optimizers.fast_gp import FastPredictionGP, matern52_parts  # noqa: E402
+from morti_lab.tasks.campaign import CampaignOptions  # noqa: E402
 
-SPACE = SearchSpace.from_config(PAPER_SPACE)
+SPACE = SearchSpace.from_config(CampaignOptions().space)
 
 
 def data(n: int = 40, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
