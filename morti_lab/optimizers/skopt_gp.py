@@ -168,12 +168,15 @@ class SkoptGp(Optimizer):
 
     def _prepare_fit(self, opt: Any, n_new: int) -> None:
         """Choose the estimator of the next model update: a hyperparameter fit (from the
-        initial kernel, as gp_minimize does) every ``hyperparameter_refit_every`` updates,
-        otherwise the last fitted kernel, held fixed."""
+        initial kernel, as gp_minimize does) at each of the first ``initial_random`` model
+        updates, while few points make the kernel change fast, and then every
+        ``hyperparameter_refit_every`` updates; otherwise the last fitted kernel, held fixed."""
         if len(opt.yi) + n_new < self.initial_random:
             return
         refit = (
-            self._last_kernel is None or self._fits % self.options.hyperparameter_refit_every == 0
+            self._last_kernel is None
+            or self._fits < self.initial_random
+            or self._fits % self.options.hyperparameter_refit_every == 0
         )
         if refit:
             opt.base_estimator_ = self._estimator
