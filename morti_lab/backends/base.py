@@ -3,6 +3,12 @@
 ``reset(seed) -> Observation``; ``step(command) -> Observation`` advances one control period
 (2 ms at 500 Hz); ``close()``. Backends fill preallocated arrays in place: an observation is valid
 until the next ``step``; copy what you keep. Per-leg arrays follow :data:`morti_lab.LEGS`.
+
+For a real machine the protocol also carries a clock (``step`` returns at the next control
+deadline; ``overruns`` counts the missed ones), a :class:`Health` beside ``diverged``,
+``arm()``/``disarm()`` and use as a context manager (entering arms, leaving by any path disarms),
+homing in ``reset`` and the ``exclusive_realtime`` flag that executors honour.
+:class:`SimulatedBackend` gives a simulator all of it: no clock to wait for, always healthy.
 """
 
 from __future__ import annotations
@@ -61,15 +67,85 @@ class Command:
     hip_enabled: np.ndarray = field(default_factory=lambda: np.ones(4, dtype=bool))
 
 
+HEALTH_STATES = ("ok", "fault", "estopped")
+
+
+@dataclass(frozen=True)
+class Health:
+    """A backend's health: ``ok``, ``fault`` (with the reason) or ``estopped`` (an operator's
+    stop). A backend that is not ok has its motors off and marks its observation diverged, so
+    the rollout ends there."""
+
+    state: str = "ok"
+    reason: str = ""
+
+    def __post_init__(self) -> None:
+        if self.state not in HEALTH_STATES:
+            raise ValueError(f"health state {self.state!r}: one of {', '.join(HEALTH_STATES)}")
+
+    @property
+    def ok(self) -> bool:
+        return self.state == "ok"
+
+    def __str__(self) -> str:
+        return self.state if not self.reason else f"{self.state}: {self.reason}"
+
+
+HEALTHY = Health()
+
+
 @runtime_checkable
 class Backend(Protocol):
     """A place a rollout runs: MuJoCo, PyBullet, or the robot."""
 
     control_dt: float
     """Seconds per ``step`` (0.002 at 500 Hz)."""
+    exclusive_realtime: bool
+    """True for a backend that runs one rollout at a time against the wall clock (the robot):
+    executors refuse to run two at once and the rollout time-out never interrupts ``step``."""
+    health: Health
+    overruns: int
+    """Control deadlines missed since the last reset (0 in simulation: no deadline)."""
 
-    def reset(self, seed: int = 0) -> Observation: ...
+    def reset(self, seed: int = 0) -> Observation:
+        """The start of a rollout (homing on hardware, where ``seed`` means nothing)."""
+        ...
 
     def step(self, command: Command) -> Observation: ...
 
+    def arm(self) -> None:
+        """Allow motor output (hardware: after homing, with soft start)."""
+        ...
+
+    def disarm(self) -> None:
+        """Motors off; never raises, safe to call again."""
+        ...
+
     def close(self) -> None: ...
+
+    def __enter__(self) -> Backend: ...
+
+    def __exit__(self, *exc: object) -> None: ...
+
+
+class SimulatedBackend:
+    """The real-machine part of the protocol for a simulator: no deadline to wait for, no
+    health to lose, arming is a flag."""
+
+    exclusive_realtime = False
+    health = HEALTHY
+    overruns = 0
+    armed = False
+
+    def arm(self) -> None:
+        self.armed = True
+
+    def disarm(self) -> None:
+        self.armed = False
+
+    def __enter__(self) -> SimulatedBackend:
+        self.arm()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.disarm()

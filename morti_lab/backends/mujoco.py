@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 
 from morti_lab import registry
-from morti_lab.backends.base import Command, Observation
+from morti_lab.backends.base import Command, Observation, SimulatedBackend
 from morti_lab.backends.foottile import ContactFaults, FootTile
 from morti_lab.config import RangeError, check_choice, check_range
 from morti_lab.robots.mjcf import PhysicsSettings, morti_mjcf
@@ -71,7 +71,7 @@ def _keep_warning(message: str) -> None:
     del WARNINGS[:-_MAX_WARNINGS]
 
 
-class MujocoBackend:
+class MujocoBackend(SimulatedBackend):
     """A :class:`~morti_lab.backends.base.Backend` over one ``MjModel``/``MjData`` pair."""
 
     def __init__(self, options: MujocoOptions, robot: RobotModel, seed: int = 0) -> None:
@@ -208,6 +208,11 @@ class MujocoBackend:
         (updated every control step); contact while p is above the threshold."""
         obs = self.observation
         self._foot_tile.sample(obs.foot_pressure, obs.contact)
+
+    def foot_force(self) -> np.ndarray:
+        """N: the normal force on each foot's dome after the last step (the touch sensors, before
+        the FootTile's lag); a view, valid until the next step."""
+        return self._touch
 
     def set_body_force(self, force: float) -> None:
         """A horizontal force (N, +x forward) on the body's COM from now on (MuJoCo's

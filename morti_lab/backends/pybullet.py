@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from morti_lab import registry
-from morti_lab.backends.base import Command, Observation
+from morti_lab.backends.base import Command, Observation, SimulatedBackend
 from morti_lab.backends.foottile import ContactFaults, FootTile
 from morti_lab.config import RangeError, check_choice, check_range
 from morti_lab.robots.morti import RobotModel
@@ -117,7 +117,7 @@ class PassiveTorques:
         return out
 
 
-class PybulletBackend:
+class PybulletBackend(SimulatedBackend):
     """A :class:`~morti_lab.backends.base.Backend` over one PyBullet DIRECT-mode client."""
 
     def __init__(self, options: PybulletOptions, robot: RobotModel, seed: int = 0) -> None:

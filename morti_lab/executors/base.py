@@ -58,6 +58,40 @@ class Outcome:
     replace_worker: bool = False  # the rollout timed out or its evaluator raised
 
 
+def exclusive_backend(cfg: dict[str, Any]) -> str | None:
+    """The name of the run's backend where it is exclusive and real-time (the robot: one
+    rollout at a time), else None."""
+    from morti_lab import registry
+
+    name = str((cfg.get("backend") or {}).get("name", ""))
+    try:
+        found = registry.get("backend", name)
+    except KeyError:
+        return None
+    return name if found.extra.get("exclusive_realtime") else None
+
+
+def exclusive_workers(cfg: dict[str, Any], workers: int | None, default: int) -> int:
+    """How many rollouts an executor may run at once: ``workers`` (None: ``default``), one on
+    an exclusive backend, where more is a :class:`ConfigError`."""
+    backend = exclusive_backend(cfg)
+    if backend is None:
+        return workers or default
+    if workers is not None and workers > 1:
+        raise exclusive_error(backend, workers)
+    return 1
+
+
+def exclusive_error(backend: str, workers: int) -> Exception:
+    from morti_lab.config import ConfigError
+
+    return ConfigError(
+        "executor.workers", workers,
+        f"backend={backend} is exclusive and real-time: one rollout at a time "
+        "(executor.workers=1 or executor=serial)",
+    )
+
+
 def load_evaluator(path: str) -> Evaluator:
     """The function ``module:function`` names; raises ``ValueError`` saying what is wrong."""
     module_name, _, function_name = path.partition(":")

@@ -21,7 +21,15 @@ from typing import Any
 
 from morti_lab import registry
 from morti_lab.config import check_choice, check_range
-from morti_lab.executors.base import Evaluation, Executor, Job, Outcome, failed_result, run_job
+from morti_lab.executors.base import (
+    Evaluation,
+    Executor,
+    Job,
+    Outcome,
+    exclusive_workers,
+    failed_result,
+    run_job,
+)
 
 log = logging.getLogger(__name__)
 
@@ -75,7 +83,7 @@ class ProcessExecutor(Executor):
 
     def __init__(self, options: ProcessOptions, evaluation: Evaluation) -> None:
         super().__init__(evaluation)
-        self.workers = options.workers or available_cpus()
+        self.workers = exclusive_workers(evaluation.cfg, options.workers, available_cpus())
         self._context = multiprocessing.get_context(options.start_method)
         self._queue: deque[Job] = deque()
         self._done: deque[Outcome] = deque()

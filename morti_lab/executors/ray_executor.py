@@ -19,7 +19,15 @@ from typing import Any
 
 from morti_lab import registry
 from morti_lab.config import RangeError, check_range
-from morti_lab.executors.base import Evaluation, Executor, Job, Outcome, failed_result, run_job
+from morti_lab.executors.base import (
+    Evaluation,
+    Executor,
+    Job,
+    Outcome,
+    exclusive_workers,
+    failed_result,
+    run_job,
+)
 from morti_lab.executors.process import HARD_TIMEOUT_GRACE_S
 
 log = logging.getLogger(__name__)
@@ -88,7 +96,9 @@ class RayExecutor(Executor):
             log.info("Ray's own logs: %s", _session_logs(context))
         self._printer = _divert_raylet_messages()
         cpus = ray.cluster_resources().get("CPU", 1.0)
-        self.workers = options.workers or max(1, int(cpus // options.cpus_per_rollout))
+        self.workers = exclusive_workers(
+            evaluation.cfg, options.workers, max(1, int(cpus // options.cpus_per_rollout))
+        )
         self._actor_class = ray.remote(num_cpus=options.cpus_per_rollout, max_restarts=0)(
             _RolloutWorker
         )

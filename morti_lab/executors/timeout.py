@@ -18,6 +18,9 @@ from typing import Any, TypeVar
 F = TypeVar("F", bound=Callable[..., Any])
 
 _MARK = "__morti_times_stepping_only__"
+TIMEOUT_SIGNAL = signal.SIGALRM
+"""The signal of the time-out: a backend whose step must never be interrupted
+(``exclusive_realtime``) blocks it while it steps, so the time-out lands between two steps."""
 
 
 class RolloutTimeout(BaseException):

@@ -26,6 +26,7 @@ class RolloutResult:
     x_body_m: float = math.nan  # x_body of S19: body x at the window's end from the start, m
     extra: dict[str, Any] = field(default_factory=dict)  # backend-specific facts
     recovery: dict[str, Any] = field(default_factory=dict)  # how it coped with perturbations
+    safety_events: list[dict[str, Any]] = field(default_factory=list)  # a real backend's stops
 
     def to_json(self, path: Path) -> None:
         path.write_text(json.dumps(json_safe(asdict(self)), indent=2) + "\n")

@@ -177,7 +177,9 @@ def simulate(setup: RolloutSetup, controller: Any, seed: int, frequency: float
     x_start = obs.body_x
     controller.reset(seed, initial_phases(setup))
     done, diverged = 0, False
-    with stepping():  # the only place a rollout's time-out interrupts
+    # Entering the backend arms it; leaving by any path (a fall, an error, the time-out)
+    # disarms it. The time-out interrupts only here, and never inside an exclusive backend's step.
+    with backend, stepping():
         for at, actions in [*schedule(setup, seed), (setup.ticks, [])]:
             if at > done:
                 obs, ran, diverged, stopped = _run_ticks(setup, controller, obs, at - done)
@@ -272,6 +274,7 @@ def evaluate_with_trace(cfg: dict[str, Any], params: dict[str, float], seed: int
         result = score(setup, trace, cpg, diverged, merged)
     except Exception as error:  # a rollout failure must not end a campaign
         result = failed_result(setup, merged, f"{type(error).__name__}: {error}")
+    note_health(setup.backend, result)
     result.wall_time_s = time.perf_counter() - start
     result.extra["realtime_factor"] = result.sim_time_s / max(result.wall_time_s, 1e-9)
     return result, trace
@@ -308,6 +311,17 @@ def score(setup: RolloutSetup, trace: Trace, cpg: CpgParams, diverged: bool,
         recovery=recovery_metrics(trace, setup.spec.gait.phase_offsets, cpg.frequency,
                                   breakdown.fell_at_s),
     )
+
+
+def note_health(backend: Any, result: RolloutResult) -> None:
+    """A real backend's safety events go into the result; a rollout its health stopped failed
+    for that reason (not for a diverged simulation)."""
+    events = getattr(backend, "safety_events", None)
+    if events:
+        result.safety_events = list(events)
+    health = getattr(backend, "health", None)
+    if health is not None and not health.ok:
+        result.failed, result.failure_reason = True, str(health)
 
 
 def failed_result(setup: RolloutSetup, params: dict[str, float], reason: str) -> RolloutResult:

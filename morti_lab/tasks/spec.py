@@ -30,6 +30,7 @@ from morti_lab.control.controller import ControlConfig
 from morti_lab.costs import FailureRules
 from morti_lab.cpg.gaits import GaitConfig
 from morti_lab.cpg.params import CpgParams
+from morti_lab.executors.base import exclusive_error
 from morti_lab.registry import did_you_mean
 
 REQUIRED_KEYS = (
@@ -106,10 +107,18 @@ def validate_run(cfg: DictConfig | dict[str, Any]) -> RunSpec:
         perturbations=_perturbations(values.get("perturbations"), backend),
         calibration=CalibrationConfig.from_config(to_container(values.get("calibration"))),
     )
+    _check_exclusive(spec)
     check_run = getattr(task.options, "check_run", None)
     if check_run is not None:
         check_run({key: to_container(values[key]) for key in values if key != "hydra"})
     return spec
+
+
+def _check_exclusive(spec: RunSpec) -> None:
+    """An exclusive, real-time backend (the robot) runs one rollout at a time."""
+    workers = getattr(spec.executor.options, "workers", None)
+    if spec.backend.plugin.extra.get("exclusive_realtime") and workers is not None and workers > 1:
+        raise exclusive_error(spec.backend.name, workers)
 
 
 def _check_finite(value: Any, key: str) -> None:

@@ -1,0 +1,32 @@
+"""What this distribution takes from morti-lab beyond the registry and the Backend protocol:
+the rollout's setup and scoring, the journal and a campaign's file names. Imported from here
+alone, so a move inside morti-lab changes one file."""
+
+from __future__ import annotations
+
+from morti_lab.config import ConfigError, FileError, RangeError, check_range, to_container
+from morti_lab.results.journal import JOURNAL_FILE, Journal, journal_columns, outcome_row, read_rows
+from morti_lab.results.recorder import Recorder
+from morti_lab.results.trace import REFLEXES
+from morti_lab.tasks.campaign import BEST_PARAMS_FILE, CONFIG_FILE
+from morti_lab.tasks.rollout import (
+    RolloutTiming,
+    clear_cache,
+    failed_result,
+    initial_phases,
+    load_params_file,
+    make_controller,
+    note_health,
+    rollout_inputs,
+    score,
+    setup_for,
+    write_run,
+)
+
+__all__ = [
+    "BEST_PARAMS_FILE", "CONFIG_FILE", "ConfigError", "FileError", "JOURNAL_FILE", "Journal",
+    "REFLEXES", "RangeError", "Recorder", "RolloutTiming", "check_range", "clear_cache",
+    "failed_result", "initial_phases", "journal_columns", "load_params_file", "make_controller",
+    "note_health", "outcome_row", "read_rows", "rollout_inputs", "score", "setup_for",
+    "to_container", "write_run",
+]

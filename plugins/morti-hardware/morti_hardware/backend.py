@@ -1,0 +1,516 @@
+"""``backend=hardware``: the real Morti (or its bus-level emulator) behind morti-lab's Backend
+protocol, on a fixed-rate loop with the safety layer between the command and the motors.
+
+``step(command)``: limit the currents (soft start), send each leg's board its set-points, wait
+for the control deadline, read every sensor, run the watchdog and the fall stop; a fault, an
+e-stop or a missed deadline switches every motor off and marks the observation diverged, so the
+rollout ends. ``reset`` homes the hips on their hall switches (the seed only seeds the emulator).
+Body x is the belt's travel plus the rail's displacement, as x_body in simulation.
+"""
+
+from __future__ import annotations
+
+import math
+import signal
+import sys
+import threading
+from typing import Any
+
+import numpy as np
+from morti_hardware import wiring
+from morti_hardware.clock import Deadlines, WallClock
+from morti_hardware.devices import (
+    CurrentSensors,
+    Encoder,
+    FootTiles,
+    HallSwitches,
+    MotorBoards,
+    RailEncoder,
+    Roller,
+    Treadmill,
+    Unwrapper,
+)
+from morti_hardware.frames import ROTOR_COUNTS, STATUS_TIMED_OUT
+from morti_hardware.options import HardwareOptions
+from morti_hardware.safety import (
+    CurrentLimits,
+    LostFrames,
+    SafetyLog,
+    StopSignals,
+    fall_reason,
+    soft_start_scale,
+)
+
+from morti_lab.backends.base import HEALTHY, Command, Health, Observation
+from morti_lab.executors.timeout import TIMEOUT_SIGNAL
+
+VELOCITY_TIME_CONSTANT_S = 0.004
+"""Low-pass of the velocities differentiated from encoder counts (s)."""
+TREADMILL_EVERY = 10
+"""Control ticks between two treadmill speed commands (50 Hz at 500 Hz)."""
+_BLOCK = {TIMEOUT_SIGNAL}
+_DEVICES = ("board FL", "board FR", "board HL", "board HR", "knee FL", "knee FR", "knee HL",
+            "knee HR", "ankle FL", "ankle FR", "ankle HL", "ankle HR", "roller", "pitch",
+            "lever", "rail", "FootTile FL", "FootTile FR", "FootTile HL", "FootTile HR")
+
+
+class HardwareBackend:
+    """A :class:`~morti_lab.backends.base.Backend` over the robot's buses."""
+
+    exclusive_realtime = True
+
+    def __init__(self, options: HardwareOptions, robot: Any, seed: int = 0) -> None:
+        self.options, self.robot = options, robot
+        self.control_dt = options.control_dt
+        self.contact_dt = self.control_dt * options.contact_every
+        self.geometry = wiring.GEOMETRY
+        self.emulator: Any = None
+        if options.bus == "emulated":
+            from morti_hardware.emulator import Emulator
+
+            self.emulator = Emulator(options, robot, seed)
+            motor_bus, sensor_bus, i2c = (self.emulator.motor_bus, self.emulator.sensor_bus,
+                                          self.emulator.i2c)
+            clock: Any = self.emulator.clock
+        else:
+            from morti_hardware.bus import Smbus2Bus, SpidevBus
+
+            motor_bus = SpidevBus(wiring.MOTOR_BUS, wiring.MOTOR_CHIP_SELECT_LINES)
+            sensor_bus = SpidevBus(wiring.SENSOR_BUS, wiring.SENSOR_CHIP_SELECT_LINES)
+            i2c = Smbus2Bus(wiring.I2C_BUS)
+            clock = WallClock()
+        self._buses = (motor_bus, sensor_bus, i2c)
+        self.clock = clock
+        self.boards = MotorBoards(motor_bus)
+        self.knees = [Encoder(sensor_bus, d) for d in wiring.KNEE_ENCODERS]
+        self.ankles = [Encoder(sensor_bus, d) for d in wiring.ANKLE_ENCODERS]
+        self.pitch_encoder = Encoder(sensor_bus, wiring.PITCH_ENCODER)
+        self.lever_encoder = Encoder(sensor_bus, wiring.LEVER_ENCODER)
+        self.rail = RailEncoder(sensor_bus)
+        self.roller = Roller(sensor_bus, self.geometry.roller_radius_m)
+        self.halls = HallSwitches(i2c)
+        self.feet = FootTiles(i2c)
+        self.currents = CurrentSensors(sensor_bus)
+        self.treadmill = Treadmill(sensor_bus)
+        motors = robot.options.motors
+        self.limits = CurrentLimits(
+            min(options.max_hip_current or math.inf, motors.hip_max_current),
+            min(options.max_knee_current or math.inf, motors.knee_max_current))
+        self._hip_gear, self._knee_gear = motors.hip_gear, motors.knee_gear
+        self._hip_torque = motors.torque_constant * motors.hip_gear
+        self._knee_torque = motors.torque_constant * motors.knee_gear
+        self.deadlines = Deadlines(clock, self.control_dt, options.overrun_tolerance_s)
+        self.safety = SafetyLog()
+        self.lost = LostFrames(len(_DEVICES), options.lost_frames)
+        self.observation = Observation()
+        self.health: Health = HEALTHY
+        self.armed = False
+        self.input_current = np.zeros(4)
+        self._signals = StopSignals(self.request_estop)
+        self._estop: str | None = None
+        self._hip_zero = np.zeros(4)
+        self._hip_unwrap = [Unwrapper(65536) for _ in range(4)]
+        self._hip_out, self._knee_out = np.zeros(4), np.zeros(4)
+        self._stale = np.zeros(4, dtype=int)
+        self._last_contact_s = np.zeros(4)
+        self._alpha = self.control_dt / (VELOCITY_TIME_CONSTANT_S + self.control_dt)
+        self._tick = 0
+        self._armed_tick = 0
+        self._belt_integral = 0.0
+        self._belt = self._rail_m = 0.0
+        self.start = options.start
+        """Where the next reset leaves the robot in the emulator: ground or air (the validation
+        sets air); on the robot it is where the operator put it."""
+        self._on_ground = self.start == "ground" or options.bus == "spi"
+        self._prompt: threading.Thread | None = None
+        self._key: threading.Thread | None = None
+
+    # -- the protocol --------------------------------------------------------------------------
+
+    @property
+    def overruns(self) -> int:
+        return self.deadlines.overruns
+
+    def reset(self, seed: int = 0) -> Observation:
+        """Motors off, counters zeroed, hips homed on their hall switches; the rollout's clock
+        starts at 0 afterwards. ``seed`` seeds the emulator alone."""
+        self.disarm()
+        if self.emulator is not None:
+            self.emulator.reset(seed, air=self.start == "air")
+        self.health, self._estop = HEALTHY, None
+        self.safety.clear()
+        self.lost.reset()
+        self.limits.clamped = 0
+        self._on_ground = self.start == "ground" or self.options.bus == "spi"
+        self._prompt = None
+        self._belt_integral = 0.0
+        self._belt = self._rail_m = 0.0
+        self._stale[:] = 0
+        obs = self.observation
+        obs.diverged = False
+        self._tick = 0
+        try:
+            self.halls.configure()
+            self.boards.off()
+            if not (self.rail.zero() and self.roller.zero()):
+                self._fault(-1.0, "rail or roller encoder gives no valid word")
+            self._home()
+        except OSError as error:
+            self._fault(-1.0, f"bus error during reset: {error}")
+        self._tick = 0
+        self.deadlines.restart()
+        if self.emulator is not None:
+            self.emulator.begin_rollout()
+        if self.health.ok:
+            self._read(first=True)
+        obs.time = 0.0
+        obs.diverged = not self.health.ok
+        self._last_contact_s[:] = 0.0
+        return obs
+
+    def arm(self) -> None:
+        """Motor output allowed from now, the current limits ramping up over soft_start_s;
+        SIGINT and SIGTERM become e-stops while armed."""
+        if self.armed or not self.health.ok:
+            return
+        self.armed = True
+        self._armed_tick = self._tick
+        self._signals.install()
+        self._start_key_stop()
+        detail = "dry run: no motor output" if self.options.dry_run else "motors enabled"
+        self.safety.add(self.observation.time, "armed", detail)
+        if self.options.soft_start_s > 0:
+            self.safety.add(self.observation.time, "soft_start",
+                            f"current limits ramp over {self.options.soft_start_s:g} s")
+
+    def disarm(self) -> None:
+        """Every motor off (best effort on a failing bus: the boards then switch themselves
+        off after their time-out); never raises."""
+        was_armed, self.armed = self.armed, False
+        try:
+            self.boards.off()
+            self.treadmill.set_speed(0.0)
+        except OSError as error:
+            self.safety.add(self.observation.time, "fault",
+                            f"motors-off frames failed ({error}); the boards time out")
+        self._signals.restore()
+        if was_armed:
+            self.safety.add(self.observation.time, "disarmed", str(self.health))
+
+    def __enter__(self) -> HardwareBackend:
+        self.arm()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.disarm()
+
+    def close(self) -> None:
+        self.disarm()
+        for bus in self._buses:
+            bus.close()
+
+    def step(self, command: Command) -> Observation:
+        obs = self.observation
+        if not self.health.ok:
+            obs.diverged = True
+            return obs
+        signal.pthread_sigmask(signal.SIG_BLOCK, _BLOCK)
+        try:
+            self._step(command)
+        finally:
+            signal.pthread_sigmask(signal.SIG_UNBLOCK, _BLOCK)
+        if self._estop in ("SIGINT", "SIGTERM") and self.health.state == "estopped":
+            raise KeyboardInterrupt if self._estop == "SIGINT" else SystemExit(143)
+        return obs
+
+    # -- beyond the protocol -----------------------------------------------------------------
+
+    def request_estop(self, source: str) -> None:
+        """An e-stop from ``source`` (a signal's name, ``key``): motors off at the next tick."""
+        self._estop = self._estop or source
+
+    def lower(self) -> None:
+        """Lower the robot from the air onto the belt: automatic in the emulator, an operator
+        prompt on the robot (the loop keeps running while the operator works)."""
+        if self.emulator is not None:
+            self.emulator.lower()
+            return
+        if self._on_ground or self._prompt is not None:
+            return
+        self._on_ground = False
+
+        def wait() -> None:
+            print("morti-hardware: lower the robot onto the treadmill, then press Enter",
+                  flush=True)
+            sys.stdin.readline()
+            self._on_ground = True
+
+        self._prompt = threading.Thread(target=wait, daemon=True)
+        self._prompt.start()
+
+    @property
+    def on_ground(self) -> bool:
+        if self.emulator is not None:
+            return self.emulator.lowered
+        return self._on_ground
+
+    @property
+    def safety_events(self) -> list[dict[str, Any]]:
+        return self.safety.as_dicts()
+
+    def statistics(self) -> dict[str, Any]:
+        """The loop's tick statistics, lost frames, clamped set-points (and in the emulator the
+        injected faults with the time until every motor was off)."""
+        stats: dict[str, Any] = dict(self.deadlines.statistics())
+        stats["lost_frames"] = int(self.lost.total)
+        stats["clamped_setpoints"] = int(self.limits.clamped)
+        if self.emulator is not None:
+            stats["injected_faults"] = self.emulator.fault_report()
+        return stats
+
+    # -- one tick ------------------------------------------------------------------------------
+
+    def _step(self, command: Command) -> None:
+        obs = self.observation
+        if self._estop is not None:
+            self._stop("estopped", f"e-stop ({self._estop})")
+            obs.diverged = True
+            return
+        try:
+            self._write(command)
+            if not self.health.ok:
+                obs.diverged = True
+                return
+            late = self.deadlines.wait()
+            self._tick += 1
+            obs.time = self._tick * self.control_dt
+            if late > self.options.late_periods * self.control_dt:
+                self._fault(obs.time, f"deadline missed by {late * 1000:.2f} ms")
+            else:
+                self._read()
+        except OSError as error:
+            self._fault(obs.time, f"bus error: {error}")
+        if not self.health.ok:
+            obs.diverged = True
+
+    def _write(self, command: Command) -> None:
+        armed = self.armed and not self.options.dry_run
+        scale = soft_start_scale((self._tick - self._armed_tick) * self.control_dt,
+                                 self.options.soft_start_s)
+        hip, knee = self._hip_out, self._knee_out
+        self.limits.apply(command.hip_current, command.knee_current, scale, hip, knee)
+        enabled = command.hip_enabled
+        for leg in range(4):
+            hip_on = armed and bool(enabled[leg])
+            reply = self.boards.exchange(leg, hip[leg] if hip_on else 0.0,
+                                         knee[leg] if armed else 0.0, hip_on, armed)
+            self._board_reply(leg, reply)
+        if self._tick % TREADMILL_EVERY == 0:
+            self._treadmill()
+
+    def _board_reply(self, leg: int, reply: Any) -> None:
+        obs = self.observation
+        if self.lost.note(leg, reply is None):
+            self._fault(obs.time, f"{_DEVICES[leg]}: {self.lost.count[leg]} frames lost in a row")
+            return
+        if reply is None:
+            return
+        if reply.status & STATUS_TIMED_OUT and self.armed:
+            self._fault(obs.time, f"{_DEVICES[leg]} timed out (no frame within its time-out)")
+        hip_angle = (self._hip_unwrap[leg].update(reply.hip_counts) - self._hip_zero[leg]) * (
+            2.0 * math.pi / (ROTOR_COUNTS * self._hip_gear))
+        self._velocity(obs.hip_angle, obs.hip_velocity, leg, hip_angle)
+        obs.hip_torque[leg] = reply.hip_a * self._hip_torque
+        obs.knee_torque[leg] = reply.knee_a * self._knee_torque
+
+    def _treadmill(self) -> None:
+        speed = 0.0
+        if self.on_ground and self.armed:
+            rail = self.observation.body_x - self._belt
+            self._belt_integral += rail * TREADMILL_EVERY * self.control_dt
+            speed = (self.options.treadmill_gain * rail
+                     + self.options.treadmill_integral * self._belt_integral)
+            speed = min(max(speed, 0.0), self.options.max_belt_speed)
+        self.treadmill.set_speed(speed)
+
+    def _read(self, first: bool = False) -> None:
+        obs, g, lost = self.observation, self.geometry, self.lost
+        for leg in range(4):
+            knee = self.knees[leg].read()
+            if lost.note(4 + leg, knee is None):
+                return self._fault(obs.time, f"{_DEVICES[4 + leg]}: encoder frames lost")
+            if knee is not None:
+                angle = g.counts_to_angle(knee, g.knee_zero_counts, g.knee_sign)
+                self._velocity(obs.knee_angle, obs.knee_velocity, leg, angle, first)
+            ankle = self.ankles[leg].read()
+            if lost.note(8 + leg, ankle is None):
+                return self._fault(obs.time, f"{_DEVICES[8 + leg]}: encoder frames lost")
+            if ankle is not None:
+                angle = g.counts_to_angle(ankle, g.ankle_zero_counts, g.ankle_sign)
+                self._velocity(obs.ankle_angle, obs.ankle_velocity, leg, angle, first)
+        belt, rail = self.roller.read(), self.rail.read()
+        pitch, lever = self.pitch_encoder.read(), self.lever_encoder.read()
+        for index, value in ((12, belt), (15, rail), (13, pitch), (14, lever)):
+            if lost.note(index, value is None):
+                return self._fault(obs.time, f"{_DEVICES[index]}: frames lost")
+        if belt is not None and rail is not None:
+            self._belt = belt
+            obs.body_x = belt + rail
+            self._rail_m = rail
+        if lever is not None:
+            obs.body_z = g.lever_height(g.counts_to_angle(lever, g.lever_zero_counts))
+        if pitch is not None:
+            angle = g.counts_to_angle(pitch, g.pitch_zero_counts)
+            rate = (angle - obs.body_pitch) / self.control_dt
+            obs.body_pitch_rate = 0.0 if first else obs.body_pitch_rate + self._alpha * (
+                rate - obs.body_pitch_rate)
+            obs.body_pitch = angle
+        for board in range(4):
+            self.input_current[board] = self.currents.read(board)
+        if first or self._tick % self.options.contact_every == 0:
+            self._sample_feet()
+        self._check(first)
+
+    def _sample_feet(self) -> None:
+        obs = self.observation
+        threshold = self.robot.options.foot.contact_threshold
+        for leg in range(4):
+            pressure, fresh = self.feet.read(leg)
+            if fresh:
+                self._stale[leg] = 0
+                obs.foot_pressure[leg] = pressure
+                obs.contact[leg] = pressure > threshold
+                if obs.contact[leg]:
+                    self._last_contact_s[leg] = obs.time
+            else:
+                self._stale[leg] += 1
+                if self._stale[leg] > self.options.stale_samples:
+                    return self._fault(obs.time, f"{_DEVICES[16 + leg]}: no new conversion "
+                                       f"in {self._stale[leg]} samples (stuck sensor)")
+
+    def _check(self, first: bool) -> None:
+        """The fall stop, the boards' input currents and the feet's contact."""
+        obs, options = self.observation, self.options
+        if not self.health.ok or first:
+            return
+        reason = fall_reason(obs.body_pitch, self._rail_m,
+                             options.max_pitch_deg, options.rail_limit_m)
+        if reason is not None:
+            self._stop("fault", f"fall stop: {reason}", kind="fall_stop")
+            return
+        worst = int(np.argmax(self.input_current))
+        if self.input_current[worst] > options.max_input_current:
+            self._fault(obs.time, f"board {('FL', 'FR', 'HL', 'HR')[worst]} input current "
+                        f"{self.input_current[worst]:.1f} A beyond {options.max_input_current:g} A")
+            return
+        if self.on_ground and self.armed:
+            quiet = obs.time - self._last_contact_s
+            leg = int(np.argmax(quiet))
+            if quiet[leg] > options.no_contact_s:
+                self._fault(obs.time, f"{_DEVICES[16 + leg]}: no contact for {quiet[leg]:.2f} s "
+                            "on the ground (lost contact)")
+        else:
+            self._last_contact_s[:] = obs.time
+
+    def _velocity(self, angles: np.ndarray, velocities: np.ndarray, leg: int, angle: float,
+                  first: bool = False) -> None:
+        if first:
+            velocities[leg] = 0.0
+        else:
+            rate = (angle - angles[leg]) / self.control_dt
+            velocities[leg] += self._alpha * (rate - velocities[leg])
+        angles[leg] = angle
+
+    # -- homing ---------------------------------------------------------------------------------
+
+    def _home(self) -> None:
+        """Each hip moves at homing_current, backward then forward, until its hall switch
+        switches; that rotor count is the hip's hall angle. Motors off afterwards."""
+        obs = self.observation
+        g = self.geometry
+        counts_per_rad = ROTOR_COUNTS * self._hip_gear / (2.0 * math.pi)
+        homed = np.zeros(4, dtype=bool)
+        rotor = np.zeros(4)
+        for leg in range(4):
+            self._hip_unwrap[leg] = Unwrapper(65536)
+        dry = self.options.dry_run
+        ticks = int(round(self.options.homing_timeout_s / self.control_dt))
+        self.deadlines.restart()
+        for direction in (-1.0, 1.0):
+            for _ in range(ticks):
+                active = self.halls.read()
+                for leg in range(4):
+                    on = not homed[leg] and not dry
+                    current = direction * self.options.homing_current if on else 0.0
+                    reply = self.boards.exchange(leg, current, 0.0, on, False)
+                    if reply is None:
+                        continue
+                    rotor[leg] = self._hip_unwrap[leg].update(reply.hip_counts)
+                    if active[leg] and not homed[leg]:
+                        homed[leg] = True
+                        self._hip_zero[leg] = rotor[leg] - math.radians(
+                            g.hall_hip_angle_deg) * counts_per_rad
+                if homed.all() or dry:
+                    break
+                self.deadlines.wait()
+            if homed.all() or dry:
+                break
+        self.boards.off()
+        if dry and not homed.all():
+            for leg in np.flatnonzero(~homed):
+                self._hip_zero[leg] = rotor[leg]
+            obs.hip_angle[:] = (rotor - self._hip_zero) / counts_per_rad
+            self.safety.add(-1.0, "homed", "dry run: hips without a hall switch read as 0 "
+                            "where they stand")
+            return
+        if not homed.all():
+            legs = ", ".join(("FL", "FR", "HL", "HR")[i] for i in np.flatnonzero(~homed))
+            self._fault(-1.0, f"homing: no hall switch of {legs} within "
+                        f"{self.options.homing_timeout_s:g} s each way")
+            return
+        obs.hip_angle[:] = (rotor - self._hip_zero) / counts_per_rad
+        self.safety.add(-1.0, "homed", "every hip on its hall switch")
+
+    # -- faults -------------------------------------------------------------------------------
+
+    def _fault(self, time_s: float, reason: str) -> None:
+        self._stop("fault", reason, time_s=time_s)
+
+    def _stop(self, state: str, reason: str, kind: str | None = None,
+              time_s: float | None = None) -> None:
+        if not self.health.ok:
+            return
+        self.health = Health(state, reason)
+        self.safety.add(self.observation.time if time_s is None else time_s,
+                        kind or ("estop" if state == "estopped" else "fault"), reason)
+        self.disarm()
+
+    def _start_key_stop(self) -> None:
+        """On the robot, with a terminal: a space, q or Esc is an e-stop."""
+        if self.emulator is not None or self._key is not None or not sys.stdin.isatty():
+            return
+
+        def listen() -> None:
+            import termios
+            import tty
+
+            descriptor = sys.stdin.fileno()
+            saved = termios.tcgetattr(descriptor)
+            try:
+                tty.setcbreak(descriptor)
+                while True:
+                    key = sys.stdin.read(1)
+                    if key in (" ", "q", "\x1b"):
+                        self.request_estop("key")
+                    elif key == "\n":
+                        self._on_ground = True
+            finally:
+                termios.tcsetattr(descriptor, termios.TCSADRAIN, saved)
+
+        self._key = threading.Thread(target=listen, daemon=True)
+        self._key.start()
+
+
+def make_hardware(options: HardwareOptions, robot: Any, seed: int = 0) -> HardwareBackend:
+    """Backend factory: ``factory(options, robot_model, seed) -> Backend``."""
+    return HardwareBackend(options, robot, seed)
