@@ -194,6 +194,8 @@ class HardwareBackend:
             self.safety.add(self.observation.time, "fault",
                             f"motors-off frames failed ({error}); the boards time out")
         self._signals.restore()
+        if self.emulator is not None and was_armed:
+            self.emulator.settle()
         if was_armed:
             self.safety.add(self.observation.time, "disarmed", str(self.health))
 

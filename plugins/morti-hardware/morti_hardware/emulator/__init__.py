@@ -67,16 +67,20 @@ class FaultInjector:
             self.drop_board, self.drop_left = target, DROP_BURST_PERIODS
         elif kind == "bus_error":
             self.error_left = BUS_ERROR_PERIODS
-        elif kind == "late_loop":
+        elif kind == "late_loop":  # logged when the loop oversleeps its next deadline
             self.oversleep_s = LATE_LOOP_PERIODS * self.dt
+            return
         elif kind == "stuck_sensor":
             world.stuck[target] = True
         elif kind == "lost_contact":
             world.numb[target] = True
         self.log.append({"kind": kind, "target": wiring_leg(target), "onset_s": now})
 
-    def take_oversleep(self) -> float:
+    def take_oversleep(self, deadline: float) -> float:
+        """The oversleep of a late_loop episode, logged with the deadline it misses as onset."""
         late, self.oversleep_s = self.oversleep_s, 0.0
+        if late:
+            self.log.append({"kind": "late_loop", "target": "loop", "onset_s": deadline})
         return late
 
 
@@ -108,7 +112,7 @@ class EmulatorClock:
             self._virtual += seconds
 
     def sleep_until(self, deadline: float) -> None:
-        target = deadline + self.faults.take_oversleep()
+        target = deadline + self.faults.take_oversleep(deadline)
         world, dt = self.world, self.world.dt
         while world.time + dt <= target + 1e-9:
             world.advance()
@@ -203,6 +207,7 @@ class Emulator:
         self.i2c = EmulatedI2c(self)
         self.geometry = self.world.geometry
         self._seed = seed
+        self._origin = 0.0
 
     def reset(self, seed: int, air: bool) -> None:
         self._seed = seed
@@ -211,8 +216,15 @@ class Emulator:
         self.faults.reset(seed, math.inf)
 
     def begin_rollout(self) -> None:
-        """Faults may start ``fault_start_s`` from now."""
-        self.faults.reset(self._seed, self.clock.now() + self.options.fault_start_s)
+        """The rollout's time starts now; faults may start ``fault_start_s`` later."""
+        self._origin = self.clock.now()
+        self.world.align_conversions()
+        self.faults.reset(self._seed, self._origin + self.options.fault_start_s)
+
+    def settle(self) -> None:
+        """Let the boards' own time-outs act (after the host stopped sending): emulated time
+        runs on for the time-out and two periods more."""
+        self.clock.sleep_until(self.clock.now() + self.world.timeout_s + 2 * self.world.dt)
 
     def lower(self) -> None:
         self.world.lower()
@@ -227,11 +239,11 @@ class Emulator:
         off = self.world.motors_off_since()
         report = []
         for entry in self.faults.log:
-            row = dict(entry)
-            row["motors_off_after_s"] = (off - entry["onset_s"]
-                                         if off is not None and off >= entry["onset_s"] - 1e-9
-                                         else None)
-            report.append(row)
+            onset = entry["onset_s"]
+            after = off - onset if off is not None and off >= onset - 1e-9 else None
+            report.append({"kind": entry["kind"], "target": entry["target"],
+                           "onset_s": round(onset - self._origin, 6),
+                           "motors_off_after_s": None if after is None else round(after, 6)})
         return report
 
     # -- the devices behind the buses ---------------------------------------------------------

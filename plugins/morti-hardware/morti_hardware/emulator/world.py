@@ -108,6 +108,11 @@ class World:
         self._period = 0
         self._convert()
 
+    def align_conversions(self) -> None:
+        """The FootTiles convert from now on every ``contact_every`` periods, in phase with the
+        loop's samples (the loop reads right after a conversion)."""
+        self._period = 0
+
     def lower(self) -> None:
         """Start lowering the robot onto the belt (it is released on touching it)."""
         if self.held:
@@ -118,7 +123,7 @@ class World:
     def advance(self) -> None:
         command, now = self._command, self.time
         for leg, board in enumerate(self.boards):
-            if board.on and now - board.last_frame_s > self.timeout_s + 1e-9:
+            if board.on and now - board.last_frame_s >= self.timeout_s - 1e-9:
                 board.timed_out = True
                 board.switch(False, False, now)
             command.hip_current[leg] = board.hip_a if board.hip_on else 0.0
