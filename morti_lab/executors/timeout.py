@@ -18,9 +18,7 @@ from typing import Any, TypeVar
 F = TypeVar("F", bound=Callable[..., Any])
 
 _MARK = "__morti_times_stepping_only__"
-TIMEOUT_SIGNAL = signal.SIGALRM
-"""The signal of the time-out: a backend whose step must never be interrupted
-(``exclusive_realtime``) blocks it while it steps, so the time-out lands between two steps."""
+
 
 
 class RolloutTimeout(BaseException):
@@ -100,5 +98,29 @@ def _armed(budget: _Budget) -> Iterator[None]:
         budget.remaining -= time.perf_counter() - start
 
 
+class _Uninterrupted:
+    """``with UNINTERRUPTED:`` a time-out that expires inside is raised when the block ends
+    (a backend whose step must never be cut, ``exclusive_realtime``, steps inside one)."""
+
+    deferred = False
+    pending = False
+
+    def __enter__(self) -> None:
+        _Uninterrupted.deferred = True
+
+    def __exit__(self, kind: object, *exc: object) -> None:
+        _Uninterrupted.deferred = False
+        if _Uninterrupted.pending:
+            _Uninterrupted.pending = False
+            if kind is None:
+                raise RolloutTimeout
+
+
+UNINTERRUPTED = _Uninterrupted()
+
+
 def _expired(signum: int, frame: Any) -> None:
+    if _Uninterrupted.deferred:
+        _Uninterrupted.pending = True
+        return
     raise RolloutTimeout

@@ -11,7 +11,6 @@ Body x is the belt's travel plus the rail's displacement, as x_body in simulatio
 from __future__ import annotations
 
 import math
-import signal
 import sys
 import threading
 from typing import Any
@@ -42,13 +41,12 @@ from morti_hardware.safety import (
 )
 
 from morti_lab.backends.base import HEALTHY, Command, Health, Observation
-from morti_lab.executors.timeout import TIMEOUT_SIGNAL
+from morti_lab.executors.timeout import UNINTERRUPTED
 
 VELOCITY_TIME_CONSTANT_S = 0.004
 """Low-pass of the velocities differentiated from encoder counts (s)."""
 TREADMILL_EVERY = 10
 """Control ticks between two treadmill speed commands (50 Hz at 500 Hz)."""
-_BLOCK = {TIMEOUT_SIGNAL}
 _DEVICES = ("board FL", "board FR", "board HL", "board HR", "knee FL", "knee FR", "knee HL",
             "knee HR", "ankle FL", "ankle FR", "ankle HL", "ankle HR", "roller", "pitch",
             "lever", "rail", "FootTile FL", "FootTile FR", "FootTile HL", "FootTile HR")
@@ -216,11 +214,8 @@ class HardwareBackend:
         if not self.health.ok:
             obs.diverged = True
             return obs
-        signal.pthread_sigmask(signal.SIG_BLOCK, _BLOCK)
-        try:
+        with UNINTERRUPTED:  # the rollout's time-out lands after the step, never inside it
             self._step(command)
-        finally:
-            signal.pthread_sigmask(signal.SIG_UNBLOCK, _BLOCK)
         if self._estop in ("SIGINT", "SIGTERM") and self.health.state == "estopped":
             raise KeyboardInterrupt if self._estop == "SIGINT" else SystemExit(143)
         return obs
@@ -307,6 +302,8 @@ class HardwareBackend:
             reply = self.boards.exchange(leg, hip[leg] if hip_on else 0.0,
                                          knee[leg] if armed else 0.0, hip_on, armed)
             self._board_reply(leg, reply)
+            if not self.health.ok:  # disarmed: the other boards got their off frames
+                return
         if self._tick % TREADMILL_EVERY == 0:
             self._treadmill()
 
@@ -426,52 +423,61 @@ class HardwareBackend:
     # -- homing ---------------------------------------------------------------------------------
 
     def _home(self) -> None:
-        """Each hip moves at homing_current, backward then forward, until its hall switch
-        switches; that rotor count is the hip's hall angle. Motors off afterwards."""
-        obs = self.observation
-        g = self.geometry
+        """Each hip seeks the edge of its hall switch moving backward at homing_current (a
+        hip that starts on the switch first moves forward off it); the rotor count at that edge
+        is the hip's hall angle. Motors off afterwards."""
+        obs, g = self.observation, self.geometry
         counts_per_rad = ROTOR_COUNTS * self._hip_gear / (2.0 * math.pi)
-        homed = np.zeros(4, dtype=bool)
         rotor = np.zeros(4)
         for leg in range(4):
             self._hip_unwrap[leg] = Unwrapper(65536)
         dry = self.options.dry_run
-        ticks = int(round(self.options.homing_timeout_s / self.control_dt))
+        active = self.halls.read()
+        leaving = np.array(active, dtype=bool)  # on the switch: move forward off it first
+        homed = np.zeros(4, dtype=bool)
+        ticks = int(round(2.0 * self.options.homing_timeout_s / self.control_dt))
         self.deadlines.restart()
-        for direction in (-1.0, 1.0):
-            for _ in range(ticks):
-                active = self.halls.read()
-                for leg in range(4):
-                    on = not homed[leg] and not dry
-                    current = direction * self.options.homing_current if on else 0.0
-                    reply = self.boards.exchange(leg, current, 0.0, on, False)
-                    if reply is None:
-                        continue
+        for _ in range(ticks if not dry else 1):
+            for leg in range(4):
+                on = not homed[leg] and not dry
+                current = self.options.homing_current * (1.0 if leaving[leg] else -1.0)
+                reply = self.boards.exchange(leg, current if on else 0.0, 0.0, on, False)
+                if reply is not None:
                     rotor[leg] = self._hip_unwrap[leg].update(reply.hip_counts)
-                    if active[leg] and not homed[leg]:
-                        homed[leg] = True
-                        self._hip_zero[leg] = rotor[leg] - math.radians(
-                            g.hall_hip_angle_deg) * counts_per_rad
-                if homed.all() or dry:
-                    break
-                self.deadlines.wait()
-            if homed.all() or dry:
+            if dry:
+                break
+            self.deadlines.wait()
+            active = self.halls.read()
+            for leg in range(4):
+                if leaving[leg] and not active[leg]:
+                    leaving[leg] = False
+                elif not leaving[leg] and active[leg] and not homed[leg]:
+                    homed[leg] = True
+                    self._hip_zero[leg] = rotor[leg] - math.radians(
+                        g.hall_hip_angle_deg) * counts_per_rad
+            if homed.all():
                 break
         self.boards.off()
-        if dry and not homed.all():
-            for leg in np.flatnonzero(~homed):
-                self._hip_zero[leg] = rotor[leg]
-            obs.hip_angle[:] = (rotor - self._hip_zero) / counts_per_rad
-            self.safety.add(-1.0, "homed", "dry run: hips without a hall switch read as 0 "
-                            "where they stand")
+        if dry:
+            self._hip_zero[:] = rotor
+            obs.hip_angle[:] = 0.0
+            self.safety.add(-1.0, "homed", "dry run: hips read 0 where they stand (no motion)")
             return
         if not homed.all():
             legs = ", ".join(("FL", "FR", "HL", "HR")[i] for i in np.flatnonzero(~homed))
             self._fault(-1.0, f"homing: no hall switch of {legs} within "
-                        f"{self.options.homing_timeout_s:g} s each way")
+                        f"{2 * self.options.homing_timeout_s:g} s")
             return
+        for leg in range(4):
+            rotor[leg] = self._hip_unwrap[leg].update(self._read_rotor(leg))
         obs.hip_angle[:] = (rotor - self._hip_zero) / counts_per_rad
         self.safety.add(-1.0, "homed", "every hip on its hall switch")
+
+    def _read_rotor(self, leg: int) -> int:
+        reply = self.boards.exchange(leg, 0.0, 0.0, False, False)
+        if reply is None:
+            raise OSError(f"{_DEVICES[leg]}: no reply after homing")
+        return reply.hip_counts
 
     # -- faults -------------------------------------------------------------------------------
 

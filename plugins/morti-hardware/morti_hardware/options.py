@@ -3,6 +3,7 @@ composed: one line naming the key and what is allowed."""
 
 from __future__ import annotations
 
+import importlib.util
 from dataclasses import dataclass, field
 
 from morti_lab.config import RangeError, check_choice, check_range
@@ -11,6 +12,8 @@ FAULTS = ("drop_frames", "stuck_sensor", "late_loop", "lost_contact", "bus_error
 """Faults the emulator can inject (``backend.faults``)."""
 BUSES = ("spi", "emulated")
 STARTS = ("ground", "air")
+BUS_MODULES = ("spidev", "smbus2", "gpiod")
+"""What backend.bus=spi imports (the extra ``pi``)."""
 
 
 @dataclass(frozen=True)
@@ -91,6 +94,11 @@ class HardwareOptions:
             if emulated:
                 raise RangeError(emulated[0], getattr(self, emulated[0]),
                                  "applies to backend.bus=emulated only")
+            missing = [m for m in BUS_MODULES if importlib.util.find_spec(m) is None]
+            if missing:
+                raise RangeError("bus", self.bus,
+                                 f"needs {', '.join(missing)} (the robot's computer: pip install "
+                                 "'morti-hardware[pi]'); without the robot: backend.bus=emulated")
 
     @property
     def control_dt(self) -> float:

@@ -51,8 +51,8 @@ class Geometry:
     lever_length_m: float = 0.6  # pivot to body, m
     lever_pivot_height_m: float = 0.25  # pivot height above the belt, m
     roller_radius_m: float = 0.03  # treadmill roller carrying the speed encoder, m
-    hall_hip_angle_deg: float = -4.0  # hip angle at which a hip's hall switch switches
-    hall_band_deg: float = 2.0  # half-width of the band the switch stays on, deg
+    hall_hip_angle_deg: float = -2.0  # hip angle at which its hall switch turns on, moving back
+    hall_width_deg: float = 4.0  # the switch stays on this far further back, deg
 
     def counts_to_angle(self, counts: int, zero: int, sign: float = 1.0) -> float:
         """rad in [-π, π) from a 12-bit count."""

@@ -203,7 +203,8 @@ class World:
 
     def hall_active(self) -> list[bool]:
         hips = np.degrees(self.physics.observation.hip_angle)
-        return list(np.abs(hips - self.geometry.hall_hip_angle_deg) <= self.geometry.hall_band_deg)
+        edge, width = self.geometry.hall_hip_angle_deg, self.geometry.hall_width_deg
+        return list((hips <= edge) & (hips >= edge - width))
 
     def motors_off_since(self) -> float | None:
         """When the last board's outputs went off, None while any is on."""

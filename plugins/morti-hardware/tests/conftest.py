@@ -1,0 +1,43 @@
+"""Shared fixtures: the composed run config and emulated hardware backends built from it."""
+
+from __future__ import annotations
+
+import pytest
+from hydra import compose, initialize_config_module
+from hydra.core.global_hydra import GlobalHydra
+from omegaconf import OmegaConf
+
+from morti_lab import registry
+from morti_lab.tasks.spec import validate_run
+
+EMULATED = ["backend=hardware", "backend.bus=emulated"]
+
+
+def plain_config(*overrides: str) -> dict:
+    """The composed run config (plain containers, without ``hydra``) for ``overrides``."""
+    registry.load_plugins()
+    GlobalHydra.instance().clear()
+    with initialize_config_module("morti_lab.conf", version_base="1.3"):
+        cfg = compose("config", list(overrides))
+    GlobalHydra.instance().clear()
+    return {k: v for k, v in OmegaConf.to_container(cfg, resolve=True).items() if k != "hydra"}
+
+
+def make_backend(*overrides: str, seed: int = 0):
+    """An emulated hardware backend of ``backend.*`` overrides (after ``backend=hardware``)."""
+    spec = validate_run(plain_config(*EMULATED, *overrides))
+    return spec.backend.create(spec.robot.create(), seed)
+
+
+@pytest.fixture
+def backend_factory():
+    built = []
+
+    def factory(*overrides: str, seed: int = 0):
+        backend = make_backend(*overrides, seed=seed)
+        built.append(backend)
+        return backend
+
+    yield factory
+    for backend in built:
+        backend.close()
