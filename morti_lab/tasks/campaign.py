@@ -186,9 +186,9 @@ def resumed_config(current: dict[str, Any], overrides: Sequence[str]) -> dict[st
     raises :class:`ConfigError` naming the key, the stored value and the given one. Keys left at
     their defaults are taken from the stored config, even where the defaults changed since."""
     run_dir = Path(current["task"]["resume"])
-    stored = _stored_config(run_dir)
-    stored_task = stored.get("task")
     task = current["task"].get("name")
+    stored = _stored_config(run_dir, _journal_of(task))
+    stored_task = stored.get("task")
     if isinstance(stored_task, dict) and stored_task.get("name") not in (None, task):
         raise ConfigError(
             "task.resume", str(run_dir), f"holds a task={stored_task['name']} run, not task={task}"
@@ -685,13 +685,22 @@ def _plain(cfg: Any) -> dict[str, Any]:
     return {k: v for k, v in dict(cfg).items() if k != "hydra"}
 
 
-def _stored_config(run_dir: Path) -> dict[str, Any]:
+def _journal_of(task: Any) -> str:
+    """The journal a resumable task keeps (its plugin's ``journal``; a campaign's rollouts.csv)."""
+    try:
+        return str(registry.get("task", str(task)).extra.get("journal", JOURNAL_FILE))
+    except KeyError:
+        return JOURNAL_FILE
+
+
+def _stored_config(run_dir: Path, journal: str = JOURNAL_FILE) -> dict[str, Any]:
     """The mapping in ``run_dir``'s campaign_config.yaml; :class:`FileError` says what is wrong
-    with it (missing, empty, not a mapping, not YAML: with line and column)."""
+    with it (missing, empty, not a mapping, not YAML: with line and column). ``journal``: the
+    file that makes ``run_dir`` a run to resume."""
     stored_file = run_dir / CONFIG_FILE
-    if not (run_dir / JOURNAL_FILE).is_file():
+    if not (run_dir / journal).is_file():
         raise ConfigError(
-            "task.resume", str(run_dir), f"not a campaign run directory (no {JOURNAL_FILE})"
+            "task.resume", str(run_dir), f"not a campaign run directory (no {journal})"
         )
     if not stored_file.is_file():
         hydra_config = run_dir / ".hydra" / "config.yaml"
@@ -700,7 +709,7 @@ def _stored_config(run_dir: Path) -> dict[str, Any]:
             if hydra_config.is_file()
             else ""
         )
-        raise FileError(stored_file, f"is missing beside {JOURNAL_FILE}{hint}")
+        raise FileError(stored_file, f"is missing beside {journal}{hint}")
     try:
         stored = yaml.safe_load(stored_file.read_text(encoding="utf-8"))
     except yaml.YAMLError as error:

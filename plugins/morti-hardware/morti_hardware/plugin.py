@@ -47,7 +47,7 @@ def register() -> None:
     store.store(group="backend", name="hardware", node=_node("hardware", HardwareOptions),
                 provider=__name__)
     registry.register("task", "hardware_validation", run_validation, schema=ValidationOptions,
-                      origin="morti_hardware.tasks")
+                      origin="morti_hardware.tasks", journal="validation.csv")
     store.store(group="task", name="hardware_validation",
                 node=_node("hardware_validation", ValidationOptions), provider=__name__)
     registry.register("task", "sim2real", run_sim2real, schema=Sim2RealOptions,

@@ -363,16 +363,20 @@ def sim2real_figure(rows: list[TermRow], sim_dir: Path, out_dir: Path) -> list[P
     failed = np.array([bool(r["failed"]) for r in journal])
     fig, (left, right) = plt.subplots(1, 2, figsize=(10, 3.8), width_ratios=(1.4, 1))
     index = np.arange(len(costs))
+    total = rows[-1]
+    ok = costs[~failed]
+    top = 1.15 * max(float(np.percentile(ok, 90)) if len(ok) else 1.0,
+                     max(total.hardware_values, default=0.0))
     left.plot(index[~failed], costs[~failed], ".", color="tab:blue", label="simulation")
-    left.plot(index[failed], np.minimum(costs[failed], 12), "x", color="0.5", label="failed")
+    left.plot(index[failed], np.minimum(costs[failed], top), "x", color="0.5",
+              label="failed (at the top)")
     left.plot(index, np.minimum.accumulate(costs), color="tab:orange", label="running minimum")
     best = int(np.argmin(costs))
     left.plot([best], [costs[best]], "o", color="red", label="optimum")
-    total = rows[-1]
-    beside = np.full(len(total.hardware_values), len(costs) + 3)
-    left.plot(beside, total.hardware_values, "o", mfc="none", color="black", label="hardware")
-    left.set(xlabel="rollout", ylabel="cost J (S24)", ylim=(0, max(12.0, float(
-        np.nanmax(total.hardware_values or [0])) + 1)))
+    beside = np.full(len(total.hardware_values), len(costs) + max(3, len(costs) // 30))
+    left.plot(beside, total.hardware_values, "o", mfc="none", color="black",
+              label="hardware sets")
+    left.set(xlabel="rollout", ylabel="cost J (S24)", ylim=(0, top))
     left.legend(fontsize=7)
     terms = rows[:-1]
     x = np.arange(len(terms))
