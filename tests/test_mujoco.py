@@ -33,6 +33,8 @@ def hold_posture(backend: MujocoBackend, command: Command, ticks: int) -> None:
 @pytest.mark.parametrize("name", registry.names("backend"))
 def test_every_backend_resets_and_steps_without_nan(name):
     plugin = registry.get("backend", name)
+    if plugin.extra.get("exclusive_realtime"):
+        pytest.skip(f"backend {name!r} is a real machine: its distribution tests it (emulated)")
     try:
         backend = plugin.factory(plugin.schema(), build_morti(MortiOptions()), 0)
     except ImportError as error:  # an optional simulator (the pybullet extra) is absent

@@ -16,6 +16,7 @@ import threading
 from typing import Any
 
 import numpy as np
+
 from morti_hardware import wiring
 from morti_hardware.clock import Deadlines, WallClock
 from morti_hardware.devices import (
@@ -39,7 +40,6 @@ from morti_hardware.safety import (
     fall_reason,
     soft_start_scale,
 )
-
 from morti_lab.backends.base import HEALTHY, Command, Health, Observation
 from morti_lab.executors.timeout import UNINTERRUPTED
 
@@ -173,6 +173,9 @@ class HardwareBackend:
             return
         self.armed = True
         self._armed_tick = self._tick
+        if self.emulator is not None:
+            self.emulator.clock.sync()  # physics does not catch up on the time before arming
+        self.deadlines.restart()  # the fixed-rate loop starts with the motors
         self._signals.install()
         self._start_key_stop()
         detail = "dry run: no motor output" if self.options.dry_run else "motors enabled"

@@ -37,8 +37,8 @@ class HardwareOptions:
     driver_timeout_periods: float = 2.0  # the boards switch off after this long without a frame
     no_contact_s: float = 1.0  # s, a foot on the ground without contact this long: a fault
     max_input_current: float = 20.0  # A, a board's input current (ACS723) beyond this: a fault
-    treadmill_gain: float = 2.0  # 1/s, belt speed per metre of rail displacement
-    treadmill_integral: float = 1.0  # 1/s², belt speed per metre-second of rail displacement
+    treadmill_gain: float = 5.0  # 1/s, belt speed per metre of rail displacement
+    treadmill_integral: float = 2.0  # 1/s², belt speed per metre-second of rail displacement
     max_belt_speed: float = 1.0  # m/s, belt speed limit
     start: str = "ground"  # emulated: the robot starts standing (ground) or held up (air)
     lowering_speed: float = 0.2  # m/s, emulated: how fast the lift lowers the robot

@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 import yaml
+
 from morti_hardware import _core
 
 VALIDATION_FILE = "validation.csv"

@@ -14,6 +14,7 @@ import time
 from typing import Any
 
 import numpy as np
+
 from morti_hardware import frames, wiring
 from morti_hardware.emulator.world import World
 from morti_hardware.options import FAULTS, HardwareOptions
@@ -126,7 +127,7 @@ class EmulatorClock:
             self._virtual = max(self._virtual, target)
 
     def sync(self) -> None:
-        """Physics time joins the clock (after a reset)."""
+        """Physics time joins the clock (after a reset, when the loop starts)."""
         self.world.time = self.now()
 
 

@@ -15,6 +15,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+
 from morti_hardware import frames
 from morti_hardware.options import HardwareOptions
 from morti_hardware.wiring import GEOMETRY, Geometry

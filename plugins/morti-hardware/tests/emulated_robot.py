@@ -1,8 +1,8 @@
-"""Shared fixtures: the composed run config and emulated hardware backends built from it."""
+"""The composed run config and emulated hardware backends built from it (the tests' common
+set-up; not named conftest, which the core's tests import by that name)."""
 
 from __future__ import annotations
 
-import pytest
 from hydra import compose, initialize_config_module
 from hydra.core.global_hydra import GlobalHydra
 from omegaconf import OmegaConf
@@ -27,17 +27,3 @@ def make_backend(*overrides: str, seed: int = 0):
     """An emulated hardware backend of ``backend.*`` overrides (after ``backend=hardware``)."""
     spec = validate_run(plain_config(*EMULATED, *overrides))
     return spec.backend.create(spec.robot.create(), seed)
-
-
-@pytest.fixture
-def backend_factory():
-    built = []
-
-    def factory(*overrides: str, seed: int = 0):
-        backend = make_backend(*overrides, seed=seed)
-        built.append(backend)
-        return backend
-
-    yield factory
-    for backend in built:
-        backend.close()

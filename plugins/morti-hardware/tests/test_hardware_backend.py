@@ -11,13 +11,29 @@ import sys
 
 import numpy as np
 import pytest
-from morti_hardware.options import FAULTS
+from emulated_robot import make_backend
 
+from morti_hardware.options import FAULTS
 from morti_lab.backends.base import Backend, Command
 from morti_lab.executors.base import exclusive_workers
 from morti_lab.executors.timeout import RolloutTimeout, time_limit
 
 DT = 0.002
+
+
+@pytest.fixture
+def backend_factory():
+    """Emulated backends of ``backend.*`` overrides, closed after the test."""
+    built = []
+
+    def factory(*overrides: str, seed: int = 0):
+        backend = make_backend(*overrides, seed=seed)
+        built.append(backend)
+        return backend
+
+    yield factory
+    for backend in built:
+        backend.close()
 
 
 def boards_on(backend) -> bool:

@@ -10,9 +10,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from conftest import EMULATED
+from emulated_robot import EMULATED
 from hydra import compose, initialize_config_module
 from hydra.core.global_hydra import GlobalHydra
+
 from morti_hardware.tasks import (
     SIM2REAL_FILE,
     VALIDATION_FILE,
@@ -20,7 +21,6 @@ from morti_hardware.tasks import (
     parameter_sets,
     stable_start,
 )
-
 from morti_lab import registry
 from morti_lab.app import run_task
 from morti_lab.calibration.target import load_target

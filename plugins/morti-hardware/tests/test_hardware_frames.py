@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+
 from morti_hardware import frames
 from morti_hardware.frames import FrameError, MotorReply
 from morti_hardware.wiring import GEOMETRY
