@@ -32,14 +32,24 @@ def _make_hardware(options: Any, robot: Any, seed: int = 0) -> Any:
     return make_hardware(options, robot, seed)
 
 
+def run_validation(spec: Any, cfg: Any, run_dir: Any) -> float:
+    """The paper's hardware validation around an optimum (III-F): validation.csv, resumable."""
+    from morti_hardware.tasks import run_validation as run
+
+    return run(spec, cfg, run_dir)
+
+
+def run_sim2real(spec: Any, cfg: Any, run_dir: Any) -> None:
+    """A campaign's optimum beside a validation's sets: sim2real.md and a Fig. 5-style figure."""
+    from morti_hardware.tasks import run_sim2real as run
+
+    run(spec, cfg, run_dir)
+
+
 def register() -> None:
+    """Register the backend and the two tasks, each with its config node."""
     from morti_hardware.options import HardwareOptions
-    from morti_hardware.tasks import (
-        Sim2RealOptions,
-        ValidationOptions,
-        run_sim2real,
-        run_validation,
-    )
+    from morti_hardware.task_options import VALIDATION_FILE, Sim2RealOptions, ValidationOptions
 
     store = ConfigStore.instance()
     registry.register("backend", "hardware", _make_hardware, schema=HardwareOptions,
@@ -47,10 +57,9 @@ def register() -> None:
     store.store(group="backend", name="hardware", node=_node("hardware", HardwareOptions),
                 provider=__name__)
     registry.register("task", "hardware_validation", run_validation, schema=ValidationOptions,
-                      origin="morti_hardware.tasks", journal="validation.csv")
+                      origin=__name__, journal=VALIDATION_FILE)
     store.store(group="task", name="hardware_validation",
                 node=_node("hardware_validation", ValidationOptions), provider=__name__)
-    registry.register("task", "sim2real", run_sim2real, schema=Sim2RealOptions,
-                      origin="morti_hardware.tasks")
+    registry.register("task", "sim2real", run_sim2real, schema=Sim2RealOptions, origin=__name__)
     store.store(group="task", name="sim2real", node=_node("sim2real", Sim2RealOptions),
                 provider=__name__)

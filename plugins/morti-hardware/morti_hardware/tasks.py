@@ -27,13 +27,17 @@ import numpy as np
 import yaml
 
 from morti_hardware import _core
+from morti_hardware.task_options import (
+    SIM2REAL_FIGURE,
+    SIM2REAL_FILE,
+    VALIDATION_FILE,
+    Sim2RealOptions,
+    ValidationOptions,
+)
 
-VALIDATION_FILE = "validation.csv"
 SETS_FILE = "validation_sets.yaml"
 SUMMARY_FILE = "validation.json"
 RUN_PREFIX = "set_"
-SIM2REAL_FILE = "sim2real.md"
-SIM2REAL_FIGURE = "sim2real"
 VARIED = ("hip_offset", "hip_amplitude", "knee_phase_shift", "overswing", "duty_factor_front",
           "duty_factor_hind")
 """Parameters varied without a params_file: the six the paper optimised (III-E)."""
@@ -43,47 +47,6 @@ PAPER_HARDWARE = {"distance": (2.13, 0.36), "pitch": (0.85, 0.22), "feedback": (
 """The paper's hardware terms, mean and sd (Results, Fig. 5b)."""
 PAPER_SIMULATION = {"distance": 1.67, "pitch": 0.80, "feedback": 0.13, "contact": 0.03,
                     "periodicity": 0.0}
-
-
-@dataclass(frozen=True)
-class ValidationOptions:
-    params_file: str | None = None  # a campaign's best_params.yaml: the optimum (None: params.*)
-    sets: int = 10  # parameter sets around the optimum
-    variation: float = 0.1  # each varied parameter within ± this share of its optimum
-    air_s: float = 5.0  # s, entrainment in the air before the robot is lowered
-    lowering_wait_s: float = 120.0  # s, how long the loop waits for the robot to be lowered
-    run_s: float = 60.0  # s, on the treadmill after lowering
-    settle_s: float = 10.0  # s, on the treadmill before an evaluated window may start
-    evaluation_s: float = 10.0  # s, the evaluated window once the gait is stable
-    stable_tolerance: float = 0.2  # stable: speeds of the two cycles before differ < this share
-    write_trace: bool = True  # write trace.csv into each set's directory
-    resume: str | None = None  # a validation directory to continue
-
-    def __post_init__(self) -> None:
-        _core.check_range(self, "sets", 1, 1000)
-        _core.check_range(self, "variation", 0.0, 0.5)
-        _core.check_range(self, "air_s", 0.0, 600.0)
-        _core.check_range(self, "lowering_wait_s", 0.1, 3600.0)
-        _core.check_range(self, "run_s", 0.1, 3600.0)
-        _core.check_range(self, "settle_s", 0.0, 3600.0)
-        _core.check_range(self, "evaluation_s", 0.1, 600.0)
-        _core.check_range(self, "stable_tolerance", 0.0, 10.0)
-        if self.settle_s + self.evaluation_s > self.run_s:
-            raise _core.RangeError("run_s", self.run_s,
-                                   f"must hold settle_s + evaluation_s "
-                                   f"({self.settle_s + self.evaluation_s:g} s)")
-        if self.params_file is not None:
-            try:
-                _core.load_params_file(self.params_file)
-            except ValueError as error:
-                message = str(error).removeprefix(f"{Path(self.params_file)}: ")
-                raise _core.RangeError("params_file", self.params_file, message) from None
-
-    def check_run(self, run: dict[str, Any]) -> None:
-        name = (run.get("backend") or {}).get("name")
-        if name != "hardware":
-            raise _core.ConfigError("backend", name, "task=hardware_validation runs on "
-                                    "backend=hardware (without the robot: backend.bus=emulated)")
 
 
 # -- hardware_validation ---------------------------------------------------------------------
@@ -283,18 +246,6 @@ def _safe(value: Any) -> Any:
 
 
 # -- sim2real --------------------------------------------------------------------------------
-
-@dataclass(frozen=True)
-class Sim2RealOptions:
-    sim: str = "???"  # a campaign's run directory (rollouts.csv): the simulated optimum
-    real: str = "???"  # a validation's run directory (validation.csv): the hardware sets
-
-    def __post_init__(self) -> None:
-        for key, name in (("sim", _core.JOURNAL_FILE), ("real", VALIDATION_FILE)):
-            path = Path(getattr(self, key))
-            if not (path / name).is_file():
-                raise _core.RangeError(key, str(path), f"must be a run directory with {name}")
-
 
 @dataclass
 class TermRow:
