@@ -314,14 +314,17 @@ def score(setup: RolloutSetup, trace: Trace, cpg: CpgParams, diverged: bool,
 
 
 def note_health(backend: Any, result: RolloutResult) -> None:
-    """A real backend's safety events go into the result; a rollout its health stopped failed
-    for that reason (not for a diverged simulation)."""
+    """A real backend's safety events and loop statistics go into the result; a rollout its
+    health stopped failed for that reason (not for a diverged simulation)."""
     events = getattr(backend, "safety_events", None)
     if events:
         result.safety_events = list(events)
     health = getattr(backend, "health", None)
     if health is not None and not health.ok:
         result.failed, result.failure_reason = True, str(health)
+    statistics = getattr(backend, "statistics", None)
+    if callable(statistics):  # a real backend's loop: tick periods, overruns, lost frames
+        result.extra["loop"] = statistics()
 
 
 def failed_result(setup: RolloutSetup, params: dict[str, float], reason: str) -> RolloutResult:

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -56,7 +57,9 @@ def fault_to_off(runs: int) -> dict:
             clear_cache()
             if report and report[0]["motors_off_after_s"] is not None:
                 times.append(1000.0 * report[0]["motors_off_after_s"])
-                reasons.add((result.failure_reason or "").split(":")[1].strip()[:60])
+                reasons.add(re.sub(r"\b(FL|FR|HL|HR)\b", "<leg>", re.sub(
+                    r"[0-9.]+ (ms|s)", "# \\1", (result.failure_reason or "").removeprefix(
+                        "fault: "))))
         values = np.array(times)
         table[fault] = {
             "rollouts": runs, "faulted": len(times),
@@ -72,15 +75,27 @@ def main() -> None:
     parser.add_argument("--seconds", type=float, default=20.0, help="realtime rollout length")
     parser.add_argument("--runs", type=int, default=20, help="rollouts per fault")
     parser.add_argument("--out", type=Path, default=Path("hardware_figures.json"))
+    parser.add_argument("--parts", default="loop,faults", help="loop, faults or both")
     args = parser.parse_args()
     registry.load_plugins()
-    timing = loop_timing(args.seconds)
+    figures = {}
+    if "loop" in args.parts:
+        figures["loop"] = print_loop(loop_timing(args.seconds))
+    if "faults" in args.parts:
+        figures["faults"] = print_faults(fault_to_off(args.runs))
+    args.out.write_text(json.dumps(figures, indent=2) + "\n")
+
+
+def print_loop(timing: dict) -> dict:
     print("| ticks | period | p50 | p99 | max | overruns | worst late |")
     print("| ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
     print(f"| {timing['ticks']} | {timing['period_ms']:.3f} ms | {timing['tick_p50_ms']:.3f} ms | "
           f"{timing['tick_p99_ms']:.3f} ms | {timing['tick_max_ms']:.3f} ms | "
           f"{timing['overruns']} | {timing['worst_late_ms']:.3f} ms |")
-    faults = fault_to_off(args.runs)
+    return timing
+
+
+def print_faults(faults: dict) -> dict:
     print("\n| fault | rollouts with it | median to motors off | max | detected as |")
     print("| --- | ---: | ---: | ---: | --- |")
     for fault, row in faults.items():
@@ -88,7 +103,7 @@ def main() -> None:
         worst = "-" if row["max_ms"] is None else f"{row['max_ms']:.1f} ms"
         print(f"| {fault} | {row['faulted']}/{row['rollouts']} | {median} | {worst} | "
               f"{'; '.join(row['detected_as'])} |")
-    args.out.write_text(json.dumps({"loop": timing, "faults": faults}, indent=2) + "\n")
+    return faults
 
 
 if __name__ == "__main__":

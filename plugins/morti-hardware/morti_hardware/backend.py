@@ -235,13 +235,15 @@ class HardwareBackend:
         if self.emulator is not None:
             self.emulator.lower()
             return
-        if self._on_ground or self._prompt is not None:
+        if self._prompt is not None:
             return
         self._on_ground = False
+        print("morti-hardware: lower the robot onto the treadmill, then press Enter", flush=True)
+        if self._key is not None:  # the terminal's key listener takes the Enter
+            self._prompt = self._key
+            return
 
         def wait() -> None:
-            print("morti-hardware: lower the robot onto the treadmill, then press Enter",
-                  flush=True)
             sys.stdin.readline()
             self._on_ground = True
 
@@ -497,7 +499,8 @@ class HardwareBackend:
         self.disarm()
 
     def _start_key_stop(self) -> None:
-        """On the robot, with a terminal: a space, q or Esc is an e-stop."""
+        """On the robot, with a terminal: a space, q or Esc is an e-stop (Enter answers the
+        lowering prompt)."""
         if self.emulator is not None or self._key is not None or not sys.stdin.isatty():
             return
 

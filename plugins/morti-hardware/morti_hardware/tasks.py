@@ -163,7 +163,6 @@ def validate_one(plain: dict[str, Any], params: dict[str, float], seed: int, run
     except Exception as error:  # a set that fails is journalled as failed
         result = _core.failed_result(setup, merged, f"{type(error).__name__}: {error}")
     _core.note_health(backend, result)
-    result.extra["loop"] = backend.statistics()
     result.extra["estopped"] = backend.health.state == "estopped"
     result.wall_time_s = time.perf_counter() - started
     _core.write_run(run_dir, result, trace if options.write_trace else None)

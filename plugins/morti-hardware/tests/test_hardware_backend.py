@@ -3,6 +3,7 @@ under every injected fault, the fall stop, arm/disarm on every exit path, loop s
 
 from __future__ import annotations
 
+import importlib.util
 import math
 import os
 import signal
@@ -288,8 +289,11 @@ def test_executors_run_one_rollout_at_a_time_on_it():
     (["task=hardware_validation", "backend=mujoco"], "task=hardware_validation runs on backend"),
     (["task=rollout", "backend.bus=emulated", "backend.faults=[drop_frame]"],
      "unknown fault 'drop_frame'"),
+    (["task=rollout"], "backend.bus=spi: needs spidev"),
 ])
 def test_bad_runs_stop_with_one_line(tmp_path, args, message):
+    if "needs spidev" in message and importlib.util.find_spec("spidev") is not None:
+        pytest.skip("this computer has the robot's bus libraries")
     argv = ["backend=hardware", *args] if "backend=mujoco" not in args else args
     result = subprocess.run([sys.executable, "-m", "morti_lab.app", *argv,
                              f"hydra.run.dir={tmp_path / 'run'}"], capture_output=True, text=True,
