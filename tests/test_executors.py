@@ -182,3 +182,22 @@ def test_mujoco_rollouts_in_a_fresh_worker_with_a_time_out_shorter_than_its_setu
         ]
     distances = [o.result.distance_m for o in in_worker]
     assert distances[0] == distances[2] != distances[1] and math.isfinite(distances[1])
+
+
+def test_a_time_out_inside_an_uninterrupted_block_lands_at_its_end():
+    import time
+
+    from morti_lab.executors.timeout import UNINTERRUPTED, RolloutTimeout, time_limit
+
+    finished = []
+    with pytest.raises(RolloutTimeout):
+        with time_limit(0.01, whole_call=True):
+            with UNINTERRUPTED:
+                end = time.perf_counter() + 0.05
+                while time.perf_counter() < end:
+                    pass
+                finished.append(True)
+    assert finished == [True]
+    with pytest.raises(RolloutTimeout):  # outside one, it interrupts at once
+        with time_limit(0.01, whole_call=True):
+            time.sleep(1.0)

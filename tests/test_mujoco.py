@@ -146,3 +146,17 @@ def test_seeded_perturbation_changes_only_with_the_seed():
     other = backend.reset(2).hip_angle.copy()
     assert np.array_equal(first, again)
     assert not np.array_equal(first, other)
+
+
+def test_a_simulator_is_healthy_has_no_deadline_and_arms_as_a_context():
+    backend = MujocoBackend(MujocoOptions(), build_morti(MortiOptions()))
+    try:
+        assert not backend.exclusive_realtime and backend.health.ok and backend.overruns == 0
+        assert str(backend.health) == "ok"
+        with pytest.raises(RuntimeError):
+            with backend as entered:
+                assert entered is backend and backend.armed
+                raise RuntimeError("leaving by an exception")
+        assert not backend.armed
+    finally:
+        backend.close()
