@@ -41,6 +41,8 @@ RUN_PREFIX = "set_"
 VARIED = ("hip_offset", "hip_amplitude", "knee_phase_shift", "overswing", "duty_factor_front",
           "duty_factor_hind")
 """Parameters varied without a params_file: the six the paper optimised (III-E)."""
+SMALLEST_FOR_A_GAP = 0.01
+"""A weighted term below this in simulation gets no gap in percent."""
 EXTRA_COLUMNS = ("window_start_s", "stable", "overruns", "tick_p99_ms", "lost_frames")
 PAPER_HARDWARE = {"distance": (2.13, 0.36), "pitch": (0.85, 0.22), "feedback": (0.43, 0.06),
                   "periodicity": (0.15, 0.33), "contact": (0.12, 0.09)}
@@ -256,7 +258,9 @@ class TermRow:
 
     @property
     def gap_percent(self) -> float:
-        if not self.simulation or not math.isfinite(self.hardware_mean):
+        """(hardware − simulation) / simulation in %; NaN where the simulated term is below
+        :data:`SMALLEST_FOR_A_GAP` (a share of almost nothing says nothing)."""
+        if abs(self.simulation) < SMALLEST_FOR_A_GAP or not math.isfinite(self.hardware_mean):
             return math.nan
         return 100.0 * (self.hardware_mean - self.simulation) / abs(self.simulation)
 
@@ -279,13 +283,21 @@ def sim2real_rows(sim_dir: Path, real_dir: Path) -> list[TermRow]:
     return rows
 
 
-def sim2real_table(rows: list[TermRow], sim_dir: Path, real_dir: Path, count: int) -> str:
+def failed_sets(real_dir: Path) -> list[str]:
+    """Why each failed set of a validation failed, in set order."""
+    return [f"set {r['index']}: {r['failure_reason']}"
+            for r in _core.read_rows(real_dir / VALIDATION_FILE) if r["failed"]]
+
+
+def sim2real_table(rows: list[TermRow], sim_dir: Path, real_dir: Path, count: int,
+                   failed: list[str] | None = None) -> str:
     lines = [
         "# Simulation to hardware",
         "",
         f"Simulation: the best rollout of `{sim_dir}`. Hardware: the {count} sets of "
         f"`{real_dir}` that did not fail (mean ± sd). Weighted cost terms (S24); gap = "
-        "(hardware − simulation) / simulation.",
+        f"(hardware − simulation) / simulation (n/a below {SMALLEST_FOR_A_GAP:g} in "
+        "simulation).",
         "",
         "| term | simulation | hardware | gap | paper: simulation | paper: hardware |",
         "| --- | ---: | ---: | ---: | ---: | ---: |",
@@ -299,6 +311,9 @@ def sim2real_table(rows: list[TermRow], sim_dir: Path, real_dir: Path, count: in
             f"| {row.term} | {row.simulation:.3f} | {row.hardware_mean:.3f}{sd} | {gap} | "
             f"{'' if paper_sim is None else f'{paper_sim:.2f}'} | "
             f"{'' if paper_hw is None else f'{paper_hw[0]:.2f} ± {paper_hw[1]:.2f}'} |")
+    if failed:
+        lines += ["", f"Failed sets ({len(failed)}, not in the hardware column):", "",
+                  *(f"- {reason}" for reason in failed)]
     return "\n".join(lines) + "\n"
 
 
@@ -354,7 +369,8 @@ def run_sim2real(spec: Any, cfg: Any, run_dir: Path) -> None:
     except ValueError as error:
         raise _core.FileError(str(error).split(":")[0], str(error).split(": ", 1)[-1]) from None
     run_dir.mkdir(parents=True, exist_ok=True)
-    table = sim2real_table(rows, sim_dir, real_dir, len(rows[-1].hardware_values))
+    table = sim2real_table(rows, sim_dir, real_dir, len(rows[-1].hardware_values),
+                           failed_sets(real_dir))
     (run_dir / SIM2REAL_FILE).write_text(table)
     print(table, end="")
     try:
