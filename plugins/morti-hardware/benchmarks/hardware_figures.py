@@ -1,7 +1,8 @@
 """The hardware path's figures, measured in the emulator (backend=hardware backend.bus=emulated):
 
 1. the loop's tick period on the wall clock (backend.realtime=true): p50, p99, max, overruns;
-2. the time from each injected fault to every motor off, over many rollouts.
+2. the wall time of one step's work (fast mode, nothing to wait for);
+3. the time from each injected fault to every motor off, over many rollouts.
 
     python plugins/morti-hardware/benchmarks/hardware_figures.py [--seconds 20] [--runs 20]
 
@@ -13,6 +14,7 @@ from __future__ import annotations
 import argparse
 import json
 import re
+import time
 from pathlib import Path
 
 import numpy as np
@@ -32,16 +34,40 @@ def config(*overrides: str) -> dict:
 
 
 def loop_timing(seconds: float) -> dict:
-    """One paper-optimum rollout on the wall clock; the loop's statistics."""
+    """One paper-optimum rollout on the wall clock; the loop's statistics. The watchdog's
+    deadline limit is raised (``late_periods``), so a late tick is counted, not a stop."""
     half = seconds / 2
-    plain = config("backend.realtime=true", f"task.entrainment_s={half}",
-                   f"task.evaluation_s={half}")
+    plain = config("backend.realtime=true", "backend.late_periods=100",
+                   f"task.entrainment_s={half}", f"task.evaluation_s={half}")
     result, _ = evaluate_with_trace(plain, {}, 0)
     stats = setup_for(plain).backend.statistics()
     clear_cache()
     stats.pop("injected_faults", None)
     stats.update(cost=result.cost, failed=result.failed, wall_s=result.wall_time_s)
     return stats
+
+
+def step_work(seconds: float) -> dict:
+    """The wall time of each step (bus transfers, safety, emulated physics; no waiting) in
+    the emulator's fast mode: p50, p99, max (ms), against the 2 ms period."""
+    half = seconds / 2
+    plain = config(f"task.entrainment_s={half}", f"task.evaluation_s={half}")
+    backend = setup_for(plain).backend
+    step, times = backend.step, []
+
+    def timed(command):
+        start = time.perf_counter()
+        obs = step(command)
+        times.append(time.perf_counter() - start)
+        return obs
+
+    backend.step = timed
+    result, _ = evaluate_with_trace(plain, {}, 0)
+    clear_cache()
+    work = np.array(times) * 1000.0
+    return {"ticks": len(work), "step_p50_ms": float(np.percentile(work, 50)),
+            "step_p99_ms": float(np.percentile(work, 99)), "step_max_ms": float(work.max()),
+            "failed": result.failed}
 
 
 def fault_to_off(runs: int) -> dict:
@@ -75,12 +101,18 @@ def main() -> None:
     parser.add_argument("--seconds", type=float, default=20.0, help="realtime rollout length")
     parser.add_argument("--runs", type=int, default=20, help="rollouts per fault")
     parser.add_argument("--out", type=Path, default=Path("hardware_figures.json"))
-    parser.add_argument("--parts", default="loop,faults", help="loop, faults or both")
+    parser.add_argument("--parts", default="loop,work,faults", help="loop, work, faults")
     args = parser.parse_args()
     registry.load_plugins()
     figures = {}
     if "loop" in args.parts:
         figures["loop"] = print_loop(loop_timing(args.seconds))
+    if "work" in args.parts:
+        work = step_work(args.seconds)
+        print(f"\nstep work (fast mode): p50 {work['step_p50_ms']:.3f} ms, p99 "
+              f"{work['step_p99_ms']:.3f} ms, max {work['step_max_ms']:.3f} ms over "
+              f"{work['ticks']} ticks")
+        figures["work"] = work
     if "faults" in args.parts:
         figures["faults"] = print_faults(fault_to_off(args.runs))
     args.out.write_text(json.dumps(figures, indent=2) + "\n")
