@@ -117,9 +117,10 @@ class HardwareBackend:
         self._belt_integral = 0.0
         self._belt = self._rail_m = 0.0
         self.start = options.start
-        """Where the next reset leaves the robot in the emulator: ground or air (the validation
-        sets air); on the robot it is where the operator put it."""
-        self._on_ground = self.start == "ground" or options.bus == "spi"
+        """Where the robot is at the next reset: ground (on the belt) or air (held up: by the
+        emulator's lift, by the operator on the robot; the validation sets air). Until it is
+        on the belt, the treadmill stands and the contact monitor waits."""
+        self._on_ground = self.start == "ground"
         self._prompt: threading.Thread | None = None
         self._key: threading.Thread | None = None
 
@@ -139,7 +140,7 @@ class HardwareBackend:
         self.safety.clear()
         self.lost.reset()
         self.limits.clamped = 0
-        self._on_ground = self.start == "ground" or self.options.bus == "spi"
+        self._on_ground = self.start == "ground"
         self._prompt = None
         self._belt_integral = 0.0
         self._belt = self._rail_m = 0.0

@@ -40,7 +40,7 @@ class HardwareOptions:
     treadmill_gain: float = 5.0  # 1/s, belt speed per metre of rail displacement
     treadmill_integral: float = 2.0  # 1/s², belt speed per metre-second of rail displacement
     max_belt_speed: float = 1.0  # m/s, belt speed limit
-    start: str = "ground"  # emulated: the robot starts standing (ground) or held up (air)
+    start: str = "ground"  # at reset the robot stands on the belt (ground) or is held up (air)
     lowering_speed: float = 0.2  # m/s, emulated: how fast the lift lowers the robot
     air_clearance: float = 0.04  # m, emulated: toes above the belt while held in the air
     pressure_noise: float = 0.02  # kPa, emulated: FootTile pressure noise (std)
