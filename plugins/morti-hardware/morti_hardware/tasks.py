@@ -127,6 +127,10 @@ def run_validation(spec: Any, cfg: Any, run_dir: Path) -> float:
                 print("e-stopped: resume with task.resume=" + str(run_dir))
                 break
         rows = journal.rows
+    except KeyboardInterrupt:  # Ctrl-C: the backend switched the motors off before raising
+        print(f"interrupted: the set in progress is not journalled; resume with "
+              f"task.resume={run_dir}")
+        raise SystemExit(130) from None
     finally:
         journal.close()
         _core.clear_cache()
