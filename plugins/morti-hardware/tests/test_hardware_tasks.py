@@ -154,3 +154,26 @@ def test_the_window_starts_once_the_gait_is_stable():
 def test_validation_options_say_what_is_wrong(values, key):
     with pytest.raises(RangeError, match=f"^{key}="):
         ValidationOptions(**values)
+
+
+@pytest.mark.slow
+def test_ctrl_c_stops_a_validation_resumable(tmp_path: Path, monkeypatch):
+    import os
+    import signal
+
+    from morti_hardware.backend import HardwareBackend
+
+    stopped = []
+
+    def interrupt_while_lowering(backend):
+        stopped.append(backend)
+        os.kill(os.getpid(), signal.SIGINT)  # an operator's Ctrl-C: an e-stop at the next tick
+
+    monkeypatch.setattr(HardwareBackend, "lower", interrupt_while_lowering)
+    with pytest.raises(SystemExit) as exit_info:
+        run(tmp_path, "task=hardware_validation", *EMULATED, *SHORT)
+    assert exit_info.value.code == 130
+    assert rows(tmp_path / VALIDATION_FILE) == []  # nothing journalled: a resume runs set 0
+    backend = stopped[0]
+    assert backend.health.state == "estopped" and "SIGINT" in backend.health.reason
+    assert not any(board.on for board in backend.emulator.world.boards)
