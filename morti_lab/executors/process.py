@@ -27,9 +27,9 @@ from morti_lab.executors.base import (
     Job,
     Outcome,
     exclusive_workers,
-    failed_result,
     run_job,
 )
+from morti_lab.results.rollout_result import RolloutResult
 
 log = logging.getLogger(__name__)
 
@@ -182,7 +182,7 @@ class ProcessExecutor(Executor):
             self._done.append(self._failed(job, f"worker process died twice (exit code {code})"))
 
     def _failed(self, job: Job, reason: str) -> Outcome:
-        result = failed_result(job.params, self.evaluation.failure_penalty, reason, 0.0)
+        result = RolloutResult.failure(job.params, self.evaluation.failure_penalty, reason)
         return Outcome(job, result, "lost", 0.0)
 
     def _replace(self, worker: _Worker) -> None:

@@ -25,10 +25,10 @@ from morti_lab.executors.base import (
     Job,
     Outcome,
     exclusive_workers,
-    failed_result,
     run_job,
 )
 from morti_lab.executors.process import HARD_TIMEOUT_GRACE_S
+from morti_lab.results.rollout_result import RolloutResult
 
 log = logging.getLogger(__name__)
 
@@ -187,7 +187,7 @@ class RayExecutor(Executor):
         return None
 
     def _failed(self, job: Job, reason: str, started: float) -> Outcome:
-        result = failed_result(job.params, self.evaluation.failure_penalty, reason, 0.0)
+        result = RolloutResult.failure(job.params, self.evaluation.failure_penalty, reason)
         return Outcome(job, result, "lost", time.monotonic() - started)
 
     def _new_slot(self) -> _Slot:

@@ -23,7 +23,7 @@ from omegaconf import OmegaConf
 
 from morti_hardware.options import FAULTS
 from morti_lab import registry
-from morti_lab.tasks.rollout import clear_cache, evaluate_with_trace, setup_for
+from morti_lab.rollout import clear_cache, evaluate_with_trace, setup_for
 
 
 def config(*overrides: str) -> dict:
@@ -38,7 +38,7 @@ def loop_timing(seconds: float) -> dict:
     deadline limit is raised (``late_periods``), so a late tick is counted, not a stop."""
     half = seconds / 2
     plain = config("backend.realtime=true", "backend.late_periods=100",
-                   f"task.entrainment_s={half}", f"task.evaluation_s={half}")
+                   f"rollout.entrainment_s={half}", f"rollout.evaluation_s={half}")
     result, _ = evaluate_with_trace(plain, {}, 0)
     stats = setup_for(plain).backend.statistics()
     clear_cache()
@@ -51,7 +51,7 @@ def step_work(seconds: float) -> dict:
     """The wall time of each step (bus transfers, safety, emulated physics; no waiting) in
     the emulator's fast mode: p50, p99, max (ms), against the 2 ms period."""
     half = seconds / 2
-    plain = config(f"task.entrainment_s={half}", f"task.evaluation_s={half}")
+    plain = config(f"rollout.entrainment_s={half}", f"rollout.evaluation_s={half}")
     backend = setup_for(plain).backend
     step, times = backend.step, []
 
@@ -77,7 +77,7 @@ def fault_to_off(runs: int) -> dict:
         times, reasons = [], set()
         for seed in range(runs):
             plain = config(f"backend.faults=[{fault}]", "backend.fault_rate=2",
-                           "task.entrainment_s=3", "task.evaluation_s=3")
+                           "rollout.entrainment_s=3", "rollout.evaluation_s=3")
             result, _ = evaluate_with_trace(plain, {}, seed)
             report = setup_for(plain, seed).backend.statistics()["injected_faults"]
             clear_cache()

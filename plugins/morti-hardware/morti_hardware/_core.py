@@ -8,9 +8,7 @@ from morti_lab.config import ConfigError, FileError, RangeError, check_range, to
 from morti_lab.results.journal import JOURNAL_FILE, Journal, journal_columns, outcome_row, read_rows
 from morti_lab.results.recorder import Recorder
 from morti_lab.results.trace import REFLEXES
-from morti_lab.tasks.campaign import BEST_PARAMS_FILE, CONFIG_FILE
-from morti_lab.tasks.rollout import (
-    RolloutTiming,
+from morti_lab.rollout import (
     clear_cache,
     failed_result,
     initial_phases,
@@ -22,11 +20,12 @@ from morti_lab.tasks.rollout import (
     setup_for,
     write_run,
 )
+from morti_lab.search import BEST_PARAMS_FILE, CONFIG_FILE
 
 __all__ = [
     "BEST_PARAMS_FILE", "CONFIG_FILE", "ConfigError", "FileError", "JOURNAL_FILE", "Journal",
-    "REFLEXES", "RangeError", "Recorder", "RolloutTiming", "check_range", "clear_cache",
-    "failed_result", "initial_phases", "journal_columns", "load_params_file", "make_controller",
-    "note_health", "outcome_row", "read_rows", "rollout_inputs", "score", "setup_for",
-    "to_container", "write_run",
+    "REFLEXES", "RangeError", "Recorder", "check_range", "clear_cache", "failed_result",
+    "initial_phases", "journal_columns", "load_params_file", "make_controller", "note_health",
+    "outcome_row", "read_rows", "rollout_inputs", "score", "setup_for", "to_container",
+    "write_run",
 ]

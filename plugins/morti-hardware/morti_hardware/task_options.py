@@ -17,14 +17,15 @@ SIM2REAL_FIGURE = "sim2real"
 
 @dataclass(frozen=True)
 class ValidationOptions:
+    """The protocol's own keys; the settling on the belt before a window may start and the
+    window itself are the run's ``rollout.entrainment_s`` and ``rollout.evaluation_s``."""
+
     params_file: str | None = None  # a campaign's best_params.yaml: the optimum (None: params.*)
     sets: int = 10  # parameter sets around the optimum
     variation: float = 0.1  # each varied parameter within ± this share of its optimum
     air_s: float = 5.0  # s, entrainment in the air before the robot is lowered
     lowering_wait_s: float = 120.0  # s, how long the loop waits for the robot to be lowered
     run_s: float = 60.0  # s, on the treadmill after lowering
-    settle_s: float = 10.0  # s, on the treadmill before an evaluated window may start
-    evaluation_s: float = 10.0  # s, the evaluated window once the gait is stable
     stable_tolerance: float = 0.2  # stable: speeds of the two cycles before differ < this share
     write_trace: bool = True  # write trace.csv into each set's directory
     resume: str | None = None  # a validation directory to continue
@@ -35,15 +36,9 @@ class ValidationOptions:
         check_range(self, "air_s", 0.0, 600.0)
         check_range(self, "lowering_wait_s", 0.1, 3600.0)
         check_range(self, "run_s", 0.1, 3600.0)
-        check_range(self, "settle_s", 0.0, 3600.0)
-        check_range(self, "evaluation_s", 0.1, 600.0)
         check_range(self, "stable_tolerance", 0.0, 10.0)
-        if self.settle_s + self.evaluation_s > self.run_s:
-            raise RangeError("run_s", self.run_s,
-                                   f"must hold settle_s + evaluation_s "
-                                   f"({self.settle_s + self.evaluation_s:g} s)")
         if self.params_file is not None:
-            from morti_lab.tasks.rollout import load_params_file
+            from morti_lab.rollout import load_params_file
 
             try:
                 load_params_file(self.params_file)
@@ -52,10 +47,19 @@ class ValidationOptions:
                 raise RangeError("params_file", self.params_file, message) from None
 
     def check_run(self, run: dict[str, Any]) -> None:
+        """On backend=hardware, with room on the belt for rollout.entrainment_s (the settling
+        before a window may start) and rollout.evaluation_s (the window)."""
         name = (run.get("backend") or {}).get("name")
         if name != "hardware":
             raise ConfigError("backend", name, "task=hardware_validation runs on "
-                                    "backend=hardware (without the robot: backend.bus=emulated)")
+                              "backend=hardware (without the robot: backend.bus=emulated)")
+        rollout = run.get("rollout") or {}
+        needed = float(rollout.get("entrainment_s", 10.0)) + float(
+            rollout.get("evaluation_s", 10.0))
+        if needed > self.run_s:
+            raise ConfigError("task.run_s", self.run_s,
+                              f"must hold rollout.entrainment_s + rollout.evaluation_s "
+                              f"({needed:g} s)")
 
 
 @dataclass(frozen=True)

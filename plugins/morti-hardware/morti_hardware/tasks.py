@@ -3,11 +3,12 @@
 hardware_validation: the paper's protocol on ``backend=hardware``. For each of ``task.sets``
 parameter sets, drawn uniformly within ±``task.variation`` of the optimum (``task.params_file``,
 a campaign's best_params.yaml): entrain in the air, lower onto the treadmill (an operator prompt
-on the robot, automatic in the emulator), run ``task.run_s``, and score the first ``evaluation_s``
-window after ``settle_s`` on the belt in which the gait is stable, with the simulation's cost.
-x_body counts from ``settle_s`` before the window, so it spans the simulation's 10 s + 10 s.
-Each set is journalled in validation.csv as it finishes (a resume continues the journal) and
-writes result.json and trace.csv into ``set_<i>/``: targets for ``task=calibrate``.
+on the robot, automatic in the emulator), run ``task.run_s``, and score, with the simulation's
+cost, the first ``rollout.evaluation_s`` window at least ``rollout.entrainment_s`` after
+touchdown in which the gait is stable. x_body counts from ``rollout.entrainment_s`` before the
+window, so the distance term spans what it spans in simulation. Each set is journalled in
+validation.csv as it finishes (a resume continues the journal) and writes result.json and
+trace.csv into ``set_<i>/``: targets for ``task=calibrate``.
 
 sim2real: the weighted cost terms of a campaign's best rollout beside the validation's mean ± sd,
 with the gap in percent, as sim2real.md and a Fig. 5-style figure (sim2real.png, .pdf).
@@ -66,20 +67,20 @@ def parameter_sets(optimum: dict[str, float], varied: list[str], count: int, var
     return sets
 
 
-def stable_start(t: np.ndarray, x: np.ndarray, ground_s: float, options: ValidationOptions,
-                 cycle_s: float, end_s: float) -> tuple[float, bool]:
-    """The first cycle-aligned time, ``settle_s`` or more after touchdown, at which the speeds
-    of the two cycles before differ by at most ``stable_tolerance`` (both forward): the start of
-    the evaluated window, and whether it is stable (else the latest window that fits)."""
-    earliest = ground_s + options.settle_s
-    latest = end_s - options.evaluation_s
+def stable_start(t: np.ndarray, x: np.ndarray, ground_s: float, settle_s: float,
+                 window_s: float, tolerance: float, cycle_s: float, end_s: float
+                 ) -> tuple[float, bool]:
+    """The first cycle-aligned time, ``settle_s`` or more after touchdown, at which the forward
+    speeds of the two cycles before differ by at most ``tolerance`` (a share): the start of the
+    evaluated window, and whether it is stable (else the latest window that fits)."""
+    earliest = ground_s + settle_s
+    latest = end_s - window_s
     start = earliest
     while start <= latest + 1e-9:
         if start - 2.0 * cycle_s >= ground_s:
             a, b, c = np.interp([start - 2.0 * cycle_s, start - cycle_s, start], t, x)
             first, second = (b - a) / cycle_s, (c - b) / cycle_s
-            if first > 0 and second > 0 and abs(first - second) <= options.stable_tolerance * max(
-                    first, second):
+            if first > 0 and second > 0 and abs(first - second) <= tolerance * max(first, second):
                 return float(start), True
         start += cycle_s
     return float(max(latest, earliest)), False
@@ -153,17 +154,19 @@ def validate_one(plain: dict[str, Any], params: dict[str, float], seed: int, run
         trace, ground_s, stopped = _run(setup, _core.make_controller(setup, cpg), seed, options,
                                         cpg.frequency)
         cycle = 1.0 / cpg.frequency
+        settle, window_s = setup.spec.rollout.entrainment_s, setup.spec.rollout.evaluation_s
         end = float(trace["t"][-1]) if len(trace) else 0.0
-        if ground_s is None or stopped or end < ground_s + options.settle_s + options.evaluation_s:
-            start, stable = (ground_s or 0.0) + options.settle_s, False
+        if ground_s is None or stopped or end < ground_s + settle + window_s:
+            start, stable = (ground_s or 0.0) + settle, False
         else:
-            start, stable = stable_start(trace["t"], trace["x"], ground_s, options, cycle, end)
-        trace.meta["x_start"] = float(np.interp(max(start - options.settle_s, ground_s or 0.0),
+            start, stable = stable_start(trace["t"], trace["x"], ground_s, settle, window_s,
+                                         options.stable_tolerance, cycle, end)
+        trace.meta["x_start"] = float(np.interp(max(start - settle, ground_s or 0.0),
                                                 trace["t"], trace["x"])) if len(trace) else 0.0
         trace.meta["entrainment_s"] = start
-        window = trace.window(0.0, start + options.evaluation_s)
-        timed = dataclasses.replace(setup, timing=_core.RolloutTiming(
-            entrainment_s=start, evaluation_s=options.evaluation_s))
+        window = trace.window(0.0, start + window_s)
+        rollout = dataclasses.replace(setup.spec.rollout, entrainment_s=start)
+        timed = dataclasses.replace(setup, spec=dataclasses.replace(setup.spec, rollout=rollout))
         result = _core.score(timed, window, cpg, stopped, merged)
         result.extra.update(window_start_s=start, stable=stable, on_ground_s=ground_s)
     except Exception as error:  # a set that fails is journalled as failed
@@ -205,7 +208,8 @@ def _run(setup: Any, controller: Any, seed: int, options: ValidationOptions, fre
                 break
             if ground_tick is None and tick >= air + wait:
                 backend.request_estop(f"not lowered within {options.lowering_wait_s:g} s")
-    meta = {"control_dt": dt, "evaluation_s": options.evaluation_s, "frequency": frequency,
+    meta = {"control_dt": dt, "evaluation_s": setup.spec.rollout.evaluation_s,
+            "frequency": frequency,
             "x_start": 0.0}
     trace = recorder.trace(meta)
     return trace, (None if ground_tick is None else ground_tick * dt), stopped

@@ -24,10 +24,10 @@ from morti_hardware.tasks import (
 from morti_lab import registry
 from morti_lab.app import run_task
 from morti_lab.calibration.target import load_target
-from morti_lab.config import RangeError
+from morti_lab.config import ConfigError, RangeError
 
-SHORT = ["task.sets=2", "task.air_s=0.3", "task.run_s=2.5", "task.settle_s=0.6",
-         "task.evaluation_s=1.5"]
+SHORT = ["task.sets=2", "task.air_s=0.3", "task.run_s=2.5", "rollout.entrainment_s=0.6",
+         "rollout.evaluation_s=1.5"]
 
 
 def run(run_dir: Path, *overrides: str):
@@ -49,7 +49,7 @@ def campaign(tmp_path_factory) -> Path:
     """A small simulated campaign: the simulation side of sim2real."""
     run_dir = tmp_path_factory.mktemp("campaign")
     run(run_dir, "executor=serial", "task.rollouts=2", "task.initial_random=2",
-        "task.entrainment_s=0.5", "task.evaluation_s=1.5")
+        "rollout.entrainment_s=0.5", "rollout.evaluation_s=1.5")
     return run_dir
 
 
@@ -77,7 +77,7 @@ def test_validation_runs_the_protocol(validation: Path):
         result = yaml.safe_load((validation / f"set_{index:03d}" / "result.json").read_text())
         ground = result["extra"]["on_ground_s"]
         assert ground == pytest.approx(0.3 + 0.04 / 0.2, abs=0.005)  # air, then lowered
-        assert float(row["window_start_s"]) >= ground + 0.6 - 1e-9
+        assert float(row["window_start_s"]) >= ground + 0.6 - 1e-9  # rollout.entrainment_s
         assert result["extra"]["entrainment_s"] == pytest.approx(float(row["window_start_s"]))
         assert float(row["x_body_m"]) > 0 and math.isfinite(float(row["cost"]))
         kinds = [event["kind"] for event in result["safety_events"]]
@@ -138,17 +138,27 @@ def test_parameter_sets_stay_within_the_variation():
 
 
 def test_the_window_starts_once_the_gait_is_stable():
-    options = ValidationOptions(run_s=20.0, settle_s=2.0, evaluation_s=5.0, stable_tolerance=0.05)
     t = np.arange(0.0, 20.0, 0.002)
     speed = np.where(t < 6.0, 0.05 * t, 0.3)  # accelerates until 6 s, then steady
     x = np.cumsum(speed) * 0.002
-    start, stable = stable_start(t, x, 1.0, options, cycle_s=1.0, end_s=20.0)
+    start, stable = stable_start(t, x, 1.0, 2.0, 5.0, 0.05, cycle_s=1.0, end_s=20.0)
     assert stable and start == pytest.approx(8.0)
-    start, stable = stable_start(t, 0.01 * t**2, 1.0, options, cycle_s=1.0, end_s=20.0)
+    start, stable = stable_start(t, 0.01 * t**2, 1.0, 2.0, 5.0, 0.05, cycle_s=1.0, end_s=20.0)
     assert not stable and start == pytest.approx(15.0)
 
 
-@pytest.mark.parametrize("values,key", [({"run_s": 5.0}, "run_s"),
+def test_the_run_on_the_belt_must_hold_the_settling_and_the_window():
+    options = ValidationOptions(run_s=5.0)
+    options.check_run({"backend": {"name": "hardware"},
+                       "rollout": {"entrainment_s": 2.0, "evaluation_s": 3.0}})
+    with pytest.raises(ConfigError, match=r"^task.run_s=5.0: must hold rollout.entrainment_s"):
+        options.check_run({"backend": {"name": "hardware"},
+                           "rollout": {"entrainment_s": 2.0, "evaluation_s": 3.5}})
+    with pytest.raises(ConfigError, match="^backend=mujoco: task=hardware_validation runs on"):
+        options.check_run({"backend": {"name": "mujoco"}, "rollout": {}})
+
+
+@pytest.mark.parametrize("values,key", [({"sets": 0}, "sets"),
                                         ({"params_file": "missing.yaml"}, "params_file"),
                                         ({"variation": 0.9}, "variation")])
 def test_validation_options_say_what_is_wrong(values, key):
