@@ -212,6 +212,8 @@ class HardwareBackend:
         self.disarm()
         for bus in self._buses:
             bus.close()
+        if self.emulator is not None:
+            self.emulator.close()
 
     def step(self, command: Command) -> Observation:
         obs = self.observation
@@ -438,6 +440,7 @@ class HardwareBackend:
         for leg in range(4):
             self._hip_unwrap[leg] = Unwrapper(65536)
         dry = self.options.dry_run
+        homing_current = min(self.options.homing_current, self.limits.hip_max)  # a limit too
         active = self.halls.read()
         leaving = np.array(active, dtype=bool)  # on the switch: move forward off it first
         homed = np.zeros(4, dtype=bool)
@@ -446,7 +449,7 @@ class HardwareBackend:
         for _ in range(ticks if not dry else 1):
             for leg in range(4):
                 on = not homed[leg] and not dry
-                current = self.options.homing_current * (1.0 if leaving[leg] else -1.0)
+                current = homing_current * (1.0 if leaving[leg] else -1.0)
                 reply = self.boards.exchange(leg, current if on else 0.0, 0.0, on, False)
                 if reply is not None:
                     rotor[leg] = self._hip_unwrap[leg].update(reply.hip_counts)

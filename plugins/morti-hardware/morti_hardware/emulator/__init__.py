@@ -230,6 +230,9 @@ class Emulator:
     def lower(self) -> None:
         self.world.lower()
 
+    def close(self) -> None:
+        self.world.physics.close()
+
     @property
     def lowered(self) -> bool:
         return not self.world.held
