@@ -10,6 +10,7 @@ import math
 from dataclasses import replace
 from typing import Any
 
+from morti_lab import registry
 from morti_lab.calibration.spec import CalibrationConfig, apply_free
 from morti_lab.calibration.target import Target, achieved_features, load_target
 from morti_lab.executors.timeout import times_stepping_only
@@ -18,8 +19,8 @@ from morti_lab.results.trace import Trace
 from morti_lab.rollout import evaluate_with_trace, failed_result, setup_for
 from morti_lab.spec import RolloutConfig
 
-EVALUATOR = "morti_lab.rollout.calibration:evaluate"
 
+@registry.register("evaluator", "calibration")
 @times_stepping_only
 def evaluate(
     cfg: dict[str, Any], params: dict[str, float], seed: int, run_dir: Any = None
