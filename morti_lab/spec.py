@@ -18,12 +18,14 @@ from omegaconf import DictConfig
 from morti_lab import registry
 from morti_lab.calibration.spec import CalibrationConfig
 from morti_lab.config import (
+    MISSING,
     ConfigError,
     Section,
     build,
     build_plugin_config,
     check_range,
     coerce,
+    defaults_from,
     plugin,
     to_container,
 )
@@ -55,13 +57,14 @@ MOVED_EVALUATORS = {
 
 
 @dataclass(frozen=True)
+@defaults_from("rollout/default.yaml")
 class RolloutConfig:
     """How long a rollout runs and whether a fall ends it (config section ``rollout``), the
     same for every task that rolls out (rollout, campaign, calibrate, parity, bench, ...)."""
 
-    entrainment_s: float = 10.0  # s, entrainment from standing still, not evaluated
-    evaluation_s: float = 10.0  # s, the evaluated window after entrainment
-    stop_at_fall: bool = True  # end the simulation at a fall (the cost evaluates up to it)
+    entrainment_s: float  # s, entrainment from standing still, not evaluated
+    evaluation_s: float  # s, the evaluated window after entrainment
+    stop_at_fall: bool  # end the simulation at a fall (the cost evaluates up to it)
 
     def __post_init__(self) -> None:
         check_range(self, "entrainment_s", 0.0, 600.0)
@@ -94,10 +97,10 @@ class RunSpec:
     optimizer: Section
     executor: Section
     seed: int
-    rollout: RolloutConfig = RolloutConfig()
+    rollout: RolloutConfig
     """The rollout's durations and fall rule (``rollout``)."""
-    calibration: CalibrationConfig = CalibrationConfig()
-    """Free robot keys of ``task=calibrate`` (``calibration`` group)."""
+    calibration: CalibrationConfig
+    """Free robot keys of ``task=calibrate`` (``calibration`` group; none without it)."""
     perturbations: dict[str, Section] = field(default_factory=dict)
     """Perturbations by name (the ``perturbations`` group's order), with validated options."""
 
@@ -274,7 +277,9 @@ def _reflexes(node: Any) -> dict[str, Section]:
 
 def _cost(node: Any) -> CostSpec:
     values = dict(to_container(node) or {})
-    penalty = coerce(float, values.pop("failure_penalty", 100.0), "cost.failure_penalty")
+    if "failure_penalty" not in values:
+        raise ConfigError("cost.failure_penalty", "???", MISSING)
+    penalty = coerce(float, values.pop("failure_penalty"), "cost.failure_penalty")
     failure = build(FailureRules, values.pop("failure", None), "cost.failure")
     terms_node = values.pop("terms", None)
     if values:

@@ -6,6 +6,7 @@ from __future__ import annotations
 import logging
 import math
 import os
+import time
 
 import pytest
 import toy_evaluators
@@ -19,12 +20,11 @@ from morti_lab.executors import Evaluation, Job
 from morti_lab.executors.base import evaluator_target
 from morti_lab.executors.process import ProcessOptions
 from morti_lab.executors.serial import SerialExecutor
-from morti_lab.optimizers import PAPER_SPACE
-from morti_lab.tasks.campaign import DEFAULT_EVALUATOR
+from morti_lab.tasks.campaign import CampaignOptions
 
 PENALTY = 100.0
 CFG = {
-    "task": {"space": PAPER_SPACE},
+    "task": {"space": CampaignOptions().space},
     "cost": {"terms": {"distance": {"weight": 9.0}, "pitch": {"weight": 1.0}}},
     "params": {"hip_offset": 0.0, "hip_amplitude": 16.0},
 }
@@ -168,10 +168,11 @@ def test_mujoco_rollouts_in_a_fresh_worker_with_a_time_out_shorter_than_its_setu
     cfg = rollout_cfg("rollout.entrainment_s=0.05", "rollout.evaluation_s=0.05")
     points = [GOOD, {**GOOD, "hip_amplitude": 15.0}, GOOD]
     timeout = 0.08
-    limited = Evaluation(evaluator_target(DEFAULT_EVALUATOR), cfg, PENALTY, timeout)
+    evaluator = evaluator_target(CampaignOptions().evaluator)
+    limited = Evaluation(evaluator, cfg, PENALTY, timeout)
     with registry.get("executor", "process").factory(ProcessOptions(workers=1), limited) as pool:
         in_worker = pool.map(jobs(*points))
-    with SerialExecutor(Evaluation(evaluator_target(DEFAULT_EVALUATOR), cfg, PENALTY)) as pool:
+    with SerialExecutor(Evaluation(evaluator, cfg, PENALTY)) as pool:
         in_serial = pool.map(jobs(*points))
     assert in_worker[0].wall_time_s > timeout  # the setup alone took longer than the time-out
     assert not any(o.replace_worker for o in in_worker)
@@ -185,9 +186,33 @@ def test_mujoco_rollouts_in_a_fresh_worker_with_a_time_out_shorter_than_its_setu
     assert distances[0] == distances[2] != distances[1] and math.isfinite(distances[1])
 
 
-def test_a_time_out_inside_an_uninterrupted_block_lands_at_its_end():
-    import time
+@pytest.mark.slow
+def test_a_queued_job_starts_when_a_worker_frees_not_when_the_caller_submits(monkeypatch):
+    """The campaign proposes while the workers run: the job waiting in the queue is handed to
+    the worker that finished before next_done returns, not at the caller's next submit."""
+    monkeypatch.setenv("TOY_SLEEP_S", "0.3")
+    with executor("process", "quadratic", workers=1) as pool:
+        assert pool.queued_ahead == 1
+        pool.submit(Job(0, GOOD, seed=0))
+        pool.submit(Job(1, {**GOOD, "hip_offset": -1.0}, seed=0))
+        first = pool.next_done()
+        returned = time.time()
+        time.sleep(1.0)  # the caller's model fit
+        second = pool.next_done()
+    assert first.started_at is not None and second.started_at is not None
+    assert second.started_at < returned + 0.5
+    assert second.started_at >= first.started_at + first.wall_time_s - 0.05
 
+
+def test_serial_keeps_no_job_waiting_and_stamps_each_start():
+    with executor("serial", "quadratic") as pool:
+        assert pool.queued_ahead == 0
+        before = time.time()
+        outcome = pool.map(jobs(GOOD))[0]
+    assert before <= outcome.started_at <= time.time()
+
+
+def test_a_time_out_inside_an_uninterrupted_block_lands_at_its_end():
     from morti_lab.executors.timeout import UNINTERRUPTED, RolloutTimeout, time_limit
 
     finished = []

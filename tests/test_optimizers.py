@@ -12,9 +12,10 @@ from toy_evaluators import shifted_sphere
 
 from morti_lab import registry
 from morti_lab.config import ConfigError, RangeError, build, build_plugin_config
-from morti_lab.optimizers import PAPER_SPACE, SearchSpace
+from morti_lab.optimizers import SearchSpace
+from morti_lab.tasks.campaign import CampaignOptions
 
-SPACE = SearchSpace.from_config(PAPER_SPACE)
+SPACE = SearchSpace.from_config(CampaignOptions().space)
 FAST_SKOPT = {"acq_optimizer": "sampling", "n_points": 500, "gp_restarts": 0}
 OPTIONS = {"skopt_gp": FAST_SKOPT, "tpe": {}, "cmaes": {}, "random": {}}
 AVAILABLE = [name for name in registry.names("optimizer") if name != "gp"]
@@ -85,7 +86,7 @@ def test_ask_returns_distinct_points_inside_the_box(name):
         optimizer.tell(batch[:2], [shifted_sphere(SPACE, p) for p in batch[:2]])
     assert all(SPACE.contains(p) and list(p) == SPACE.names for p in points)
     assert len({tuple(p.values()) for p in points}) == len(points)
-    assert optimizer.n_told == 8 and optimizer.overhead_s > 0
+    assert optimizer.n_told == 8 and optimizer.overhead_s > 0 and optimizer.overhead_cpu_s > 0
 
 
 @pytest.mark.parametrize("name", AVAILABLE)

@@ -13,25 +13,26 @@ import numpy as np
 from morti_lab import registry
 from morti_lab.backends.base import Command, Observation, SimulatedBackend
 from morti_lab.backends.foottile import ContactFaults, FootTile
-from morti_lab.config import RangeError, check_choice, check_range
+from morti_lab.config import RangeError, check_choice, check_range, defaults_from
 from morti_lab.extras import require
 from morti_lab.robots.mjcf import PhysicsSettings, morti_mjcf
 from morti_lab.robots.morti import RobotModel
 
 
 @dataclass(frozen=True)
+@defaults_from("backend/mujoco.yaml")
 class MujocoOptions:
-    timestep: float = 0.001  # s, physics step (1 kHz)
-    control_substeps: int = 2  # physics steps per control step (500 Hz control)
-    contact_substeps: int = 4  # physics steps per FootTile sample (250 Hz), held in between
-    integrator: str = "Euler"  # MuJoCo integrator: Euler, implicitfast, implicit, RK4
-    solver: str = "Newton"  # constraint solver: Newton, CG, PGS
-    iterations: int = 20  # constraint solver iterations per step
-    ls_iterations: int = 10  # line-search iterations per solver iteration
-    cone: str = "pyramidal"  # friction cone: pyramidal or elliptic
-    contact_timeconst: float = 0.01  # s, contact solref time constant (softness of the domes)
-    contact_dampratio: float = 1.0  # contact solref damping ratio
-    max_speed: float = 100.0  # m/s or rad/s: a faster generalised velocity counts as diverged
+    timestep: float  # s, physics step (1 kHz)
+    control_substeps: int  # physics steps per control step (500 Hz control)
+    contact_substeps: int  # physics steps per FootTile sample (250 Hz), held in between
+    integrator: str  # MuJoCo integrator: Euler, implicitfast, implicit, RK4
+    solver: str  # constraint solver: Newton, CG, PGS
+    iterations: int  # constraint solver iterations per step
+    ls_iterations: int  # line-search iterations per solver iteration
+    cone: str  # friction cone: pyramidal or elliptic
+    contact_timeconst: float  # s, contact solref time constant (softness of the domes)
+    contact_dampratio: float  # contact solref damping ratio
+    max_speed: float  # m/s or rad/s: a faster generalised velocity counts as diverged
 
     def __post_init__(self) -> None:
         check_range(self, "timestep", 1e-5, 0.01)
@@ -91,6 +92,7 @@ class MujocoBackend(SimulatedBackend):
         self.contact_dt = options.timestep * options.contact_substeps
         """Seconds between two FootTile contact samples."""
         self._max_speed_sq = options.max_speed**2
+        self._glue: Any = None
         self._index_model()
         self._make_buffers()
         self.reset(seed)
@@ -229,14 +231,34 @@ class MujocoBackend(SimulatedBackend):
 
     def replay_physics(self, controls: np.ndarray) -> None:
         """Bare physics: one control period per row of ``controls`` (as from
-        :meth:`applied_controls`), no observation, no checks (benchmarking)."""
+        :meth:`applied_controls`), no observation, no checks (benchmarking); in compiled code
+        where numba is installed, as the compiled rollout loop steps."""
+        glue = self.kernel_glue()
+        if glue is not None:
+            from morti_lab.backends.mujoco_kernels import replay
+
+            replay(glue.counts, self.data.ctrl, np.ascontiguousarray(controls, dtype=float))
+            return
         mj, m, d, n = self._mujoco, self.model, self.data, self._substeps
         ctrl = d.ctrl
         for row in controls:
             ctrl[:] = row
             mj.mj_step(m, d, nstep=n)
 
+    def kernel_glue(self) -> Any:
+        """This backend's step for compiled code (:class:`~morti_lab.backends.mujoco_kernels.Glue`,
+        built once), or None without numba."""
+        if self._glue is None:
+            try:
+                from morti_lab.backends.mujoco_kernels import Glue
+            except ImportError:
+                self._glue = False
+            else:
+                self._glue = Glue(self)
+        return self._glue or None
+
     def close(self) -> None:
+        self._glue = None
         self.model = None  # type: ignore[assignment]
         self.data = None  # type: ignore[assignment]
 

@@ -9,22 +9,24 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Protocol
 
-from morti_lab.config import check_range
+from morti_lab.config import check_range, defaults_from
 from morti_lab.costs.falls import first_fall_row, first_nonfinite_row
 from morti_lab.costs.signals import row_durations
 from morti_lab.costs.terms import distance_travelled
+from morti_lab.results.rollout_result import failed_terms
 
 if TYPE_CHECKING:
     from morti_lab.results.trace import Trace
 
 
 @dataclass(frozen=True)
+@defaults_from("cost/paper.yaml", "failure")
 class FailureRules:
     """When a rollout fails (config section ``cost.failure``)."""
 
-    max_pitch_deg: float = 60.0  # a fall: |body pitch| beyond this, deg
-    min_height_m: float = 0.15  # a fall: body height z below this, m
-    min_distance_m: float = 0.1  # backward motion: evaluated x at or below this, m
+    max_pitch_deg: float  # a fall: |body pitch| beyond this, deg
+    min_height_m: float  # a fall: body height z below this, m
+    min_distance_m: float  # backward motion: evaluated x at or below this, m
 
     def __post_init__(self) -> None:
         check_range(self, "max_pitch_deg", 0.0, 180.0)
@@ -82,7 +84,7 @@ def evaluate_cost(
     names = list(cost.terms)
 
     def failure(reason: str, fell_at_s: float | None = None) -> CostBreakdown:
-        nan = dict.fromkeys(names, math.nan)
+        nan = failed_terms(names)
         return CostBreakdown(float(cost.failure_penalty), nan, dict(nan), True, fell_at_s, reason)
 
     if diverged:

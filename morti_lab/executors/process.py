@@ -20,7 +20,7 @@ from multiprocessing.connection import Connection, wait
 from typing import Any
 
 from morti_lab import registry
-from morti_lab.config import check_choice, check_range
+from morti_lab.config import check_choice, check_range, defaults_from
 from morti_lab.executors.base import (
     Evaluation,
     Executor,
@@ -45,12 +45,15 @@ def available_cpus() -> int:
 
 
 @dataclass(frozen=True)
+@defaults_from("executor/process.yaml")
 class ProcessOptions:
-    workers: int | None = None  # worker processes (None: the CPUs this process may use)
-    start_method: str = "spawn"  # how workers start: spawn or forkserver
+    workers: int | None  # worker processes (None: the CPUs this process may use)
+    start_method: str  # how workers start: spawn or forkserver
+    queued_ahead: int  # proposals waiting beyond the running rollouts (0: none)
 
     def __post_init__(self) -> None:
         check_range(self, "workers", 1)
+        check_range(self, "queued_ahead", 0)
         check_choice(self, "start_method", ("spawn", "forkserver"))
 
 
@@ -84,6 +87,7 @@ class ProcessExecutor(Executor):
     def __init__(self, options: ProcessOptions, evaluation: Evaluation) -> None:
         super().__init__(evaluation)
         self.workers = exclusive_workers(evaluation.cfg, options.workers, available_cpus())
+        self.queued_ahead = options.queued_ahead
         self._context = multiprocessing.get_context(options.start_method)
         self._queue: deque[Job] = deque()
         self._done: deque[Outcome] = deque()
@@ -118,6 +122,7 @@ class ProcessExecutor(Executor):
             )
             for worker in busy:
                 self._collect(worker, ready)
+        self._dispatch()  # a freed worker starts a queued job before the caller proposes more
         return self._done.popleft()
 
     def _dispatch(self) -> None:

@@ -18,7 +18,7 @@ from dataclasses import dataclass, replace
 from typing import Any
 
 from morti_lab import registry
-from morti_lab.config import RangeError, check_range
+from morti_lab.config import RangeError, check_range, defaults_from
 from morti_lab.executors.base import (
     Evaluation,
     Executor,
@@ -41,15 +41,16 @@ _ANSI = re.compile(r"\x1b\[[0-9;]*m")
 
 
 @dataclass(frozen=True)
+@defaults_from("executor/ray.yaml")
 class RayOptions:
-    address: str | None = (
-        None  # cluster to join ("auto", "ray://head:10001"); None: start a local one
-    )
-    workers: int | None = None  # rollouts in flight (None: the cluster's CPUs / cpus_per_rollout)
-    cpus_per_rollout: float = 1.0  # CPUs Ray reserves for each rollout task
+    address: str | None  # cluster to join ("auto", "ray://head:10001"); None: start a local one
+    workers: int | None  # rollouts in flight (None: the cluster's CPUs / cpus_per_rollout)
+    cpus_per_rollout: float  # CPUs Ray reserves for each rollout task
+    queued_ahead: int  # proposals waiting beyond the running rollouts (0: none)
 
     def __post_init__(self) -> None:
         check_range(self, "workers", 1)
+        check_range(self, "queued_ahead", 0)
         if self.cpus_per_rollout <= 0:
             raise RangeError("cpus_per_rollout", self.cpus_per_rollout, "must be > 0")
 
@@ -97,6 +98,7 @@ class RayExecutor(Executor):
         self.workers = exclusive_workers(
             evaluation.cfg, options.workers, max(1, int(cpus // options.cpus_per_rollout))
         )
+        self.queued_ahead = options.queued_ahead
         self._actor_class = ray.remote(num_cpus=options.cpus_per_rollout, max_restarts=0)(
             _RolloutWorker
         )
@@ -130,6 +132,7 @@ class RayExecutor(Executor):
             ready, _ = self._ray.wait(list(busy), num_returns=1, timeout=self._wait_s())
             outcome = self._collect(busy[ready[0]]) if ready else self._overrun()
             if outcome is not None:
+                self._dispatch()  # a freed actor starts a queued job at once
                 return outcome
 
     def _wait_s(self) -> float | None:

@@ -6,6 +6,6 @@ imported only when an optimiser is built.
 """
 
 from morti_lab.optimizers.base import Optimizer
-from morti_lab.optimizers.space import PAPER_SPACE, Dimension, SearchSpace
+from morti_lab.optimizers.space import Dimension, SearchSpace
 
-__all__ = ["PAPER_SPACE", "Dimension", "Optimizer", "SearchSpace"]
+__all__ = ["Dimension", "Optimizer", "SearchSpace"]

@@ -7,37 +7,40 @@ choice of LCB, EI and PI) picks each point (III-E). Points in flight are handled
 constant liar ``cl_min``: they are told at the best cost seen so far before the next proposal.
 BLAS runs single-threaded inside ask/tell: the GP's matrices are small and extra threads only
 compete with the rollout workers for the cores (on a loaded machine they slow the fits down).
+With ``fast_prediction`` the fitted model predicts through :mod:`morti_lab.optimizers.fast_gp`
+(the same values, a fraction of the time).
 """
 
 from __future__ import annotations
 
 import copy
+from contextlib import AbstractContextManager, nullcontext
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from morti_lab import registry
-from morti_lab.config import check_choice, check_range
+from morti_lab.config import check_choice, check_range, defaults_from
 from morti_lab.extras import require
 from morti_lab.optimizers.base import Optimizer
 from morti_lab.optimizers.space import SearchSpace
 
 
 @dataclass(frozen=True)
+@defaults_from("optimizer/skopt_gp.yaml")
 class SkoptGpOptions:
-    acq_func: str = (
-        "gp_hedge"  # acquisition function: gp_hedge, LCB, EI or PI (gp_minimize: gp_hedge)
-    )
-    acq_optimizer: str = "auto"  # acquisition minimiser: sampling, lbfgs, auto (= lbfgs for a GP)
-    n_points: int = 10000  # random candidates the acquisition is evaluated at (gp_minimize: 10000)
-    n_restarts_optimizer: int = 5  # lbfgs runs from the best candidates (gp_minimize: 5)
-    xi: float = 0.01  # EI/PI improvement margin (gp_minimize: 0.01)
-    kappa: float = 1.96  # LCB exploration weight (gp_minimize: 1.96)
-    noise: str | float = "gaussian"  # GP noise: gaussian (learnt) or a fixed variance
-    gp_restarts: int = 2  # extra random starts of the GP hyperparameter fit (gp_minimize: 2)
-    hyperparameter_refit_every: int = 1  # fit kernel hyperparameters every k-th model update
-    cost_transform: str = "none"  # what the GP models: the cost (none) or log(1 + cost) (log1p)
+    acq_func: str  # acquisition function: gp_hedge, LCB, EI or PI (gp_minimize: gp_hedge)
+    acq_optimizer: str  # acquisition minimiser: sampling, lbfgs, auto (= lbfgs for a GP)
+    n_points: int  # random candidates the acquisition is evaluated at (gp_minimize: 10000)
+    n_restarts_optimizer: int  # lbfgs runs from the best candidates (gp_minimize: 5)
+    xi: float  # EI/PI improvement margin (gp_minimize: 0.01)
+    kappa: float  # LCB exploration weight (gp_minimize: 1.96)
+    noise: str | float  # GP noise: gaussian (learnt) or a fixed variance
+    gp_restarts: int  # extra random starts of the GP hyperparameter fit (gp_minimize: 2)
+    hyperparameter_refit_every: int  # fit kernel hyperparameters every k-th model update
+    cost_transform: str  # what the GP models: the cost (none) or log(1 + cost) (log1p)
+    fast_prediction: bool  # vectorised GP prediction, same values (skopt's own: false)
 
     def __post_init__(self) -> None:
         check_choice(self, "acq_func", ("gp_hedge", "LCB", "EI", "PI"))
@@ -80,6 +83,10 @@ class SkoptGp(Optimizer):
             noise=options.noise,
         )
         estimator.set_params(n_restarts_optimizer=options.gp_restarts)
+        if options.fast_prediction:
+            from morti_lab.optimizers.fast_gp import FastPredictionGP
+
+            estimator = FastPredictionGP(**estimator.get_params(deep=False))
         self._estimator = estimator
         self._opt = SkoptOptimizer(
             dimensions,
@@ -104,7 +111,7 @@ class SkoptGp(Optimizer):
         self._last_kernel: Any = None
 
     def _ask(self, n: int) -> list[list[float]]:
-        with self._threads.limit(limits=1):
+        with self._threads.limit(limits=1), self._acquisitions():
             return self._propose(n)
 
     def _propose(self, n: int) -> list[list[float]]:
@@ -135,8 +142,16 @@ class SkoptGp(Optimizer):
         return raw
 
     def _tell(self, values: list[list[float]], costs: list[float]) -> None:
-        with self._threads.limit(limits=1):
+        with self._threads.limit(limits=1), self._acquisitions():
             self._record(values, costs)
+
+    def _acquisitions(self) -> AbstractContextManager[None]:
+        """With ``fast_prediction``, skopt's acquisitions without scipy.stats' overhead."""
+        if not self.options.fast_prediction:
+            return nullcontext()
+        from morti_lab.optimizers.fast_gp import light_acquisitions
+
+        return light_acquisitions()
 
     def _record(self, values: list[list[float]], costs: list[float]) -> None:
         for value in values:

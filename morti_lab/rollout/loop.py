@@ -4,11 +4,13 @@ next observation, which is recorded; a diverged observation or a fall ends it ea
 
 :func:`run_ticks` is the loop; :func:`simulate` runs a whole rollout of a setup through it
 (perturbation events between runs of plain ticks) and takes ``wrap``, the hook a benchmark uses
-to time the controller, the backend and the recorder apart.
+to time the controller, the backend and the recorder apart. Without a wrap, a compiled
+controller on MuJoCo runs the same loop compiled (:mod:`morti_lab.rollout.compiled`).
 """
 
 from __future__ import annotations
 
+import importlib.util
 from collections.abc import Callable, Iterable
 from typing import Any
 
@@ -47,6 +49,18 @@ def _plain(part: str, call: Callable[..., Any]) -> Callable[..., Any]:
     return call
 
 
+def compiled_loop(setup: RolloutSetup, controller: Any) -> Any:
+    """The compiled loop's runner for this setup and controller (``run(ticks)`` returning what
+    :func:`run_ticks` returns), or None: without numba, for the python engine, other backends,
+    observers, or random sensor inputs (:mod:`morti_lab.rollout.compiled`)."""
+    if importlib.util.find_spec("numba") is None:
+        return None
+    from morti_lab.rollout.compiled import compiled_runner
+
+    return compiled_runner(setup.backend, controller, setup.recorder, setup.observers,
+                           fall_limits(setup))
+
+
 def simulate(setup: RolloutSetup, controller: Any, seed: int, frequency: float,
              wrap: Wrap = _plain) -> tuple[Trace, bool]:
     """Run the rollout from standing still; the trace and whether the physics diverged.
@@ -61,13 +75,14 @@ def simulate(setup: RolloutSetup, controller: Any, seed: int, frequency: float,
     calls = (wrap("controller", controller), wrap("step", backend.step),
              wrap("record", recorder.record))
     fall = fall_limits(setup)
+    fast = compiled_loop(setup, controller) if wrap is _plain else None
     done, diverged = 0, False
     # Entering the backend arms it; leaving by any path (a fall, an error, the time-out)
     # disarms it. The time-out interrupts only here, and never inside an exclusive backend's step.
     with backend, stepping():
         for at, actions in [*schedule(setup, seed), (setup.ticks, [])]:
             if at > done:
-                obs, ran, diverged, stopped = run_ticks(
+                obs, ran, diverged, stopped = fast(at - done) if fast is not None else run_ticks(
                     calls[0], calls[1], obs, at - done, calls[2], setup.observers, fall,
                     state=controller)
                 done += ran

@@ -53,18 +53,7 @@ def motor_constants(robot: Any) -> Any:
     """The controller's :class:`MotorConstants` from the robot model's numbers."""
     from morti_lab.control.controller import MotorConstants
 
-    motors = robot.options.motors
-    springs = robot.options.springs
-    return MotorConstants(
-        hip_torque_constant=motors.torque_constant,
-        knee_torque_constant=motors.torque_constant,
-        hip_gear=motors.hip_gear,
-        knee_gear=motors.knee_gear,
-        hip_max_current=motors.hip_max_current,
-        knee_max_current=motors.knee_max_current,
-        knee_spring_stiffness=springs.knee_stiffness * 1000.0,
-        knee_cam_radius=springs.knee_cam_radius,
-    )
+    return MotorConstants.from_robot(robot.options)
 
 
 def setup_for(cfg: dict[str, Any], seed: int | None = None, spec: RunSpec | None = None
@@ -134,10 +123,11 @@ def check_control_period(spec: RunSpec, backend: Any) -> None:
 
 
 def make_controller(setup: RolloutSetup, params: CpgParams) -> Any:
-    from morti_lab.control.controller import Controller
+    """The controller of ``control.engine`` (compiled, or the python reference)."""
+    from morti_lab.control.controller import make_controller as build
 
     spec = setup.spec
-    return Controller(params, spec.gait, spec.reflexes, spec.control, setup.motor)
+    return build(params, spec.gait, spec.reflexes, spec.control, setup.motor)
 
 
 def initial_phases(setup: RolloutSetup) -> list[float]:

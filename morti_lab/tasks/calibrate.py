@@ -11,7 +11,7 @@ or ``task.params_file``), each rollout scored by its distance to the target
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -20,7 +20,7 @@ import yaml
 from morti_lab import registry
 from morti_lab.calibration.spec import CalibrationConfig, check_against, value_at
 from morti_lab.calibration.target import Target, achieved_features, load_target
-from morti_lab.config import ConfigError, check_range, to_container
+from morti_lab.config import ConfigError, check_range, defaults_from, to_container
 from morti_lab.executors.base import check_evaluator
 from morti_lab.optimizers.space import SearchSpace
 from morti_lab.results.rollout_result import RolloutResult, json_safe
@@ -35,15 +35,16 @@ ROBOT_FILE = Path("conf") / "robot" / "calibrated.yaml"
 
 
 @dataclass(frozen=True)
+@defaults_from("task/calibrate.yaml")
 class CalibrateOptions:
-    target: str = "paper"  # "paper" (the paper's simulated optimum) or a rollout's run directory
-    weights: dict[str, float] = field(default_factory=dict)  # feature -> weight in the error
-    params_file: str | None = None  # a best_params.yaml for the fixed CPG parameters
-    rollouts: int = 60  # budget: rollouts in all, the random ones included
-    initial_random: int = 12  # random rollouts before the optimiser's model is used
-    evaluator: str = "calibration"  # the registered evaluator run for each rollout
-    rollout_timeout_s: float | None = 300.0  # wall-clock limit of one rollout, s
-    resume: str | None = None  # run directory of a stopped calibration to continue
+    target: str  # "paper" (the paper's simulated optimum) or a rollout's run directory
+    weights: dict[str, float]  # feature -> weight in the error
+    params_file: str | None  # a best_params.yaml for the fixed CPG parameters
+    rollouts: int  # budget: rollouts in all, the random ones included
+    initial_random: int  # random rollouts before the optimiser's model is used
+    evaluator: str  # the registered evaluator run for each rollout
+    rollout_timeout_s: float | None  # wall-clock limit of one rollout, s
+    resume: str | None  # run directory of a stopped calibration to continue
 
     def __post_init__(self) -> None:
         check_range(self, "rollouts", 1)

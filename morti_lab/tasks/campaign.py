@@ -7,14 +7,14 @@ itself (journal, resume, results) is :mod:`morti_lab.search`.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from morti_lab import registry
-from morti_lab.config import ConfigError, RangeError, check_range
+from morti_lab.config import ConfigError, RangeError, check_range, defaults_from
 from morti_lab.executors.base import check_evaluator
-from morti_lab.optimizers.space import PAPER_SPACE, SearchSpace
+from morti_lab.optimizers.space import SearchSpace
 from morti_lab.registry import did_you_mean
 from morti_lab.results.journal import journal_columns
 from morti_lab.results.pareto import objective_columns
@@ -22,23 +22,20 @@ from morti_lab.results.study import check_storage
 from morti_lab.search import Campaign, check_campaign, run_search
 from morti_lab.spec import RunSpec
 
-DEFAULT_EVALUATOR = "rollout"
-
 
 @dataclass(frozen=True)
+@defaults_from("task/campaign.yaml")
 class CampaignOptions:
-    space: dict[str, list[float]] = field(
-        default_factory=lambda: dict(PAPER_SPACE)
-    )  # name -> [low, high]
-    rollouts: int = 150  # budget: rollouts in all, the initial random ones included
-    initial_random: int = 15  # random rollouts before the optimiser's model is used
-    evaluator: str = DEFAULT_EVALUATOR  # the registered evaluator run for each rollout
-    rollout_timeout_s: float | None = 300.0  # wall-clock limit of one rollout (None: no limit)
-    resume: str | None = None  # run directory of a campaign to continue
-    objectives: tuple[str, ...] = ("cost",)  # journal columns optimised (more than one: a front)
-    maximize: tuple[str, ...] = ()  # objectives maximised instead of minimised
-    storage: str | None = None  # Optuna storage mirroring the journal: sqlite:///<file>, a path
-    study_name: str | None = None  # the study in task.storage (None: the run directory's name)
+    space: dict[str, list[float]]  # name -> [low, high]
+    rollouts: int  # budget: rollouts in all, the initial random ones included
+    initial_random: int  # random rollouts before the optimiser's model is used
+    evaluator: str  # the registered evaluator run for each rollout
+    rollout_timeout_s: float | None  # wall-clock limit of one rollout (None: no limit)
+    resume: str | None  # run directory of a campaign to continue
+    objectives: tuple[str, ...]  # journal columns optimised (more than one: a front)
+    maximize: tuple[str, ...]  # objectives maximised instead of minimised
+    storage: str | None  # Optuna storage mirroring the journal: sqlite:///<file>, a path
+    study_name: str | None  # the study in task.storage (None: the run directory's name)
 
     def __post_init__(self) -> None:
         SearchSpace.from_config(self.space)

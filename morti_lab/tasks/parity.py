@@ -14,7 +14,7 @@ from typing import Any
 from omegaconf import OmegaConf
 
 from morti_lab import registry
-from morti_lab.config import RangeError, compose_option
+from morti_lab.config import RangeError, compose_option, defaults_from
 from morti_lab.results.rollout_result import RolloutResult
 from morti_lab.rollout import check_params_file, evaluate, released, rollout_inputs
 from morti_lab.spec import RunSpec
@@ -23,10 +23,11 @@ PARITY_FILE = "parity.csv"
 
 
 @dataclass(frozen=True)
+@defaults_from("task/parity.yaml")
 class ParityOptions:
-    backends: tuple[str, ...] = ("mujoco", "pybullet")  # backends compared, in column order
-    params_file: str | None = None  # a best_params.yaml whose keys override params.*
-    write_trace: bool = True  # write each backend's trace.csv beside its result.json
+    backends: tuple[str, ...]  # backends compared, in column order
+    params_file: str | None  # a best_params.yaml whose keys override params.*
+    write_trace: bool  # write each backend's trace.csv beside its result.json
 
     def __post_init__(self) -> None:
         if not self.backends:

@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from morti_lab import registry
-from morti_lab.config import RangeError, check_range
+from morti_lab.config import RangeError, check_range, defaults_from
 from morti_lab.results.rollout_result import RolloutResult
 from morti_lab.results.summary import SEED_PREFIX
 from morti_lab.rollout import check_params_file, evaluate, rollout_inputs, setup_for
@@ -21,13 +21,14 @@ VIDEO_FILE = "rollout.mp4"
 
 
 @dataclass(frozen=True)
+@defaults_from("task/rollout.yaml")
 class RolloutOptions:
-    params_file: str | None = None  # a best_params.yaml whose keys override params.*
-    write_trace: bool = True  # write trace.csv beside result.json
-    render: bool = False  # write rollout.mp4 (MuJoCo's offscreen renderer, headless)
-    render_fps: int = 30  # frames per simulated second of rollout.mp4
-    viewer: bool = False  # show the rollout in MuJoCo's interactive viewer (needs a desktop)
-    seeds: tuple[int, ...] | None = None  # roll out each of these seeds into seed_<s>/ (not `seed`)
+    params_file: str | None  # a best_params.yaml whose keys override params.*
+    write_trace: bool  # write trace.csv beside result.json
+    render: bool  # write rollout.mp4 (MuJoCo's offscreen renderer, headless)
+    render_fps: int  # frames per simulated second of rollout.mp4
+    viewer: bool  # show the rollout in MuJoCo's interactive viewer (needs a desktop)
+    seeds: tuple[int, ...] | None  # roll out each of these seeds into seed_<s>/ (not `seed`)
 
     def __post_init__(self) -> None:
         check_range(self, "render_fps", 1, 240)
