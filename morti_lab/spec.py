@@ -33,6 +33,7 @@ from morti_lab.control.controller import ControlConfig
 from morti_lab.costs import FailureRules
 from morti_lab.cpg.gaits import GaitConfig
 from morti_lab.cpg.params import CpgParams
+from morti_lab.executors.base import exclusive_error
 from morti_lab.registry import did_you_mean
 
 REQUIRED_KEYS = (
@@ -140,6 +141,7 @@ def validate_run(cfg: DictConfig | dict[str, Any]) -> RunSpec:
         calibration=CalibrationConfig.from_config(to_container(values.get("calibration"))),
     )
     check_control_rate(spec.control, backend)
+    _check_exclusive(spec)
     check_run = getattr(task.options, "check_run", None)
     if check_run is not None:
         check_run({key: to_container(values[key]) for key in values if key != "hydra"})
@@ -181,6 +183,14 @@ def check_control_rate(control: ControlConfig, backend: Section) -> None:
     options = backend.options
     timestep = getattr(options, "timestep", None)
     substeps = getattr(options, "control_substeps", None)
+    if getattr(options, "control_hz", None) is not None:  # a real machine's fixed-rate loop
+        rate = float(options.control_hz)
+        if not math.isclose(control.control_hz, rate, rel_tol=1e-9):
+            raise ConfigError(
+                "control.control_hz", control.control_hz,
+                f"must equal the backend's control rate, backend.control_hz={rate:g}",
+            )
+        return
     if timestep is None or substeps is None:
         return
     rate = 1.0 / (timestep * substeps)
@@ -190,6 +200,13 @@ def check_control_rate(control: ControlConfig, backend: Section) -> None:
             f"must equal the backend's control rate, {rate:g} Hz (backend.timestep={timestep:g} "
             f"s x backend.control_substeps={substeps}); change those to change the rate",
         )
+
+
+def _check_exclusive(spec: RunSpec) -> None:
+    """An exclusive, real-time backend (the robot) runs one rollout at a time."""
+    workers = getattr(spec.executor.options, "workers", None)
+    if spec.backend.plugin.extra.get("exclusive_realtime") and workers is not None and workers > 1:
+        raise exclusive_error(spec.backend.name, workers)
 
 
 def _check_finite(value: Any, key: str) -> None:

@@ -210,3 +210,20 @@ def test_serial_keeps_no_job_waiting_and_stamps_each_start():
         before = time.time()
         outcome = pool.map(jobs(GOOD))[0]
     assert before <= outcome.started_at <= time.time()
+
+
+def test_a_time_out_inside_an_uninterrupted_block_lands_at_its_end():
+    from morti_lab.executors.timeout import UNINTERRUPTED, RolloutTimeout, time_limit
+
+    finished = []
+    with pytest.raises(RolloutTimeout):
+        with time_limit(0.01, whole_call=True):
+            with UNINTERRUPTED:
+                end = time.perf_counter() + 0.05
+                while time.perf_counter() < end:
+                    pass
+                finished.append(True)
+    assert finished == [True]
+    with pytest.raises(RolloutTimeout):  # outside one, it interrupts at once
+        with time_limit(0.01, whole_call=True):
+            time.sleep(1.0)

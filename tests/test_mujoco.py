@@ -33,6 +33,8 @@ def hold_posture(backend: MujocoBackend, command: Command, ticks: int) -> None:
 @pytest.mark.parametrize("name", registry.names("backend"))
 def test_every_backend_resets_and_steps_without_nan(name):
     plugin = registry.get("backend", name)
+    if plugin.extra.get("exclusive_realtime"):
+        pytest.skip(f"backend {name!r} is a real machine: its distribution tests it (emulated)")
     try:
         backend = plugin.factory(plugin.schema(), build_morti(MortiOptions()), 0)
     except ImportError as error:  # an optional simulator (the pybullet extra) is absent
@@ -144,3 +146,17 @@ def test_seeded_perturbation_changes_only_with_the_seed():
     other = backend.reset(2).hip_angle.copy()
     assert np.array_equal(first, again)
     assert not np.array_equal(first, other)
+
+
+def test_a_simulator_is_healthy_has_no_deadline_and_arms_as_a_context():
+    backend = MujocoBackend(MujocoOptions(), build_morti(MortiOptions()))
+    try:
+        assert not backend.exclusive_realtime and backend.health.ok and backend.overruns == 0
+        assert str(backend.health) == "ok"
+        with pytest.raises(RuntimeError):
+            with backend as entered:
+                assert entered is backend and backend.armed
+                raise RuntimeError("leaving by an exception")
+        assert not backend.armed
+    finally:
+        backend.close()

@@ -21,7 +21,14 @@ from typing import Any
 
 from morti_lab import registry
 from morti_lab.config import check_choice, check_range, defaults_from
-from morti_lab.executors.base import Evaluation, Executor, Job, Outcome, run_job
+from morti_lab.executors.base import (
+    Evaluation,
+    Executor,
+    Job,
+    Outcome,
+    exclusive_workers,
+    run_job,
+)
 from morti_lab.results.rollout_result import RolloutResult
 
 log = logging.getLogger(__name__)
@@ -79,7 +86,7 @@ class ProcessExecutor(Executor):
 
     def __init__(self, options: ProcessOptions, evaluation: Evaluation) -> None:
         super().__init__(evaluation)
-        self.workers = options.workers or available_cpus()
+        self.workers = exclusive_workers(evaluation.cfg, options.workers, available_cpus())
         self.queued_ahead = options.queued_ahead
         self._context = multiprocessing.get_context(options.start_method)
         self._queue: deque[Job] = deque()

@@ -19,7 +19,14 @@ from typing import Any
 
 from morti_lab import registry
 from morti_lab.config import RangeError, check_range, defaults_from
-from morti_lab.executors.base import Evaluation, Executor, Job, Outcome, run_job
+from morti_lab.executors.base import (
+    Evaluation,
+    Executor,
+    Job,
+    Outcome,
+    exclusive_workers,
+    run_job,
+)
 from morti_lab.executors.process import HARD_TIMEOUT_GRACE_S
 from morti_lab.extras import require
 from morti_lab.results.rollout_result import RolloutResult
@@ -88,7 +95,9 @@ class RayExecutor(Executor):
             log.info("Ray's own logs: %s", _session_logs(context))
         self._printer = _divert_raylet_messages()
         cpus = ray.cluster_resources().get("CPU", 1.0)
-        self.workers = options.workers or max(1, int(cpus // options.cpus_per_rollout))
+        self.workers = exclusive_workers(
+            evaluation.cfg, options.workers, max(1, int(cpus // options.cpus_per_rollout))
+        )
         self.queued_ahead = options.queued_ahead
         self._actor_class = ray.remote(num_cpus=options.cpus_per_rollout, max_restarts=0)(
             _RolloutWorker

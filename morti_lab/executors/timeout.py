@@ -20,6 +20,7 @@ F = TypeVar("F", bound=Callable[..., Any])
 _MARK = "__morti_times_stepping_only__"
 
 
+
 class RolloutTimeout(BaseException):
     """Raised inside a rollout when it runs past its time-out (not an ``Exception``, so an
     evaluator's own error handling does not swallow it)."""
@@ -97,5 +98,29 @@ def _armed(budget: _Budget) -> Iterator[None]:
         budget.remaining -= time.perf_counter() - start
 
 
+class _Uninterrupted:
+    """``with UNINTERRUPTED:`` a time-out that expires inside is raised when the block ends
+    (a backend whose step must never be cut, ``exclusive_realtime``, steps inside one)."""
+
+    deferred = False
+    pending = False
+
+    def __enter__(self) -> None:
+        _Uninterrupted.deferred = True
+
+    def __exit__(self, kind: object, *exc: object) -> None:
+        _Uninterrupted.deferred = False
+        if _Uninterrupted.pending:
+            _Uninterrupted.pending = False
+            if kind is None:
+                raise RolloutTimeout
+
+
+UNINTERRUPTED = _Uninterrupted()
+
+
 def _expired(signum: int, frame: Any) -> None:
+    if _Uninterrupted.deferred:
+        _Uninterrupted.pending = True
+        return
     raise RolloutTimeout

@@ -11,6 +11,7 @@ from morti_lab.rollout.evaluate import (
     evaluate,
     evaluate_with_trace,
     failed_result,
+    note_health,
     score,
     write_run,
 )
@@ -41,6 +42,7 @@ __all__ = [
     "load_params_file",
     "make_controller",
     "motor_constants",
+    "note_health",
     "released",
     "rollout_inputs",
     "run_ticks",

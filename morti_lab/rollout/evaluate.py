@@ -59,6 +59,7 @@ def evaluate_with_trace(cfg: dict[str, Any], params: dict[str, float], seed: int
         result = score(setup, trace, cpg, diverged, merged)
     except Exception as error:  # a rollout failure must not end a campaign
         result = failed_result(setup, merged, f"{type(error).__name__}: {error}")
+    note_health(setup.backend, result)
     result.wall_time_s = time.perf_counter() - start
     result.extra["realtime_factor"] = result.sim_time_s / max(result.wall_time_s, 1e-9)
     return result, trace
@@ -95,6 +96,20 @@ def score(setup: RolloutSetup, trace: Trace, cpg: CpgParams, diverged: bool,
         recovery=recovery_metrics(trace, setup.spec.gait.phase_offsets, cpg.frequency,
                                   breakdown.fell_at_s),
     )
+
+
+def note_health(backend: Any, result: RolloutResult) -> None:
+    """A real backend's safety events and loop statistics go into the result; a rollout its
+    health stopped failed for that reason (not for a diverged simulation)."""
+    events = getattr(backend, "safety_events", None)
+    if events:
+        result.safety_events = list(events)
+    health = getattr(backend, "health", None)
+    if health is not None and not health.ok:
+        result.failed, result.failure_reason = True, str(health)
+    statistics = getattr(backend, "statistics", None)
+    if callable(statistics):  # a real backend's loop: tick periods, overruns, lost frames
+        result.extra["loop"] = statistics()
 
 
 def failed_result(setup: RolloutSetup, params: dict[str, float], reason: str) -> RolloutResult:

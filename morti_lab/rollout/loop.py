@@ -77,7 +77,9 @@ def simulate(setup: RolloutSetup, controller: Any, seed: int, frequency: float,
     fall = fall_limits(setup)
     fast = compiled_loop(setup, controller) if wrap is _plain else None
     done, diverged = 0, False
-    with stepping():  # the only place a rollout's time-out interrupts
+    # Entering the backend arms it; leaving by any path (a fall, an error, the time-out)
+    # disarms it. The time-out interrupts only here, and never inside an exclusive backend's step.
+    with backend, stepping():
         for at, actions in [*schedule(setup, seed), (setup.ticks, [])]:
             if at > done:
                 obs, ran, diverged, stopped = fast(at - done) if fast is not None else run_ticks(
