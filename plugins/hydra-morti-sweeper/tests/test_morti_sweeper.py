@@ -94,9 +94,16 @@ def test_fixed_overrides_pass_through_and_later_lines_win() -> None:
 
 
 def test_optimizer_starts_from_the_morti_lab_preset() -> None:
+    from importlib.resources import files
+
+    import yaml
+
+    preset = yaml.safe_load(files("morti_lab.conf").joinpath("optimizer/skopt_gp.yaml").read_text())
     section = optimizer_section("skopt_gp", {"n_points": 300})
     assert section.name == "skopt_gp"
-    assert section.options.n_points == 300 and section.options.hyperparameter_refit_every == 3
+    assert section.options.n_points == 300 != preset["n_points"]  # the override wins
+    # the rest comes from morti-lab's preset, not from the schema or gp_minimize
+    assert section.options.hyperparameter_refit_every == preset["hyperparameter_refit_every"] != 1
 
 
 @pytest.mark.slow
