@@ -9,6 +9,7 @@ from morti_lab.reflexes.base import reflex_names
 from morti_lab.results.journal import JOURNAL_FILE, Journal, journal_columns, outcome_row, read_rows
 from morti_lab.results.recorder import Recorder
 from morti_lab.rollout import (
+    check_params_file,
     clear_cache,
     failed_result,
     initial_phases,
@@ -24,7 +25,7 @@ from morti_lab.search import BEST_PARAMS_FILE, CONFIG_FILE
 
 __all__ = [
     "BEST_PARAMS_FILE", "CONFIG_FILE", "ConfigError", "FileError", "JOURNAL_FILE", "Journal",
-    "RangeError", "Recorder", "check_range", "clear_cache", "failed_result",
+    "RangeError", "Recorder", "check_params_file", "check_range", "clear_cache", "failed_result",
     "initial_phases", "journal_columns", "load_params_file", "make_controller", "note_health",
     "outcome_row", "read_rows", "reflex_names", "rollout_inputs", "score", "setup_for",
     "to_container", "write_run",

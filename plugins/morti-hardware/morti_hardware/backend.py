@@ -342,19 +342,20 @@ class HardwareBackend:
 
     def _read(self, first: bool = False) -> None:
         obs, g, lost = self.observation, self.geometry, self.lost
+        joints = (  # encoders, first device index, zero count, sign, angles, velocities
+            (self.knees, 4, g.knee_zero_counts, g.knee_sign, obs.knee_angle, obs.knee_velocity),
+            (self.ankles, 8, g.ankle_zero_counts, g.ankle_sign, obs.ankle_angle,
+             obs.ankle_velocity),
+        )
         for leg in range(4):
-            knee = self.knees[leg].read()
-            if lost.note(4 + leg, knee is None):
-                return self._fault(obs.time, f"{_DEVICES[4 + leg]}: encoder frames lost")
-            if knee is not None:
-                angle = g.counts_to_angle(knee, g.knee_zero_counts, g.knee_sign)
-                self._velocity(obs.knee_angle, obs.knee_velocity, leg, angle, first)
-            ankle = self.ankles[leg].read()
-            if lost.note(8 + leg, ankle is None):
-                return self._fault(obs.time, f"{_DEVICES[8 + leg]}: encoder frames lost")
-            if ankle is not None:
-                angle = g.counts_to_angle(ankle, g.ankle_zero_counts, g.ankle_sign)
-                self._velocity(obs.ankle_angle, obs.ankle_velocity, leg, angle, first)
+            for encoders, first_device, zero, sign, angles, velocities in joints:
+                counts = encoders[leg].read()
+                device = first_device + leg
+                if lost.note(device, counts is None):
+                    return self._fault(obs.time, f"{_DEVICES[device]}: encoder frames lost")
+                if counts is not None:
+                    angle = g.counts_to_angle(counts, zero, sign)
+                    self._velocity(angles, velocities, leg, angle, first)
         belt, rail = self.roller.read(), self.rail.read()
         pitch, lever = self.pitch_encoder.read(), self.lever_encoder.read()
         for index, value in ((12, belt), (15, rail), (13, pitch), (14, lever)):

@@ -37,14 +37,9 @@ class ValidationOptions:
         check_range(self, "lowering_wait_s", 0.1, 3600.0)
         check_range(self, "run_s", 0.1, 3600.0)
         check_range(self, "stable_tolerance", 0.0, 10.0)
-        if self.params_file is not None:
-            from morti_lab.rollout import load_params_file
+        from morti_hardware._core import check_params_file
 
-            try:
-                load_params_file(self.params_file)
-            except ValueError as error:
-                message = str(error).removeprefix(f"{Path(self.params_file)}: ")
-                raise RangeError("params_file", self.params_file, message) from None
+        check_params_file(self)
 
     def check_run(self, run: dict[str, Any]) -> None:
         """On backend=hardware, with room on the belt for rollout.entrainment_s (the settling
