@@ -9,18 +9,16 @@ from __future__ import annotations
 import os
 import sys
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import hydra
-from hydra.core.hydra_config import HydraConfig
-from omegaconf import DictConfig
+if TYPE_CHECKING:
+    from omegaconf import DictConfig
 
-from morti_lab import registry
-from morti_lab.cli_checks import ConfigError, preflight, resume_overrides
-from morti_lab.rollout import released
-from morti_lab.search import command_line_overrides, resolve_run
+    from morti_lab.cli_checks import ConfigError
 
 CONFIG_MODULE = "morti_lab.conf"
+# Everything else is imported where it is used: a worker process of a campaign imports this
+# module again (as its parent's main module) and needs none of Hydra or the command line.
 
 
 def run_task(cfg: DictConfig, run_dir: Path, overrides: list[str] | None = None) -> Any:
@@ -29,6 +27,9 @@ def run_task(cfg: DictConfig, run_dir: Path, overrides: list[str] | None = None)
     ends (:func:`morti_lab.rollout.released`), so one failed job does not break a multirun. A resume
     (``task.resume``) runs its stored config, checked against the command line's ``overrides``
     (default: those that composed ``cfg``)."""
+    from morti_lab.rollout import released
+    from morti_lab.search import command_line_overrides, resolve_run
+
     if overrides is None:
         overrides = command_line_overrides(cfg)
     cfg, spec = resolve_run(cfg, overrides)
@@ -36,8 +37,12 @@ def run_task(cfg: DictConfig, run_dir: Path, overrides: list[str] | None = None)
         return spec.task.plugin.factory(spec, cfg, run_dir)
 
 
-@hydra.main(version_base="1.3", config_path=f"pkg://{CONFIG_MODULE}", config_name="config")
-def _hydra_entry(cfg: DictConfig) -> Any:
+def _run_job(cfg: DictConfig) -> Any:
+    """The Hydra job: the run directory Hydra made, and the task."""
+    from hydra.core.hydra_config import HydraConfig
+
+    from morti_lab.cli_checks import ConfigError
+
     run_dir = Path(HydraConfig.get().runtime.output_dir)
     try:
         return run_task(cfg, run_dir, list(HydraConfig.get().overrides.task))
@@ -47,6 +52,11 @@ def _hydra_entry(cfg: DictConfig) -> Any:
 
 def main() -> None:
     """Console-script entry point."""
+    import hydra
+
+    from morti_lab import registry
+    from morti_lab.cli_checks import ConfigError, preflight, resume_overrides
+
     args = sys.argv[1:]
     registry.load_plugins()  # third-party entry points may add config nodes (gait=<theirs>)
     try:
@@ -54,7 +64,10 @@ def main() -> None:
     except ConfigError as error:
         _exit_with(error)
     sys.argv[1:] = [*args, *resume_overrides(args)]
-    _hydra_entry()
+    entry = hydra.main(
+        version_base="1.3", config_path=f"pkg://{CONFIG_MODULE}", config_name="config"
+    )(_run_job)
+    entry()
 
 
 def _exit_with(error: ConfigError) -> None:

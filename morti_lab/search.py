@@ -35,7 +35,14 @@ from morti_lab.config import (
     to_container,
 )
 from morti_lab.cpg.params import CpgParams
-from morti_lab.executors.base import Evaluation, Executor, Job, evaluator_target, load_evaluator
+from morti_lab.executors.base import (
+    Evaluation,
+    Executor,
+    Job,
+    Outcome,
+    evaluator_target,
+    load_evaluator,
+)
 from morti_lab.executors.ray_executor import RAYLET_LOGGER
 from morti_lab.optimizers.base import Optimizer
 from morti_lab.results.journal import (
@@ -336,8 +343,10 @@ class Campaign:
         with _stop_signals() as stop:
             try:
                 self._open_mirror()
+                if resumed < self.options.rollouts:  # its workers start while the optimiser is built
+                    executor = self.spec.executor.create(self._evaluation())
                 optimizer = self._optimizer(resumed)
-                if resumed < self.options.rollouts:
+                if executor is not None:
                     log.info(
                         "%s in %s: %d of %d rollouts done",
                         self.spec.task.name,
@@ -345,7 +354,6 @@ class Campaign:
                         resumed,
                         self.options.rollouts,
                     )
-                    executor = self.spec.executor.create(self._evaluation())
                     self._loop(optimizer, executor)
             except KeyboardInterrupt:
                 stop.shutting_down = True
@@ -469,35 +477,52 @@ class Campaign:
         )
 
     def _loop(self, optimizer: Optimizer, executor: Executor) -> None:
-        """Keep ``workers`` rollouts running and ``queued_ahead`` proposals waiting; journal
-        each rollout as it finishes, then tell it."""
+        """Keep ``workers`` rollouts running and ``queued_ahead`` proposals waiting; journal and
+        tell the rollouts in the order they were proposed, one by one, each followed by the
+        next proposal. A rollout that finishes before an earlier one waits for it, and its
+        worker starts the waiting proposal meanwhile. So proposal k is made from the first
+        k − in_flight results with the others in flight, whatever the timing: with any number
+        of workers a campaign is reproducible."""
         budget = self.options.rollouts
         progress = Progress(budget, len(self.journal), label=self.spec.task.name)
-        key = 0
+        in_flight = executor.workers + executor.queued_ahead
+        finished: dict[int, Outcome] = {}
+        asked = told = 0  # job keys of this invocation, in proposal order
+
+        def top_up() -> None:
+            nonlocal asked
+            while asked - told < in_flight and len(self.journal) + asked - told < budget:
+                for point in self._ask(optimizer, 1):
+                    executor.submit(Job(asked, point, self.spec.seed))
+                    asked += 1
+
+        top_up()
         while len(self.journal) < budget:
-            in_flight = executor.workers + executor.queued_ahead
-            free = min(in_flight, budget - len(self.journal)) - executor.pending
-            if free > 0:
-                for point in self._ask(optimizer, free):
-                    executor.submit(Job(key, point, self.spec.seed))
-                    key += 1
             outcome = executor.next_done()
-            row = self.journal.append(
-                outcome_row(
-                    outcome.result,
-                    outcome.job.params,
-                    outcome.worker,
-                    outcome.wall_time_s,
-                    outcome.started_at,
-                )
+            finished[outcome.job.key] = outcome
+            while told in finished:
+                self._record(optimizer, finished.pop(told))
+                told += 1
+                progress.update(len(self.journal), *self._best_and_failed(), len(self.rejected))
+                top_up()
+
+    def _record(self, optimizer: Optimizer, outcome: Outcome) -> None:
+        """Journal one finished rollout, mirror it, tell the optimiser."""
+        row = self.journal.append(
+            outcome_row(
+                outcome.result,
+                outcome.job.params,
+                outcome.worker,
+                outcome.wall_time_s,
+                outcome.started_at,
             )
-            if self.mirror is not None:
-                self.mirror.add_quietly(row, optimizer.sampler_attrs(outcome.job.params))
-            if outcome.result.failed:
-                reason = outcome.result.failure_reason
-                log.info("rollout %d (job %d) failed: %s", row["index"], outcome.job.key, reason)
-            self._tell(optimizer, [outcome.job.params], [row])
-            progress.update(len(self.journal), *self._best_and_failed(), len(self.rejected))
+        )
+        if self.mirror is not None:
+            self.mirror.add_quietly(row, optimizer.sampler_attrs(outcome.job.params))
+        if outcome.result.failed:
+            reason = outcome.result.failure_reason
+            log.info("rollout %d (job %d) failed: %s", row["index"], outcome.job.key, reason)
+        self._tell(optimizer, [outcome.job.params], [row])
 
     def _best_and_failed(self) -> tuple[float | None, int]:
         rows = self.journal.rows

@@ -31,6 +31,7 @@ from morti_lab.search import (
     check_writable,
 )
 from morti_lab.spec import validate_run
+from morti_lab.tasks.campaign import CampaignOptions
 
 TESTS_DIR = os.pathsep.join([str(Path(toy_evaluators.__file__).parent),
                             str(toy_evaluators.PLUGIN_PATH)])
@@ -104,6 +105,25 @@ def test_a_proposal_waits_queued_beside_the_running_rollouts(tmp_path, monkeypat
     assert all(r["started_at"] is not None for r in rows)
     summary = json.loads((tmp_path / SUMMARY_FILE).read_text())
     assert 0.0 <= summary["worker_idle_share"] < 1.0
+
+
+@pytest.mark.slow
+def test_a_campaign_with_two_workers_is_reproducible_whatever_finishes_first(tmp_path):
+    """Rollouts that finish out of order are journaled and told in the order they were
+    proposed, so two runs of a two-worker campaign propose the same points."""
+    runs = []
+    for name in ("a", "b"):
+        cfg = composed("task.evaluator=uneven", "executor=process", "executor.workers=2",
+                       "task.rollouts=14", "task.initial_random=4", *FAST_SKOPT)
+        run_task(cfg, tmp_path / name)
+        runs.append(journal_rows(tmp_path / name))
+    first, second = runs
+    assert [r["index"] for r in first] == list(range(14))
+    names = list(CampaignOptions().space)
+    assert [[r[n] for n in names] for r in first] == [[r[n] for n in names] for r in second]
+    assert [r["cost"] for r in first] == [r["cost"] for r in second]
+    ends = [r["started_at"] + r["wall_time_s"] for r in first]
+    assert any(later < earlier for earlier, later in zip(ends, ends[1:], strict=False))
 
 
 @pytest.mark.parametrize("evaluator", ["raising", "nan_cost"])

@@ -161,20 +161,27 @@ def rollout_cfg(*overrides: str) -> dict:
 
 @pytest.mark.slow
 def test_mujoco_rollouts_in_a_fresh_worker_with_a_time_out_shorter_than_its_setup():
-    """The first rollout of a fresh worker builds the MuJoCo model, which takes
-    longer than the time-out; only the stepping counts, so the worker survives and the same
-    parameters cost exactly what they cost in serial without a time-out."""
+    """The first rollout of a fresh worker that has not prepared the evaluator builds the
+    MuJoCo model, which takes longer than the time-out; only the stepping counts, so the worker
+    survives and the same parameters cost exactly what they cost in serial without a time-out.
+    A worker of the ``rollout`` evaluator itself builds the model before its first job."""
     require("mujoco")
     cfg = rollout_cfg("rollout.entrainment_s=0.05", "rollout.evaluation_s=0.05")
     points = [GOOD, {**GOOD, "hip_amplitude": 15.0}, GOOD]
     timeout = 0.08
     evaluator = evaluator_target(CampaignOptions().evaluator)
-    limited = Evaluation(evaluator, cfg, PENALTY, timeout)
+    unprepared = f"{toy_evaluators.__name__}:unprepared_rollout"
+    limited = Evaluation(unprepared, cfg, PENALTY, timeout)
     with registry.get("executor", "process").factory(ProcessOptions(workers=1), limited) as pool:
         in_worker = pool.map(jobs(*points))
+    prepared = Evaluation(evaluator, cfg, PENALTY, timeout)
+    with registry.get("executor", "process").factory(ProcessOptions(workers=1), prepared) as pool:
+        in_prepared = pool.map(jobs(*points))
     with SerialExecutor(Evaluation(evaluator, cfg, PENALTY)) as pool:
         in_serial = pool.map(jobs(*points))
     assert in_worker[0].wall_time_s > timeout  # the setup alone took longer than the time-out
+    assert in_prepared[0].wall_time_s < in_worker[0].wall_time_s / 2  # built before the job
+    assert [o.result.cost for o in in_prepared] == [o.result.cost for o in in_serial]
     assert not any(o.replace_worker for o in in_worker)
     assert len({o.worker for o in in_worker}) == 1
     assert all("timed out" not in (o.result.failure_reason or "") for o in in_worker)
@@ -202,6 +209,34 @@ def test_a_queued_job_starts_when_a_worker_frees_not_when_the_caller_submits(mon
     assert first.started_at is not None and second.started_at is not None
     assert second.started_at < returned + 0.5
     assert second.started_at >= first.started_at + first.wall_time_s - 0.05
+
+
+@pytest.mark.slow
+def test_a_worker_prepares_the_evaluator_before_its_first_job():
+    """A process worker runs the evaluator's ``prepare`` when it starts, so its first rollout
+    does not pay for the setup; a ``prepare`` that fails leaves the job to run as it would."""
+    with executor("process", "prepared", workers=1) as pool:
+        time.sleep(2 * toy_evaluators.SETUP_S)
+        first = pool.map(jobs(GOOD))[0]
+    assert first.result.extra["prepared"] is True
+    assert not first.result.failed
+    assert first.wall_time_s < toy_evaluators.SETUP_S / 2
+    failing = Evaluation(f"{toy_evaluators.__name__}:prepared",
+                         {**CFG, "params": {**CFG["params"], "prepare_fails": True}}, PENALTY)
+    with registry.get("executor", "process").factory(ProcessOptions(workers=1), failing) as pool:
+        outcome = pool.map(jobs(GOOD))[0]
+    assert not outcome.result.failed and outcome.result.extra["prepared"] is False
+
+
+@pytest.mark.slow
+def test_workers_run_at_the_niceness_asked_for_above_the_campaigns():
+    own = os.nice(0)
+    with executor("process", "prepared", workers=1) as pool:
+        default = pool.map(jobs(GOOD))[0].result.extra["nice"]
+    with executor("process", "prepared", workers=1, worker_nice=0) as pool:
+        same = pool.map(jobs(GOOD))[0].result.extra["nice"]
+    assert default == min(own + ProcessOptions().worker_nice, 19) and default > own
+    assert same == own
 
 
 def test_serial_keeps_no_job_waiting_and_stamps_each_start():

@@ -4,6 +4,7 @@ as scikit-optimize's code, and the same proposals."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from conftest import require
 from toy_evaluators import shifted_sphere
 
@@ -62,8 +63,54 @@ def test_predictions_and_gradients_are_skopts_for_a_fitted_kernel():
     skopt.fit(X, y)
     fast.fit(X, y)
     assert matern52_parts(fast.kernel_) is not None
-    np.testing.assert_array_equal(fast.kernel_.theta, skopt.kernel_.theta)  # skopt's fit
+    # the same optimum of the same likelihood; L-BFGS's path differs by rounding only
+    np.testing.assert_allclose(fast.kernel_.theta, skopt.kernel_.theta, rtol=1e-6)
+    assert abs(fast.noise_ - skopt.noise_) <= 1e-6 * skopt.noise_
     assert_same_predictions(fast, np.random.RandomState(1))
+
+
+@pytest.mark.parametrize("isotropic", [False, True])
+def test_the_likelihood_and_its_gradient_are_sklearns(isotropic):
+    """The kernel fit's objective, at thetas around the optimum and far from it, with the
+    20 % of outliers at 30 a campaign's failure penalty makes."""
+    from sklearn.gaussian_process.kernels import ConstantKernel, Matern
+
+    rng = np.random.RandomState(4)
+    for n in (3, 40, 120):
+        X, y = data(n, seed=n)
+        y = y + 30.0 * (rng.rand(n) < 0.2)
+        params = {"n_restarts_optimizer": 0}
+        if isotropic:
+            params["kernel"] = ConstantKernel(1.0) * Matern(length_scale=1.0, nu=2.5)
+        skopt, fast = pair(**params)
+        fast.fit(X, y)
+        for scale in (0.1, 1.0, 3.0):
+            theta = fast.kernel_.theta.copy()
+            theta[-1] = np.log(1e-3)
+            theta += scale * rng.randn(theta.size)
+            ours = fast.log_marginal_likelihood(theta, eval_gradient=True)
+            theirs = SkoptGP.log_marginal_likelihood(fast, theta, eval_gradient=True)
+            np.testing.assert_allclose(ours[0], theirs[0], rtol=1e-12)
+            np.testing.assert_allclose(ours[1], theirs[1], rtol=1e-9,
+                                       atol=1e-12 * np.abs(theirs[1]).max())
+            assert fast.log_marginal_likelihood(theta) == pytest.approx(theirs[0], rel=1e-12)
+
+
+def test_a_kernel_with_a_fixed_hyperparameter_is_fitted_by_sklearns_code():
+    from morti_lab.optimizers.fast_gp import fit_structure
+
+    skopt, fast = pair(n_restarts_optimizer=0)
+    X, y = data(seed=5)
+    fast.fit(X, y)
+    assert fit_structure(fast.kernel_.clone_with_theta(fast.kernel_.theta).set_params(
+        k2=WhiteKernel(noise_level=0.1)))
+    fixed = fast.kernel_.clone_with_theta(fast.kernel_.theta).set_params(
+        k2=WhiteKernel(noise_level=0.1, noise_level_bounds="fixed"))
+    assert not fit_structure(fixed)
+    skopt, fast = pair(kernel=fixed, n_restarts_optimizer=0)
+    skopt.fit(X, y)
+    fast.fit(X, y)
+    np.testing.assert_array_equal(fast.kernel_.theta, skopt.kernel_.theta)
 
 
 def test_predictions_are_skopts_for_a_kernel_held_fixed():

@@ -220,7 +220,7 @@ def test_the_journal_row_is_the_results_own_row():
 
 
 def test_backends_are_released_however_a_task_ends(monkeypatch, tmp_path):
-    import morti_lab.app as app
+    import morti_lab.search as search
 
     closed = []
     cfg = composed(*SHORT)
@@ -233,7 +233,8 @@ def test_backends_are_released_however_a_task_ends(monkeypatch, tmp_path):
         raise RuntimeError("the task broke")
 
     task = replace(spec.task, plugin=replace(spec.task.plugin, factory=failing))
-    monkeypatch.setattr(app, "resolve_run", lambda cfg, overrides: (cfg, replace(spec, task=task)))
+    monkeypatch.setattr(search, "resolve_run",
+                        lambda cfg, overrides: (cfg, replace(spec, task=task)))
     with pytest.raises(RuntimeError, match="the task broke"):
         run_task(cfg, tmp_path)
     assert closed == [True] and not rollout.setup._SETUPS

@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from morti_lab import registry
-from morti_lab.executors import stepping, times_stepping_only
+from morti_lab.executors import prepares_with, stepping, times_stepping_only
 from morti_lab.optimizers.space import SearchSpace
 from morti_lab.results.rollout_result import RolloutResult
 
@@ -127,6 +127,50 @@ def slow_setup(
         return quadratic(cfg, params, seed, run_dir)
 
 
+def uneven(
+    cfg: dict[str, Any], params: dict[str, float], seed: int, run_dir: Path | None = None
+) -> RolloutResult:
+    """:func:`quadratic` that takes 0 to 0.15 s, the longer the larger the hip offset, so
+    that rollouts started in one order finish in another."""
+    low, high = cfg["task"]["space"]["hip_offset"]
+    time.sleep(0.15 * (params["hip_offset"] - low) / (high - low))
+    return quadratic(cfg, params, seed, run_dir)
+
+
+_prepared: list[int] = []
+
+
+def _prepare(cfg: dict[str, Any]) -> None:
+    if cfg["params"].get("prepare_fails"):
+        raise RuntimeError("simulated setup error")
+    time.sleep(SETUP_S)
+    _prepared.append(os.getpid())
+
+
+@prepares_with(_prepare)
+def prepared(
+    cfg: dict[str, Any], params: dict[str, float], seed: int, run_dir: Path | None = None
+) -> RolloutResult:
+    """Has a ``prepare`` that spends ``SETUP_S`` (fails with ``params.prepare_fails``); its
+    result's ``extra["prepared"]`` says whether this process ran it before the rollout, and
+    ``extra["nice"]`` is the process's niceness."""
+    result = quadratic(cfg, params, seed, run_dir)
+    result.extra["prepared"] = os.getpid() in _prepared
+    result.extra["nice"] = os.nice(0)
+    return result
+
+
+@times_stepping_only
+def unprepared_rollout(
+    cfg: dict[str, Any], params: dict[str, float], seed: int, run_dir: Path | None = None
+) -> RolloutResult:
+    """The ``rollout`` evaluator without its ``prepare``: a fresh worker builds the model in
+    its first job."""
+    from morti_lab.rollout.evaluate import evaluate
+
+    return evaluate(cfg, params, seed, run_dir)
+
+
 def tradeoff(
     cfg: dict[str, Any], params: dict[str, float], seed: int, run_dir: Path | None = None
 ) -> RolloutResult:
@@ -142,5 +186,6 @@ def tradeoff(
     return result
 
 
-for _evaluator in (quadratic, crashing, raising, nan_cost, hanging, stubborn, slow_setup, tradeoff):
+for _evaluator in (quadratic, crashing, raising, nan_cost, hanging, stubborn, slow_setup, prepared,
+                   unprepared_rollout, uneven, tradeoff):
     registry.register("evaluator", _evaluator.__name__, _evaluator)

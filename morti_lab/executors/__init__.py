@@ -4,7 +4,7 @@ Each module is imported when its executor is first looked up in the registry; Ra
 when ``executor=ray`` is built.
 """
 
-from morti_lab.executors.base import Evaluation, Executor, Job, Outcome, run_job
+from morti_lab.executors.base import Evaluation, Executor, Job, Outcome, prepares_with, run_job
 from morti_lab.executors.timeout import RolloutTimeout, stepping, times_stepping_only
 
 __all__ = [
@@ -13,6 +13,7 @@ __all__ = [
     "Job",
     "Outcome",
     "RolloutTimeout",
+    "prepares_with",
     "run_job",
     "stepping",
     "times_stepping_only",

@@ -11,6 +11,7 @@ may hold half-built state, and executors with worker processes start a fresh one
 from __future__ import annotations
 
 import importlib
+import logging
 import math
 import os
 import socket
@@ -18,13 +19,15 @@ import time
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, replace
-from typing import Any
+from typing import Any, TypeVar
 
 from morti_lab import registry
 from morti_lab.config import RangeError
 from morti_lab.executors.timeout import RolloutTimeout, stepping_only, time_limit
 from morti_lab.registry import did_you_mean
 from morti_lab.results.rollout_result import RolloutResult
+
+log = logging.getLogger(__name__)
 
 Evaluator = Callable[..., RolloutResult]
 """``evaluate(cfg: dict, params: dict[str, float], seed: int, run_dir=None) -> RolloutResult``."""
@@ -131,11 +134,42 @@ def load_evaluator(path: str) -> Evaluator:
 
 
 _EVALUATORS: dict[str, Evaluator] = {}
+_PREPARE = "__morti_prepare__"
+F = TypeVar("F", bound=Callable[..., Any])
 
 
 def worker_name() -> str:
     """``host/pid`` of the process running a rollout."""
     return f"{socket.gethostname()}/{os.getpid()}"
+
+
+def _evaluator(evaluation: Evaluation) -> Evaluator:
+    evaluate = _EVALUATORS.get(evaluation.evaluator) or load_evaluator(evaluation.evaluator)
+    _EVALUATORS[evaluation.evaluator] = evaluate
+    return evaluate
+
+
+def prepares_with(prepare: Callable[[dict[str, Any]], None]) -> Callable[[F], F]:
+    """Mark an evaluator whose cached setup ``prepare(cfg)`` builds: a worker process calls it
+    when it starts, so imports and model builds overlap the campaign's own start-up instead of
+    delaying the worker's first rollout."""
+
+    def mark(function: F) -> F:
+        setattr(function, _PREPARE, prepare)
+        return function
+
+    return mark
+
+
+def warm_up(evaluation: Evaluation) -> None:
+    """Load the evaluator and run its ``prepare`` (:func:`prepares_with`) in this process. Any
+    error is left to the first job, which reports it as that rollout's failure."""
+    try:
+        prepare = getattr(_evaluator(evaluation), _PREPARE, None)
+        if prepare is not None:
+            prepare(evaluation.cfg)
+    except Exception as error:  # the first job reports it
+        log.debug("warm-up skipped: %s: %s", type(error).__name__, error)
 
 
 def run_job(evaluation: Evaluation, job: Job) -> Outcome:
@@ -144,8 +178,7 @@ def run_job(evaluation: Evaluation, job: Job) -> Outcome:
     start = time.perf_counter()
     broken = True
     try:
-        evaluate = _EVALUATORS.get(evaluation.evaluator) or load_evaluator(evaluation.evaluator)
-        _EVALUATORS[evaluation.evaluator] = evaluate
+        evaluate = _evaluator(evaluation)
         with time_limit(evaluation.timeout_s, whole_call=not stepping_only(evaluate)):
             result = evaluate(evaluation.cfg, dict(job.params), job.seed)
         broken = False

@@ -13,6 +13,7 @@ import logging
 import multiprocessing
 import os
 import signal
+import sys
 import time
 from collections import deque
 from dataclasses import dataclass, replace
@@ -28,6 +29,7 @@ from morti_lab.executors.base import (
     Outcome,
     exclusive_workers,
     run_job,
+    warm_up,
 )
 from morti_lab.results.rollout_result import RolloutResult
 
@@ -50,27 +52,48 @@ class ProcessOptions:
     workers: int | None  # worker processes (None: the CPUs this process may use)
     start_method: str  # how workers start: spawn or forkserver
     queued_ahead: int  # proposals waiting beyond the running rollouts (0: none)
+    worker_nice: int  # niceness added to each worker process (0: as the campaign's)
 
     def __post_init__(self) -> None:
         check_range(self, "workers", 1)
         check_range(self, "queued_ahead", 0)
+        check_range(self, "worker_nice", 0, 19)
         check_choice(self, "start_method", ("spawn", "forkserver"))
 
 
-def _worker_main(connection: Connection, evaluation: Evaluation) -> None:
+def _worker_main(connection: Connection, evaluation: Evaluation, nice: int = 0) -> None:
     """Worker loop: receive a job, send its outcome; stop on ``None`` or a closed pipe.
 
-    Ctrl-C is left to the campaign, which terminates the workers itself.
+    Ctrl-C is left to the campaign, which terminates the workers itself. ``nice`` is added to
+    the process's niceness first, so that on a machine with as many workers as cores the
+    campaign's proposals, which the workers wait for, are not slowed by the rollouts.
     """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if nice and hasattr(os, "nice"):
+        os.nice(nice)
+    warm_up(evaluation)
     while True:
         try:
             job = connection.recv()
         except (EOFError, OSError):
-            return
+            break
         if job is None:
-            return
+            break
         connection.send(run_job(evaluation, job))
+    _exit_now()
+
+
+def _exit_now() -> None:
+    """End the worker without the interpreter's teardown, which takes about half a second
+    with the simulator and the compiled code loaded: it holds nothing to save, and its
+    outcomes have been sent. Output and log handlers are flushed first."""
+    logging.shutdown()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass
+    os._exit(0)
 
 
 @dataclass
@@ -88,6 +111,7 @@ class ProcessExecutor(Executor):
         super().__init__(evaluation)
         self.workers = exclusive_workers(evaluation.cfg, options.workers, available_cpus())
         self.queued_ahead = options.queued_ahead
+        self._nice = options.worker_nice
         self._context = multiprocessing.get_context(options.start_method)
         self._queue: deque[Job] = deque()
         self._done: deque[Outcome] = deque()
@@ -96,7 +120,7 @@ class ProcessExecutor(Executor):
     def _start_worker(self) -> _Worker:
         parent, child = self._context.Pipe()
         process = self._context.Process(
-            target=_worker_main, args=(child, self.evaluation), daemon=True, name="morti-lab-worker"
+            target=_worker_main, args=(child, self.evaluation, self._nice), daemon=True, name="morti-lab-worker"
         )
         process.start()
         child.close()
@@ -196,13 +220,20 @@ class ProcessExecutor(Executor):
         worker.process, worker.connection, worker.job = fresh.process, fresh.connection, None
 
     def close(self) -> None:
+        for worker in self._pool:  # all are asked first, so that they exit side by side
+            _ask_to_stop(worker, terminate=worker.job is not None)
         for worker in self._pool:
-            _stop(worker, terminate=worker.job is not None)
+            _reap(worker)
         self._queue.clear()
 
 
 def _stop(worker: _Worker, terminate: bool) -> None:
     """Ask an idle worker to exit, terminate a busy one; kill it if it lingers."""
+    _ask_to_stop(worker, terminate)
+    _reap(worker)
+
+
+def _ask_to_stop(worker: _Worker, terminate: bool) -> None:
     try:
         if terminate:
             worker.process.terminate()
@@ -210,6 +241,10 @@ def _stop(worker: _Worker, terminate: bool) -> None:
             worker.connection.send(None)
     except (OSError, ValueError):
         pass
+
+
+def _reap(worker: _Worker) -> None:
+    """Wait for an asked worker's exit; kill it if it lingers."""
     worker.process.join(2.0)
     if worker.process.is_alive():
         worker.process.kill()

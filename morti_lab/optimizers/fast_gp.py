@@ -6,7 +6,10 @@ gradients as skopt's ``GaussianProcessRegressor.predict`` for that kernel with p
 operations instead of sklearn's kernel objects (each call of skopt's acquisition optimiser
 predicts one point, so the per-call bookkeeping dominated), and reuses the prediction of a
 candidate batch that the ``gp_hedge`` acquisitions evaluate one after another. Any other kernel,
-and ``return_cov``, go to skopt's own ``predict``. The model (fit, hyperparameters) is skopt's.
+and ``return_cov``, go to skopt's own ``predict``. The kernel fit is sklearn's L-BFGS on the log
+marginal likelihood; for that kernel the likelihood and its gradient are computed in one pass
+with the same formulas as sklearn's (:meth:`FastPredictionGP.log_marginal_likelihood`) instead
+of through the kernel objects, whose per-call bookkeeping was most of a fit's time.
 """
 
 from __future__ import annotations
@@ -17,7 +20,8 @@ from contextlib import contextmanager
 from typing import Any
 
 import numpy as np
-from scipy.spatial.distance import cdist
+from scipy.linalg import cho_solve, cholesky
+from scipy.spatial.distance import cdist, pdist, squareform
 from scipy.special import ndtr
 from sklearn.gaussian_process.kernels import (
     ConstantKernel,
@@ -86,6 +90,23 @@ def matern52_parts(kernel: Any) -> tuple[float, np.ndarray] | None:
     return float(constant.constant_value), np.atleast_1d(np.asarray(matern.length_scale, float))
 
 
+def fit_structure(kernel: Any) -> bool:
+    """True for constant × Matern ν=2.5 (anisotropic or not) + white noise with every
+    hyperparameter free: the kernel skopt fits with ``noise="gaussian"``, whose theta is
+    ``[log c, log l..., log σ²]``."""
+    if not (isinstance(kernel, Sum) and isinstance(kernel.k2, WhiteKernel)):
+        return False
+    product = kernel.k1
+    if not (
+        isinstance(product, Product)
+        and isinstance(product.k1, ConstantKernel)
+        and isinstance(product.k2, Matern)
+        and product.k2.nu == 2.5
+    ):
+        return False
+    return not any(h.fixed for h in kernel.hyperparameters)
+
+
 class FastPredictionGP(GaussianProcessRegressor):
     """skopt's ``GaussianProcessRegressor`` whose ``predict`` is vectorised for the Matern 5/2
     kernel of ``cook_estimator("GP")`` (same values; other kernels use skopt's code)."""
@@ -98,6 +119,70 @@ class FastPredictionGP(GaussianProcessRegressor):
         if parts is not None:
             self._scaled_train = self.X_train_ / parts[1]
         return self
+
+    def log_marginal_likelihood(
+        self, theta: Any = None, eval_gradient: bool = False, clone_kernel: bool = True
+    ) -> Any:
+        """sklearn's log marginal likelihood (Rasmussen & Williams, Alg. 2.1 and Eq. 5.9) for
+        :func:`fit_structure`'s kernel, from theta directly; any other kernel, or theta None,
+        goes to sklearn's code. The kernel object is left as it is: ``fit`` sets the optimum
+        on it afterwards."""
+        kernel = getattr(self, "kernel_", None)
+        if theta is None or kernel is None or not self._fits_fast(kernel) or self.y_train_.ndim != 1:
+            return super().log_marginal_likelihood(theta, eval_gradient, clone_kernel)
+        X = self.X_train_
+        y = self.y_train_
+        theta = np.asarray(theta, dtype=float)
+        constant = np.exp(theta[0])
+        length_scale = np.exp(theta[1:-1])
+        if length_scale.size == 1:
+            length_scale = length_scale[0]
+        noise = np.exp(theta[-1])
+        # Matern ν=2.5 as sklearn's Matern.__call__ computes it; root = √5·r
+        root = squareform(np.sqrt(5.0) * pdist(X / length_scale, metric="euclidean"))
+        decay = np.exp(-root)
+        matern = (1.0 + root + root**2 / 3.0) * decay
+        np.fill_diagonal(matern, 1)
+        K = constant * matern
+        K[np.diag_indices_from(K)] += noise
+        K[np.diag_indices_from(K)] += self.alpha
+        try:
+            L = cholesky(K, lower=True, check_finite=False)
+        except np.linalg.LinAlgError:
+            return (-np.inf, np.zeros_like(theta)) if eval_gradient else -np.inf
+        alpha = cho_solve((L, True), y, check_finite=False)
+        likelihood = -0.5 * float(y @ alpha) - np.log(np.diag(L)).sum()
+        likelihood -= K.shape[0] / 2 * np.log(2 * np.pi)
+        if not eval_gradient:
+            return likelihood
+        # 0.5 trace((α αᵀ − K⁻¹) dK/dθ) for each θ (Eq. 5.9); all matrices are symmetric
+        inner = np.outer(alpha, alpha)
+        inner -= cho_solve((L, True), np.eye(K.shape[0]), check_finite=False)
+        # dK/dlog l_k = c·5/3·(x_ik − x_jk)²/l_k²·(1 + √5 r)·exp(−√5 r)
+        weights = inner * (constant * (5.0 / 3.0) * (root + 1) * decay)
+        differences = self._squared_differences(X)
+        length_grad = (weights.ravel() @ differences) / length_scale**2
+        gradient = np.empty(theta.size)
+        gradient[0] = np.sum(inner * (constant * matern))  # dK/dlog c = c·M
+        gradient[1:-1] = length_grad.sum() if np.ndim(length_scale) == 0 else length_grad
+        gradient[-1] = noise * np.trace(inner)  # dK/dlog σ² = σ²·I
+        return likelihood, 0.5 * gradient
+
+    def _fits_fast(self, kernel: Any) -> bool:
+        """:func:`fit_structure` of ``kernel``, remembered for the kernel object."""
+        cached = getattr(self, "_structure", None)
+        if cached is None or cached[0] is not kernel:
+            cached = self._structure = (kernel, fit_structure(kernel))
+        return cached[1]
+
+    def _squared_differences(self, X: np.ndarray) -> np.ndarray:
+        """(x_i − x_j)² per dimension of the training inputs as an (n², d) array, computed
+        once per fit."""
+        cached = getattr(self, "_differences", None)
+        if cached is None or cached[0] is not X:
+            differences = (X[:, np.newaxis, :] - X[np.newaxis, :, :]) ** 2
+            cached = self._differences = (X, differences.reshape(-1, X.shape[1]))
+        return cached[1]
 
     def predict(
         self,

@@ -129,7 +129,7 @@ class SkoptGp(Optimizer):
     def _ask_with_lies(self, n: int) -> list[list[float]]:
         """Tell a copy the pending points at the best cost so far (cl_min), then ask it."""
         opt = self._opt
-        liar = copy.deepcopy(opt)
+        liar = _copy_for_lies(opt)
         lie = float(np.min(opt.yi)) if opt.yi else 0.0
         self._prepare_fit(liar, len(self._pending))
         liar.tell(list(self._pending), [lie] * len(self._pending))
@@ -201,6 +201,23 @@ class SkoptGp(Optimizer):
         if present and model.noise_ is not None:
             kernel.set_params(**{white: WhiteKernel(noise_level=model.noise_)})
         self._last_kernel = kernel
+
+
+def _copy_for_lies(opt: Any) -> Any:
+    """A copy of ``skopt.Optimizer`` that can be told and asked without changing ``opt``: the
+    containers ``tell`` changes in place (points, costs, models, the hedge gains, the random
+    state) are copied, everything else (space, fitted models) is shared, as ``tell`` only
+    replaces it. As good as ``copy.deepcopy`` for that and a fraction of its time."""
+    liar = copy.copy(opt)
+    liar.Xi = list(opt.Xi)
+    liar.yi = list(opt.yi)
+    liar.models = list(opt.models)
+    liar.rng = copy.deepcopy(opt.rng)
+    if hasattr(opt, "gains_"):
+        liar.gains_ = np.copy(opt.gains_)
+    if hasattr(opt, "next_xs_"):
+        liar.next_xs_ = list(opt.next_xs_)
+    return liar
 
 
 @registry.register("optimizer", "skopt_gp", schema=SkoptGpOptions)

@@ -14,7 +14,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
 
 from morti_lab import LEGS
 from morti_lab.reflexes.base import reflex_names
@@ -66,9 +65,13 @@ class Trace:
         return Trace({k: v[mask] for k, v in self.columns.items()}, dict(self.meta))
 
     def to_csv(self, path: Path) -> None:
+        import pandas as pd  # here: a rollout that writes no trace never imports it
+
         pd.DataFrame(self.columns).to_csv(path, index=False, float_format="%.6g")
 
     @classmethod
     def from_csv(cls, path: Path) -> Trace:
+        import pandas as pd
+
         frame = pd.read_csv(path)
         return cls({name: frame[name].to_numpy() for name in frame.columns})

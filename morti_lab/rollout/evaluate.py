@@ -15,19 +15,31 @@ from morti_lab.config import build
 from morti_lab.costs import evaluate_cost, rollout_metrics
 from morti_lab.costs.recovery import recovery_metrics
 from morti_lab.cpg.params import CpgParams
+from morti_lab.executors.base import prepares_with
 from morti_lab.executors.timeout import times_stepping_only
 from morti_lab.results.rollout_result import RolloutResult
 from morti_lab.results.trace import Trace
 from morti_lab.rollout.loop import simulate
-from morti_lab.rollout.setup import RolloutSetup, make_controller, setup_for
+from morti_lab.rollout.setup import RolloutSetup, initial_phases, make_controller, setup_for
 from morti_lab.spec import RunSpec
 
 RESULT_FILE = "result.json"
 TRACE_FILE = "trace.csv"
 
 
+def prepare(cfg: dict[str, Any]) -> None:
+    """A worker's warm-up: build and cache the setup :func:`evaluate` will use for ``cfg``, and
+    build and reset a controller once, which loads the compiled control tick. The backend is
+    not stepped."""
+    seed = cfg.get("seed")
+    setup = setup_for(cfg, seed)
+    controller = make_controller(setup, build(CpgParams, dict(cfg.get("params") or {}), "params"))
+    controller.reset(seed, initial_phases(setup))
+
+
 @registry.register("evaluator", "rollout")
 @times_stepping_only
+@prepares_with(prepare)
 def evaluate(cfg: dict[str, Any], params: dict[str, float], seed: int,
              run_dir: Path | None = None, spec: RunSpec | None = None) -> RolloutResult:
     """One rollout of the plain-dict config ``cfg`` with ``params`` overriding ``cfg["params"]``.
