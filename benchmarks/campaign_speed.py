@@ -5,8 +5,10 @@ For each it prints the command's wall time, the campaign's own wall time,
 ``optimizer_overhead_s`` and ``optimizer_cpu_s`` (campaign.json), the CPU seconds of the
 command and its children, the rollouts' summed wall time, and the workers' idle share (from
 the journal's ``started_at`` and ``wall_time_s``: 0 when no worker ever waited) with the mean
-and longest pause between two rollouts of one worker. Then the ratio serial / process of the
-campaigns' wall times. Extra
+and longest pause between two rollouts of one worker, the failed rollouts and the simulated
+seconds of all rollouts. Then the ratio serial / process of the campaigns' wall times, and of
+their simulated seconds per wall second (a serial and a two-worker campaign of one seed
+propose different points, so their rollouts differ in number of falls and length). Extra
 arguments are Hydra overrides given to both runs (``task.rollouts=40``).
 
     python benchmarks/campaign_speed.py
@@ -24,6 +26,8 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+
+import yaml
 
 from morti_lab.results.journal import read_rows
 from morti_lab.results.utilisation import utilisation
@@ -52,6 +56,11 @@ def run(name: str, overrides: list[str], root: Path) -> dict[str, float]:
     summary = json.loads((run_dir / "campaign.json").read_text())
     rows = read_rows(run_dir / "rollouts.csv")
     use = utilisation(rows, summary["workers"])
+    config = yaml.safe_load((run_dir / "campaign_config.yaml").read_text())
+    full_s = config["rollout"]["entrainment_s"] + config["rollout"]["evaluation_s"]
+    stops = config["rollout"]["stop_at_fall"]
+    simulated = sum(r["fell_at_s"] if stops and r["fell_at_s"] is not None else full_s
+                    for r in rows)
     return {
         "command_s": wall,
         "campaign_s": summary["wall_time_s"],
@@ -63,6 +72,8 @@ def run(name: str, overrides: list[str], root: Path) -> dict[str, float]:
         "gap_mean_s": use.gap_mean_s,
         "gap_max_s": use.gap_max_s,
         "best_cost": summary["best_cost"],
+        "failed": summary["n_failed"],
+        "simulated_s": simulated,
         "rollouts": summary["n_rollouts"],
     }
 
@@ -90,12 +101,17 @@ def main() -> None:
                 f"{f['cpu_s']:.1f} s CPU, rollouts {f['rollouts_s']:.1f} s summed; "
                 f"workers idle {100 * f['idle_share']:.1f}% (pause between rollouts mean "
                 f"{1000 * f['gap_mean_s']:.0f} ms, max {1000 * f['gap_max_s']:.0f} ms); "
-                f"best cost {f['best_cost']:.3f} of {f['rollouts']} rollouts",
+                f"best cost {f['best_cost']:.3f} of {f['rollouts']} rollouts "
+                f"({f['failed']} failed, {f['simulated_s']:.0f} s simulated: "
+                f"{f['simulated_s'] / f['campaign_s']:.0f} simulated s per campaign s)",
                 flush=True,
             )
     if len(figures) == 2:
         ratio = figures["serial"]["campaign_s"] / figures["process"]["campaign_s"]
         print(f"process with 2 workers / serial: {ratio:.2f}x the speed (campaign wall times)")
+        rates = [figures[n]["simulated_s"] / figures[n]["campaign_s"] for n in ("process", "serial")]
+        print(f"  in simulated seconds per campaign second (the two campaigns propose different "
+              f"points): {rates[0] / rates[1]:.2f}x")
     print(f"load average {os.getloadavg()[0]:.1f} at the end")
 
 

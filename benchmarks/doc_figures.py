@@ -1,10 +1,11 @@
-"""Regenerate the figures the docs embed (docs/img/): the report of the default campaign run
-serially (reproducible bit for bit) and a frame of the default rollout's video.
+"""Regenerate the figures the docs embed (docs/img/): the report of the default campaign with
+two workers (reproducible bit for bit; the worker count is fixed so that a machine with more
+CPUs draws the same figures) and a frame of the default rollout's video.
 
-    python benchmarks/doc_figures.py                       # campaign (~5 min), report, frame
+    python benchmarks/doc_figures.py                       # campaign (~30 s), report, frame
     python benchmarks/doc_figures.py --run outputs/doc_campaign   # reuse a finished campaign
 
-Steps: ``morti-lab executor=serial hydra.run.dir=<run>`` (skipped when ``<run>`` already has
+Steps: ``morti-lab executor.workers=2 hydra.run.dir=<run>`` (skipped when ``<run>`` already has
 campaign.json), ``morti-lab task=report task.run=<run>``, the report's PNGs copied into
 ``--out``; then ``morti-lab task=rollout task.render=true`` and the frame nearest
 ``--frame-s`` extracted as rollout_frame.png. A PNG over ``--max-kb`` is stored with a
@@ -64,7 +65,7 @@ def extract_frame(video: Path, time_s: float, fps: int, target: Path) -> None:
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--run", type=Path, default=Path("outputs/doc_campaign"),
-                        help="campaign directory (run serially into it unless it is finished)")
+                        help="campaign directory (run with two workers into it unless it is finished)")
     parser.add_argument("--rollout", type=Path, default=Path("outputs/doc_rollout"),
                         help="run directory of the rendered default rollout")
     parser.add_argument("--out", type=Path, default=Path("docs/img"), help="where PNGs go")
@@ -75,7 +76,7 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
 
     if not (args.run / "campaign.json").is_file():
-        morti_lab("executor=serial", f"hydra.run.dir={args.run}")
+        morti_lab("executor.workers=2", f"hydra.run.dir={args.run}")
     morti_lab("task=report", f"task.run={args.run}")
     for name in FIGURES:
         size = store_png(args.run / f"{name}.png", args.out / f"{name}.png", args.max_kb)
