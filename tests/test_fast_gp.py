@@ -154,6 +154,39 @@ def test_fast_prediction_proposes_the_points_skopt_proposes():
     np.testing.assert_allclose(proposals(True, seed=3), proposals(False, seed=3), atol=1e-6)
 
 
+def test_the_acquisition_lbfgs_minimises_is_skopts():
+    """EI, PI and LCB (kappa finite and inf) with their gradients, at random points and at a
+    training point of a noise-free model (std 0), equal skopt's; another model goes to skopt."""
+    from skopt.acquisition import gaussian_acquisition_1D
+    from skopt.optimizer import optimizer
+
+    from morti_lab.optimizers.fast_gp import light_acquisitions
+
+    _, fast = pair(n_restarts_optimizer=0)
+    X, y = data(seed=8)
+    fast.fit(X, y)
+    exact, _ = pair(noise=None, n_restarts_optimizer=0, alpha=0.0)
+    exact = FastPredictionGP(**exact.get_params(deep=False))
+    exact.fit(X[:10], y[:10])
+    points = [*np.random.RandomState(9).rand(6, 6), X[3]]
+    cases = [(fast, p) for p in points] + [(exact, X[3])]
+    settings = [("EI", {"xi": 0.01}), ("PI", {"xi": 0.05}), ("LCB", {"kappa": 1.96}),
+                ("LCB", {"kappa": "inf"})]
+    with light_acquisitions():
+        light = optimizer.gaussian_acquisition_1D
+        assert light is not gaussian_acquisition_1D
+        for model, point in cases:
+            for acq, kwargs in settings:
+                ours = light(point, model, float(np.min(y)), acq, kwargs)
+                theirs = gaussian_acquisition_1D(point, model, float(np.min(y)), acq, kwargs)
+                for a, b in zip(ours, theirs, strict=True):
+                    np.testing.assert_array_equal(a, b)
+        other = SkoptGP(kernel=RBF(np.ones(6)), normalize_y=True).fit(X, y)
+        np.testing.assert_array_equal(light(points[0], other, 0.0, "EI", {})[1],
+                                      gaussian_acquisition_1D(points[0], other, 0.0, "EI", {})[1])
+    assert optimizer.gaussian_acquisition_1D is gaussian_acquisition_1D
+
+
 def test_the_light_normal_gives_scipys_values_and_is_undone_afterwards():
     from scipy.stats import norm
     from skopt import acquisition

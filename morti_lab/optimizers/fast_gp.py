@@ -53,16 +53,66 @@ class StandardNormal:
 
 @contextmanager
 def light_acquisitions() -> Iterator[None]:
-    """While open, skopt's EI and PI acquisitions use :class:`StandardNormal` (the same values);
-    anything else of ``skopt.acquisition.norm`` falls back to scipy's."""
+    """While open, skopt's EI and PI acquisitions use :class:`StandardNormal` (the same values;
+    anything else of ``skopt.acquisition.norm`` falls back to scipy's), and the acquisition
+    skopt's L-BFGS minimises is :func:`acquisition_1d`."""
     from skopt import acquisition
+    from skopt.optimizer import optimizer
 
     original = acquisition.norm
+    original_1d = optimizer.gaussian_acquisition_1D
     acquisition.norm = _Normal(original)
+    optimizer.gaussian_acquisition_1D = _OneDimensional(original_1d)
     try:
         yield
     finally:
         acquisition.norm = original
+        optimizer.gaussian_acquisition_1D = original_1d
+
+
+class _OneDimensional:
+    """:func:`acquisition_1d`, with skopt's own function for what it does not cover."""
+
+    def __init__(self, fallback: Any) -> None:
+        self._fallback = fallback
+
+    def __call__(self, X: Any, model: Any, y_opt: Any = None, acq_func: str = "LCB",
+                 acq_func_kwargs: Any = None, return_grad: bool = True) -> Any:
+        if (return_grad and acq_func in ("EI", "PI", "LCB") and isinstance(model, FastPredictionGP)
+                and getattr(model, "_parts", None) is not None):
+            return acquisition_1d(X, model, y_opt, acq_func, acq_func_kwargs or {})
+        return self._fallback(X, model, y_opt, acq_func, acq_func_kwargs, return_grad)
+
+
+def acquisition_1d(X: Any, model: FastPredictionGP, y_opt: float, acq_func: str,
+                   kwargs: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
+    """skopt's ``gaussian_acquisition_1D`` with gradient for EI, PI and LCB on a fitted
+    :class:`FastPredictionGP`: the value and gradient L-BFGS minimises (EI and PI negated), by
+    skopt's formulas in skopt's order, without its argument checks and warning filters (most
+    of each call's time once the prediction is vectorised)."""
+    mu, std, mu_grad, std_grad = model.predict(
+        np.expand_dims(X, axis=0), return_std=True, return_mean_grad=True, return_std_grad=True
+    )
+    if acq_func == "LCB":
+        kappa = kwargs.get("kappa", 1.96)
+        if kappa == "inf":
+            return -std, -std_grad
+        return mu - kappa * std, mu_grad - kappa * std_grad
+    if not std[0] > 0:  # skopt: value and gradient 0 where the model is certain
+        return -np.zeros_like(mu), -np.zeros_like(std_grad)
+    improve = y_opt - kwargs.get("xi", 0.01) - mu
+    scaled = improve / std
+    pdf = StandardNormal.pdf(scaled)
+    improve_grad = -mu_grad * std - std_grad * improve
+    improve_grad /= std**2
+    if acq_func == "PI":
+        return -ndtr(scaled), -(improve_grad * pdf)
+    cdf = ndtr(scaled)
+    values = improve * cdf + std * pdf
+    cdf_grad = improve_grad * pdf
+    pdf_grad = -improve * cdf_grad
+    grad = (-mu_grad * cdf - pdf_grad) + (std_grad * pdf + pdf_grad)
+    return -values, -grad
 
 
 class _Normal(StandardNormal):
