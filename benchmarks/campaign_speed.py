@@ -109,7 +109,8 @@ def main() -> None:
     if len(figures) == 2:
         ratio = figures["serial"]["campaign_s"] / figures["process"]["campaign_s"]
         print(f"process with 2 workers / serial: {ratio:.2f}x the speed (campaign wall times)")
-        rates = [figures[n]["simulated_s"] / figures[n]["campaign_s"] for n in ("process", "serial")]
+        rates = [figures[n]["simulated_s"] / figures[n]["campaign_s"]
+                 for n in ("process", "serial")]
         print(f"  in simulated seconds per campaign second (the two campaigns propose different "
               f"points): {rates[0] / rates[1]:.2f}x")
     print(f"load average {os.getloadavg()[0]:.1f} at the end")

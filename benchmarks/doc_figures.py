@@ -65,7 +65,7 @@ def extract_frame(video: Path, time_s: float, fps: int, target: Path) -> None:
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--run", type=Path, default=Path("outputs/doc_campaign"),
-                        help="campaign directory (run with two workers into it unless it is finished)")
+                        help="campaign directory (run with 2 workers into it unless finished)")
     parser.add_argument("--rollout", type=Path, default=Path("outputs/doc_rollout"),
                         help="run directory of the rendered default rollout")
     parser.add_argument("--out", type=Path, default=Path("docs/img"), help="where PNGs go")

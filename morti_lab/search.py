@@ -343,7 +343,8 @@ class Campaign:
         with _stop_signals() as stop:
             try:
                 self._open_mirror()
-                if resumed < self.options.rollouts:  # its workers start while the optimiser is built
+                # the executor first: its workers start while the optimiser is built
+                if resumed < self.options.rollouts:
                     executor = self.spec.executor.create(self._evaluation())
                 optimizer = self._optimizer(resumed)
                 if executor is not None:

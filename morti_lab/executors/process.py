@@ -120,7 +120,10 @@ class ProcessExecutor(Executor):
     def _start_worker(self) -> _Worker:
         parent, child = self._context.Pipe()
         process = self._context.Process(
-            target=_worker_main, args=(child, self.evaluation, self._nice), daemon=True, name="morti-lab-worker"
+            target=_worker_main,
+            args=(child, self.evaluation, self._nice),
+            daemon=True,
+            name="morti-lab-worker",
         )
         process.start()
         child.close()

@@ -178,7 +178,8 @@ class FastPredictionGP(GaussianProcessRegressor):
         goes to sklearn's code. The kernel object is left as it is: ``fit`` sets the optimum
         on it afterwards."""
         kernel = getattr(self, "kernel_", None)
-        if theta is None or kernel is None or not self._fits_fast(kernel) or self.y_train_.ndim != 1:
+        fast = kernel is not None and self._fits_fast(kernel) and self.y_train_.ndim == 1
+        if theta is None or not fast:
             return super().log_marginal_likelihood(theta, eval_gradient, clone_kernel)
         X = self.X_train_
         y = self.y_train_
