@@ -201,6 +201,14 @@ def _slow_phase(legs, leg, row, decay):
 
 
 @njit(cache=True)
+def _stop_slowing(legs, flags, leg, on, row):
+    """A decelerating reflex that was active ends: flag ``on`` off, rate row ``row`` back to 1."""
+    if flags[on, leg]:
+        flags[on, leg] = False
+        legs[row, leg] = 1.0
+
+
+@njit(cache=True)
 def late_touchdown(legs, flags, constants):
     margin, decay = constants[LTD_MARGIN], constants[LTD_DECAY]
     for leg in range(4):
@@ -211,9 +219,7 @@ def late_touchdown(legs, flags, constants):
             _slow_phase(legs, leg, LTD_RATE, decay)
             flags[LTD_ON, leg] = True
             continue
-        if flags[LTD_ON, leg]:
-            flags[LTD_ON, leg] = False
-            legs[LTD_RATE, leg] = 1.0
+        _stop_slowing(legs, flags, leg, LTD_ON, LTD_RATE)
 
 
 @njit(cache=True)
@@ -281,9 +287,7 @@ def late_toe_off(legs, flags, constants):
                     _slow_phase(legs, leg, LTO_RATE, decay)
                 flags[LTO_ON, leg] = True
                 continue
-        if flags[LTO_ON, leg]:
-            flags[LTO_ON, leg] = False
-            legs[LTO_RATE, leg] = 1.0
+        _stop_slowing(legs, flags, leg, LTO_ON, LTO_RATE)
 
 
 @njit(cache=True)

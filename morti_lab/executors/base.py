@@ -19,11 +19,11 @@ import time
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, replace
-from typing import Any, TypeVar
+from typing import Any
 
 from morti_lab import registry
 from morti_lab.config import RangeError
-from morti_lab.executors.timeout import RolloutTimeout, stepping_only, time_limit
+from morti_lab.executors.timeout import F, RolloutTimeout, stepping_only, time_limit
 from morti_lab.registry import did_you_mean
 from morti_lab.results.rollout_result import RolloutResult
 
@@ -135,7 +135,6 @@ def load_evaluator(path: str) -> Evaluator:
 
 _EVALUATORS: dict[str, Evaluator] = {}
 _PREPARE = "__morti_prepare__"
-F = TypeVar("F", bound=Callable[..., Any])
 
 
 def worker_name() -> str:

@@ -123,6 +123,16 @@ class _Normal(StandardNormal):
         return getattr(self._fallback, name)
 
 
+def _constant_matern52(kernel: Any) -> bool:
+    """Whether ``kernel`` is constant × Matern ν=2.5 (anisotropic or not)."""
+    return (
+        isinstance(kernel, Product)
+        and isinstance(kernel.k1, ConstantKernel)
+        and isinstance(kernel.k2, Matern)
+        and kernel.k2.nu == 2.5
+    )
+
+
 def matern52_parts(kernel: Any) -> tuple[float, np.ndarray] | None:
     """``(constant, length scales)`` of constant × Matern ν=2.5 with an optional zero white
     term, the kernel skopt predicts with; None for any other kernel."""
@@ -130,13 +140,9 @@ def matern52_parts(kernel: Any) -> tuple[float, np.ndarray] | None:
         if kernel.k2.noise_level != 0.0:
             return None
         kernel = kernel.k1
-    if not isinstance(kernel, Product):
+    if not _constant_matern52(kernel):
         return None
     constant, matern = kernel.k1, kernel.k2
-    if not isinstance(constant, ConstantKernel) or not isinstance(matern, Matern):
-        return None
-    if matern.nu != 2.5:
-        return None
     return float(constant.constant_value), np.atleast_1d(np.asarray(matern.length_scale, float))
 
 
@@ -144,17 +150,12 @@ def fit_structure(kernel: Any) -> bool:
     """True for constant × Matern ν=2.5 (anisotropic or not) + white noise with every
     hyperparameter free: the kernel skopt fits with ``noise="gaussian"``, whose theta is
     ``[log c, log l..., log σ²]``."""
-    if not (isinstance(kernel, Sum) and isinstance(kernel.k2, WhiteKernel)):
-        return False
-    product = kernel.k1
-    if not (
-        isinstance(product, Product)
-        and isinstance(product.k1, ConstantKernel)
-        and isinstance(product.k2, Matern)
-        and product.k2.nu == 2.5
-    ):
-        return False
-    return not any(h.fixed for h in kernel.hyperparameters)
+    return (
+        isinstance(kernel, Sum)
+        and isinstance(kernel.k2, WhiteKernel)
+        and _constant_matern52(kernel.k1)
+        and not any(h.fixed for h in kernel.hyperparameters)
+    )
 
 
 class FastPredictionGP(GaussianProcessRegressor):
