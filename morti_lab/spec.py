@@ -142,6 +142,7 @@ def validate_run(cfg: DictConfig | dict[str, Any]) -> RunSpec:
     )
     check_control_rate(spec.control, backend)
     _check_exclusive(spec)
+    _check_failure_cost(spec)
     check_run = getattr(task.options, "check_run", None)
     if check_run is not None:
         check_run({key: to_container(values[key]) for key in values if key != "hydra"})
@@ -207,6 +208,20 @@ def _check_exclusive(spec: RunSpec) -> None:
     workers = getattr(spec.executor.options, "workers", None)
     if spec.backend.plugin.extra.get("exclusive_realtime") and workers is not None and workers > 1:
         raise exclusive_error(spec.backend.name, workers)
+
+
+def _check_failure_cost(spec: RunSpec) -> None:
+    """An optimiser that tells failures apart by their cost needs the cost's failure penalty."""
+    options = spec.optimizer.options
+    failure_cost = getattr(options, "failure_cost", None)
+    if getattr(options, "failures", "penalty") == "penalty" or failure_cost is None:
+        return
+    if failure_cost != spec.cost.failure_penalty:
+        raise ConfigError(
+            "optimizer.failure_cost", failure_cost,
+            f"must equal cost.failure_penalty ({spec.cost.failure_penalty:g}) with "
+            f"optimizer.failures={options.failures}: it is how the optimiser tells a failure",
+        )
 
 
 def _check_finite(value: Any, key: str) -> None:

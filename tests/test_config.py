@@ -38,6 +38,10 @@ COMPOSED = [
     (["control.smoothing.frequency=???"], "control.smoothing.frequency=???: missing value"),
     (["gait.phase_offsets=[0,0.5]"], "gait.phase_offsets=[0.0, 0.5]: must list 4 values"),
     (["task.duration=abc"], "task.duration=abc: must be a number"),
+    (
+        ["optimizer.failures=worst", "cost.failure_penalty=50"],
+        "optimizer.failure_cost=100.0: must equal cost.failure_penalty (50)",
+    ),
 ]
 
 # (command-line overrides, text the message must contain): Hydra cannot compose these.

@@ -141,6 +141,25 @@ def test_skopt_models_log1p_of_the_cost_when_asked():
         make("skopt_gp", cost_transform="log")
 
 
+def test_skopt_tells_failures_at_the_worst_walking_cost_when_asked():
+    penalty, worst = make("skopt_gp", initial=3), make("skopt_gp", initial=3, failures="worst")
+    points = penalty.ask(5)
+    penalty.tell(points[:3], [100.0, 2.5, 4.0])
+    worst.tell(points[:3], [100.0, 2.5, 4.0])
+    assert penalty._opt.yi == [100.0, 2.5, 4.0]
+    assert worst._opt.yi == [4.0, 2.5, 4.0]
+    worst.tell(points[3:], [7.5, 100.0])  # a new worst raises the earlier failure with it
+    assert worst._opt.yi == [7.5, 2.5, 4.0, 7.5, 7.5]
+    logged = make("skopt_gp", initial=3, failures="worst", cost_transform="log1p")
+    logged.tell(points[:3], [100.0, 2.5, 4.0])
+    assert logged._opt.yi == pytest.approx([math.log1p(4.0), math.log1p(2.5), math.log1p(4.0)])
+    only_failures = make("skopt_gp", initial=3, failures="worst")
+    only_failures.tell(points[:2], [100.0, 100.0])  # nothing walked yet: the penalty
+    assert only_failures._opt.yi == [100.0, 100.0]
+    with pytest.raises(ConfigError, match="optimizer.failures"):
+        make("skopt_gp", failures="best")
+
+
 def test_gp_without_torch_is_a_one_line_error():
     require("optuna", "all")
     try:

@@ -13,3 +13,5 @@ gp_restarts: 0  # extra random starts of the GP hyperparameter fit (gp_minimize:
 hyperparameter_refit_every: 5  # fit kernel hyperparameters at each of the first task.initial_random model updates, then every 5th (gp_minimize: every one)
 fast_prediction: true  # vectorised GP prediction for the Matern 5/2 kernel, the same values (gp_minimize: skopt's code)
 cost_transform: none  # the GP models the cost (none, as gp_minimize) or log(1 + cost) (log1p; docs/campaign.md)
+failures: penalty  # what the GP is told for a failed rollout: the penalty (as gp_minimize) or worst (the highest cost of a rollout that walked)
+failure_cost: 100.0  # a told cost at or above this counts as a failure (cost.failure_penalty)

@@ -11,3 +11,5 @@ gp_restarts: 2  # extra random starts of the GP hyperparameter fit
 hyperparameter_refit_every: 1  # refit the kernel hyperparameters at every model update
 cost_transform: none  # the GP models the cost itself
 fast_prediction: false  # skopt's own GP prediction code
+failures: penalty  # the GP is told the failure penalty
+failure_cost: 100.0  # a told cost at or above this counts as a failure (cost.failure_penalty)

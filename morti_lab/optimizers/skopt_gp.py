@@ -40,6 +40,8 @@ class SkoptGpOptions:
     gp_restarts: int  # extra random starts of the GP hyperparameter fit (gp_minimize: 2)
     hyperparameter_refit_every: int  # fit kernel hyperparameters every k-th model update
     cost_transform: str  # what the GP models: the cost (none) or log(1 + cost) (log1p)
+    failures: str  # what the GP is told for a failure: the penalty, or the worst walking cost
+    failure_cost: float  # a told cost at or above this is a failure (the cost's failure_penalty)
     fast_prediction: bool  # vectorised GP prediction, same values (skopt's own: false)
 
     def __post_init__(self) -> None:
@@ -52,6 +54,8 @@ class SkoptGpOptions:
         check_range(self, "gp_restarts", 0)
         check_range(self, "hyperparameter_refit_every", 1)
         check_choice(self, "cost_transform", ("none", "log1p"))
+        check_choice(self, "failures", ("penalty", "worst"))
+        check_range(self, "failure_cost", 0.0)
         if isinstance(self.noise, str):
             check_choice(self, "noise", ("gaussian",))
         else:
@@ -109,6 +113,7 @@ class SkoptGp(Optimizer):
         self._fits = 0
         self._last_model: Any = None
         self._last_kernel: Any = None
+        self._told: list[float] = []  # every told cost, as told, in the order of opt.yi
 
     def _ask(self, n: int) -> list[list[float]]:
         with self._threads.limit(limits=1), self._acquisitions():
@@ -160,11 +165,27 @@ class SkoptGp(Optimizer):
         fit = not self._pending
         if fit:
             self._prepare_fit(self._opt, len(values))
-        if self.options.cost_transform == "log1p":
-            costs = [float(np.log1p(max(c, 0.0))) for c in costs]
-        self._opt.tell(values, costs, fit=fit)
+        self._told.extend(costs)
+        modelled = self._modelled(self._told)
+        self._opt.yi[:] = modelled[: len(self._opt.yi)]
+        self._opt.tell(values, modelled[len(self._opt.yi):], fit=fit)
         if fit:
             self._after_fit(self._opt)
+
+    def _modelled(self, costs: list[float]) -> list[float]:
+        """What the GP models for the told ``costs``: with ``failures: worst`` each failure is
+        the highest cost of the rollouts that did not fail (the penalty while none has), then
+        ``cost_transform``. A new worst cost raises the earlier failures' values with it."""
+        options = self.options
+        out = list(costs)
+        if options.failures == "worst":
+            walking = [c for c in costs if c < options.failure_cost]
+            if walking:
+                worst = max(walking)
+                out = [worst if c >= options.failure_cost else c for c in costs]
+        if options.cost_transform == "log1p":
+            out = [float(np.log1p(max(c, 0.0))) for c in out]
+        return out
 
     def _prepare_fit(self, opt: Any, n_new: int) -> None:
         """Choose the estimator of the next model update: a hyperparameter fit (from the
