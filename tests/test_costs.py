@@ -424,6 +424,20 @@ def test_normalized_torque_needs_two_rows_and_is_nan_for_none():
     assert math.isnan(normalized_torque(trace.window(1.0)))  # empty: no time has passed
 
 
+@pytest.mark.parametrize(("start", "end"), [(0.0, None), (0.5, 0.8), (0.502, 0.5021),
+                                            (0.8, 0.5), (2.0, None), (-1.0, 0.002)])
+def test_a_window_holds_the_rows_from_start_up_to_end_whatever_the_time_order(start, end):
+    trace = make_trace(duration=1.0)
+    t = trace["t"]
+    wanted = (t >= start) & (t < (np.inf if end is None else end))
+    window = trace.window(start, end)
+    assert np.array_equal(window["t"], t[wanted])
+    assert np.array_equal(window["x"], trace["x"][wanted])
+    shuffled = Trace({k: v[::-1].copy() for k, v in trace.columns.items()}, dict(trace.meta))
+    back = shuffled.window(start, end)  # time running backward: masked, the same rows
+    assert np.array_equal(np.sort(back["t"]), t[wanted])
+
+
 def test_an_empty_window_travels_no_distance():
     assert distance_travelled(make_trace(duration=1.0).window(5.0)) == 0.0
 

@@ -82,8 +82,8 @@ class Recorder:
 
     def trace(self, meta: dict[str, float] | None = None) -> Trace:
         """The recorded ticks as a :class:`Trace` (angles in degrees, phases in radians)."""
-        data = self.data[:, : len(self)]
-        columns = {name: data[i].copy() for i, name in enumerate(self.columns)}
+        data = self.data[:, : len(self)].copy()  # one copy; the columns are its rows
+        columns = {name: data[i] for i, name in enumerate(self.columns)}
         degrees = 180.0 / math.pi
         for name in self.columns:
             if name == "pitch" or name.rsplit("_", 1)[0] in ANGLE_COLUMNS:

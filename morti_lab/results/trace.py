@@ -57,12 +57,19 @@ class Trace:
         return np.stack([self.columns[f"{name}_{leg}"] for leg in LEGS], axis=1)
 
     def window(self, start_s: float, end_s: float | None = None) -> Trace:
-        """Rows with ``start_s <= t < end_s`` (to the end when ``end_s`` is None)."""
+        """Rows with ``start_s <= t < end_s`` (to the end when ``end_s`` is None). Time runs
+        forward in a recorded trace, so its window's columns are views of this trace's, not
+        copies; a trace whose times do not is masked row by row."""
         t = self.columns["t"]
-        mask = t >= start_s
-        if end_s is not None:
-            mask &= t < end_s
-        return Trace({k: v[mask] for k, v in self.columns.items()}, dict(self.meta))
+        if len(t) < 2 or bool(np.all(t[1:] >= t[:-1])):
+            first = int(np.searchsorted(t, start_s, side="left"))
+            last = len(t) if end_s is None else int(np.searchsorted(t, end_s, side="left"))
+            rows: slice | np.ndarray = slice(first, max(first, last))
+        else:
+            rows = t >= start_s
+            if end_s is not None:
+                rows &= t < end_s
+        return Trace({k: v[rows] for k, v in self.columns.items()}, dict(self.meta))
 
     def to_csv(self, path: Path) -> None:
         import pandas as pd  # here: a rollout that writes no trace never imports it
