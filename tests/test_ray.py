@@ -70,6 +70,12 @@ def test_a_worker_stuck_past_its_time_out_is_killed_and_replaced(ray, monkeypatc
     assert not after.result.failed and after.worker != stuck.worker
 
 
+def test_an_actor_prepares_the_evaluator_before_its_first_job(ray):
+    with executor("ray", "prepared", workers=1) as pool:
+        first, second = pool.map(jobs(GOOD, GOOD))
+    assert first.result.extra["prepared"] is True and second.result.extra["prepared"] is True
+
+
 def test_a_dead_worker_is_replaced_and_its_job_retried_once(ray):
     with executor("ray", "crashing", workers=1) as pool:
         good, crashed, after = pool.map(jobs(GOOD, BAD, GOOD))

@@ -26,6 +26,7 @@ from morti_lab.executors.base import (
     Outcome,
     exclusive_workers,
     run_job,
+    warm_up,
 )
 from morti_lab.executors.process import HARD_TIMEOUT_GRACE_S
 from morti_lab.extras import require
@@ -56,7 +57,12 @@ class RayOptions:
 
 
 class _RolloutWorker:
-    """A Ray actor that runs one rollout at a time and keeps its process's caches."""
+    """A Ray actor that runs one rollout at a time and keeps its process's caches. It loads and
+    prepares the evaluator as it starts (as a process worker does), so that a job's time-out,
+    counted once the actor is up, does not include the imports of a fresh process."""
+
+    def __init__(self, evaluation: Evaluation) -> None:
+        warm_up(evaluation)
 
     def run(self, evaluation: Evaluation, job: Job) -> Outcome:
         return run_job(evaluation, job)
@@ -65,7 +71,7 @@ class _RolloutWorker:
 @dataclass
 class _Slot:
     actor: Any
-    ready: Any  # the actor's ``__ray_ready__`` call: done once its process is up
+    ready: Any  # the actor's ``__ray_ready__`` call: done once it is up and prepared
     ref: Any = None
     job: Job | None = None
     started: float = 0.0
@@ -169,7 +175,8 @@ class RayExecutor(Executor):
 
     def _overrun(self) -> Outcome | None:
         """A failed outcome for a job past its time-out and grace; the clock of a job starts
-        once its actor's process is up (starting one on a busy cluster can take a while)."""
+        once its actor is up and has prepared the evaluator (starting one on a busy cluster
+        can take a while)."""
         limit = self.evaluation.timeout_s + HARD_TIMEOUT_GRACE_S
         for slot in self._slots:
             if slot.job is None:
@@ -192,7 +199,7 @@ class RayExecutor(Executor):
         return Outcome(job, result, "lost", time.monotonic() - started)
 
     def _new_slot(self) -> _Slot:
-        actor = self._actor_class.remote()
+        actor = self._actor_class.remote(self._evaluation_ref)
         return _Slot(actor, actor.__ray_ready__.remote())
 
     def _replace(self, slot: _Slot) -> None:
