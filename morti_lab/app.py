@@ -68,6 +68,9 @@ def main() -> None:
         version_base="1.3", config_path=f"pkg://{CONFIG_MODULE}", config_name="config"
     )(_run_job)
     entry()
+    from morti_lab.executors.base import exit_now
+
+    exit_now()  # every task has written and closed its files: skip the interpreter's teardown
 
 
 def _exit_with(error: ConfigError) -> None:

@@ -15,11 +15,12 @@ import logging
 import math
 import os
 import socket
+import sys
 import time
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, replace
-from typing import Any
+from typing import Any, NoReturn
 
 from morti_lab import registry
 from morti_lab.config import RangeError
@@ -249,3 +250,17 @@ class Executor(ABC):
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def exit_now(status: int = 0) -> NoReturn:
+    """End this process without the interpreter's teardown, which takes a quarter to half a
+    second with the optimiser's libraries or the simulator and the compiled code loaded. For a
+    process whose work is done and written: log handlers and the output streams are flushed
+    first, and nothing else runs (no atexit handlers, no finalisers)."""
+    logging.shutdown()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass
+    os._exit(status)

@@ -13,7 +13,6 @@ import logging
 import multiprocessing
 import os
 import signal
-import sys
 import time
 from collections import deque
 from dataclasses import dataclass, replace
@@ -28,6 +27,7 @@ from morti_lab.executors.base import (
     Job,
     Outcome,
     exclusive_workers,
+    exit_now,
     run_job,
     warm_up,
 )
@@ -80,20 +80,8 @@ def _worker_main(connection: Connection, evaluation: Evaluation, nice: int = 0) 
         if job is None:
             break
         connection.send(run_job(evaluation, job))
-    _exit_now()
+    exit_now()  # the worker holds nothing to save, and its outcomes have been sent
 
-
-def _exit_now() -> None:
-    """End the worker without the interpreter's teardown, which takes about half a second
-    with the simulator and the compiled code loaded: it holds nothing to save, and its
-    outcomes have been sent. Output and log handlers are flushed first."""
-    logging.shutdown()
-    for stream in (sys.stdout, sys.stderr):
-        try:
-            stream.flush()
-        except (OSError, ValueError):
-            pass
-    os._exit(0)
 
 
 @dataclass
