@@ -37,17 +37,28 @@ def run_task(cfg: DictConfig, run_dir: Path, overrides: list[str] | None = None)
         return spec.task.plugin.factory(spec, cfg, run_dir)
 
 
+_single_run_done: list[bool] = []
+"""Set by a single run (not a multirun) whose task has returned: the command may then end
+without the interpreter's teardown. A multirun's launcher may hold worker processes that
+only its exit handlers stop, so it ends normally."""
+
+
 def _run_job(cfg: DictConfig) -> Any:
     """The Hydra job: the run directory Hydra made, and the task."""
     from hydra.core.hydra_config import HydraConfig
+    from hydra.types import RunMode
 
     from morti_lab.cli_checks import ConfigError
 
-    run_dir = Path(HydraConfig.get().runtime.output_dir)
+    hydra_config = HydraConfig.get()
+    run_dir = Path(hydra_config.runtime.output_dir)
     try:
-        return run_task(cfg, run_dir, list(HydraConfig.get().overrides.task))
+        value = run_task(cfg, run_dir, list(hydra_config.overrides.task))
     except ConfigError as error:
         _exit_with(error)
+    if hydra_config.mode == RunMode.RUN:
+        _single_run_done.append(True)
+    return value
 
 
 def main() -> None:
@@ -68,9 +79,10 @@ def main() -> None:
         version_base="1.3", config_path=f"pkg://{CONFIG_MODULE}", config_name="config"
     )(_run_job)
     entry()
-    from morti_lab.executors.base import exit_now
+    if _single_run_done:  # its files are written and closed: skip the interpreter's teardown
+        from morti_lab.executors.base import exit_now
 
-    exit_now()  # every task has written and closed its files: skip the interpreter's teardown
+        exit_now()
 
 
 def _exit_with(error: ConfigError) -> None:
