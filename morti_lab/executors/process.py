@@ -83,7 +83,6 @@ def _worker_main(connection: Connection, evaluation: Evaluation, nice: int = 0) 
     exit_now()  # the worker holds nothing to save, and its outcomes have been sent
 
 
-
 @dataclass
 class _Worker:
     process: Any
