@@ -9,7 +9,7 @@ from __future__ import annotations
 import os
 import sys
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NoReturn
 
 if TYPE_CHECKING:
     from omegaconf import DictConfig
@@ -85,7 +85,7 @@ def main() -> None:
         exit_now()
 
 
-def _exit_with(error: ConfigError) -> None:
+def _exit_with(error: ConfigError) -> NoReturn:
     """One line on stderr and exit status 2 (the traceback with ``HYDRA_FULL_ERROR=1``)."""
     if os.environ.get("HYDRA_FULL_ERROR") == "1":
         raise error
