@@ -200,3 +200,41 @@ def test_the_light_normal_gives_scipys_values_and_is_undone_afterwards():
         np.testing.assert_array_equal(acquisition.norm.pdf(z), norm.pdf(z))
         assert acquisition.norm.logcdf(0.3) == norm.logcdf(0.3)
     assert acquisition.norm is norm
+
+
+def test_the_array_space_draws_and_scales_skopts_values():
+    """ArraySpace's rows and their transform equal skopt's Space's value for value, from the
+    same random state; it leaves the random state where skopt's leaves it."""
+    from skopt.space import Space
+
+    from morti_lab.optimizers.fast_space import ArraySpace, Rows
+
+    dimensions = normalize_dimensions([Real(d.low, d.high) for d in SPACE.dimensions])
+    theirs, ours = Space(dimensions), ArraySpace(dimensions)
+    for n in (1, 7, 1000):
+        a, b = np.random.RandomState(n), np.random.RandomState(n)
+        rows_theirs, rows_ours = theirs.rvs(n, random_state=a), ours.rvs(n, random_state=b)
+        assert isinstance(rows_ours, Rows) and len(rows_ours) == n
+        assert rows_ours == rows_theirs and list(rows_ours) == rows_theirs
+        assert rows_ours[0] == rows_theirs[0] and rows_ours[-2:] == rows_theirs[-2:]
+        assert all(type(v) is float for v in rows_ours[0])
+        np.testing.assert_array_equal(ours.transform(rows_ours), theirs.transform(rows_theirs))
+        np.testing.assert_array_equal(ours.transform(rows_theirs), theirs.transform(rows_theirs))
+        assert a.randint(1 << 30) == b.randint(1 << 30)
+
+
+def test_the_array_space_leaves_what_it_does_not_cover_to_skopt():
+    """A value out of the box gets skopt's error; a constraint or another dimension type is
+    sampled by skopt's code."""
+    from skopt.space import Integer, Space
+
+    from morti_lab.optimizers.fast_space import ArraySpace, Rows
+
+    dimensions = normalize_dimensions([Real(0.0, 2.0), Real(-1.0, 1.0)])
+    with pytest.raises(ValueError, match="less than 2.0"):
+        ArraySpace(dimensions).transform([[2.5, 0.0]])
+    constrained = ArraySpace(dimensions, constraint=lambda row: row[0] < 1.0)
+    rows = constrained.rvs(20, random_state=0)
+    assert not isinstance(rows, Rows) and all(row[0] < 1.0 for row in rows)
+    mixed = normalize_dimensions([Real(0.0, 2.0), Integer(0, 5)])
+    assert ArraySpace(mixed).rvs(5, random_state=1) == Space(mixed).rvs(5, random_state=1)

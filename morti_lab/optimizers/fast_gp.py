@@ -299,9 +299,16 @@ class FastPredictionGP(GaussianProcessRegressor):
             mean, std = self._batch[1]
             return mean.copy(), std.copy()
         constant, length_scale = self._parts
-        distance = cdist(X / length_scale, self._scaled_train)
-        k_trans = constant * (1.0 + SQRT5 * distance + (5.0 / 3.0) * distance**2)
-        k_trans *= np.exp(-SQRT5 * distance)
+        # constant·(1 + √5 d + 5/3 d²)·exp(−√5 d), in place: one pass per operation
+        root = cdist(X / length_scale, self._scaled_train)
+        root *= SQRT5
+        k_trans = root * root
+        k_trans /= 3.0
+        k_trans += root
+        k_trans += 1.0
+        np.negative(root, out=root)
+        k_trans *= np.exp(root, out=root)
+        k_trans *= constant
         mean = self.y_train_std_ * (k_trans @ self.alpha_) + self.y_train_mean_
         std = self._std(k_trans, constant)[0]
         self._batch = (X.copy(), (mean.copy(), std.copy()))

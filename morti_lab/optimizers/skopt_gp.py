@@ -8,7 +8,8 @@ constant liar ``cl_min``: they are told at the best cost seen so far before the 
 BLAS runs single-threaded inside ask/tell: the GP's matrices are small and extra threads only
 compete with the rollout workers for the cores (on a loaded machine they slow the fits down).
 With ``fast_prediction`` the fitted model predicts through :mod:`morti_lab.optimizers.fast_gp`
-(the same values, a fraction of the time).
+and the acquisition candidates are drawn through :mod:`morti_lab.optimizers.fast_space` (the
+same values, a fraction of the time).
 """
 
 from __future__ import annotations
@@ -108,6 +109,10 @@ class SkoptGp(Optimizer):
             },
             acq_func_kwargs={"xi": options.xi, "kappa": options.kappa},
         )
+        if options.fast_prediction:
+            from morti_lab.optimizers.fast_space import ArraySpace
+
+            self._opt.space = ArraySpace.of(self._opt.space)
         self._threads = ThreadpoolController()
         self._pending: list[list[float]] = []
         self._fits = 0
