@@ -4,7 +4,7 @@
 name: skopt_gp
 acq_func: gp_hedge  # probabilistic choice of LCB, EI and PI (gp_minimize: gp_hedge)
 acq_optimizer: lbfgs  # L-BFGS from the best sampled candidates (gp_minimize: auto = lbfgs)
-n_points: 1000  # random candidates the acquisition is evaluated at (gp_minimize: 10000)
+n_points: 3000  # random candidates the acquisition is evaluated at (gp_minimize: 10000)
 n_restarts_optimizer: 1  # L-BFGS runs per acquisition function (gp_minimize: 5)
 xi: 0.01  # EI/PI improvement margin (gp_minimize: 0.01)
 kappa: 1.96  # LCB exploration weight (gp_minimize: 1.96)
