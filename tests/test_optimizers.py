@@ -160,6 +160,16 @@ def test_skopt_tells_failures_at_the_worst_walking_cost_when_asked():
         make("skopt_gp", failures="best")
 
 
+def test_skopt_weighs_the_hedge_gains_by_hedge_eta():
+    """gp_hedge picks EI, LCB or PI with softmax(eta × gains); the gains are in cost units."""
+    assert make("skopt_gp")._opt.eta == 1.0
+    optimizer = make("skopt_gp", initial=3, hedge_eta=0.05)
+    minimise(optimizer, 5)
+    assert optimizer._opt.eta == 0.05 and len(optimizer._opt.gains_) == 3
+    with pytest.raises(ConfigError, match="optimizer.hedge_eta"):
+        make("skopt_gp", hedge_eta=-1.0)
+
+
 def test_gp_without_torch_is_a_one_line_error():
     require("optuna", "all")
     try:

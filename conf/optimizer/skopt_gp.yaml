@@ -8,6 +8,7 @@ n_points: 3000  # random candidates the acquisition is evaluated at (gp_minimize
 n_restarts_optimizer: 1  # L-BFGS runs per acquisition function (gp_minimize: 5)
 xi: 0.01  # EI/PI improvement margin (gp_minimize: 0.01)
 kappa: 1.96  # LCB exploration weight (gp_minimize: 1.96)
+hedge_eta: 1.0  # gp_hedge: the softmax weight of the acquisitions' gains, in cost units (gp_minimize: 1.0)
 noise: gaussian  # GP noise level learnt with the kernel (gp_minimize: gaussian)
 gp_restarts: 0  # extra random starts of the GP hyperparameter fit (gp_minimize: 2)
 hyperparameter_refit_every: 5  # fit kernel hyperparameters at each of the first task.initial_random model updates, then every 5th (gp_minimize: every one)

@@ -6,6 +6,7 @@ n_points: 10000  # random candidates the acquisition is evaluated at
 n_restarts_optimizer: 5  # lbfgs runs per acquisition
 xi: 0.01  # EI/PI improvement margin
 kappa: 1.96  # LCB exploration weight
+hedge_eta: 1.0  # gp_hedge: the softmax weight of the acquisitions' gains
 noise: gaussian  # GP noise level learnt with the kernel
 gp_restarts: 2  # extra random starts of the GP hyperparameter fit
 hyperparameter_refit_every: 1  # refit the kernel hyperparameters at every model update

@@ -37,6 +37,7 @@ class SkoptGpOptions:
     n_restarts_optimizer: int  # lbfgs runs from the best candidates (gp_minimize: 5)
     xi: float  # EI/PI improvement margin (gp_minimize: 0.01)
     kappa: float  # LCB exploration weight (gp_minimize: 1.96)
+    hedge_eta: float  # gp_hedge's softmax weight of the acquisitions' gains (gp_minimize: 1.0)
     noise: str | float  # GP noise: gaussian (learnt) or a fixed variance
     gp_restarts: int  # extra random starts of the GP hyperparameter fit (gp_minimize: 2)
     hyperparameter_refit_every: int  # fit kernel hyperparameters every k-th model update
@@ -52,6 +53,7 @@ class SkoptGpOptions:
         check_range(self, "n_restarts_optimizer", 1)
         check_range(self, "xi", 0.0)
         check_range(self, "kappa", 0.0)
+        check_range(self, "hedge_eta", 0.0)
         check_range(self, "gp_restarts", 0)
         check_range(self, "hyperparameter_refit_every", 1)
         check_choice(self, "cost_transform", ("none", "log1p"))
@@ -107,7 +109,7 @@ class SkoptGp(Optimizer):
                 "n_restarts_optimizer": options.n_restarts_optimizer,
                 "n_jobs": 1,
             },
-            acq_func_kwargs={"xi": options.xi, "kappa": options.kappa},
+            acq_func_kwargs={"xi": options.xi, "kappa": options.kappa, "eta": options.hedge_eta},
         )
         if options.fast_prediction:
             from morti_lab.optimizers.fast_space import ArraySpace
