@@ -180,9 +180,20 @@ def test_feedback_figure_compares_the_first_and_last_30_rollouts(tmp_path):
     assert plotted.series["last_median"] < plotted.series["first_median"]  # decays by design
     np.testing.assert_array_equal(plotted.series["index"], ok["index"].to_numpy())
     assert (tmp_path / "feedback_over_rollouts.png").stat().st_size > 1000
+    for row, value in enumerate(plotted.series["incumbent"]):  # the current minimum's feedback
+        so_far = ok[ok["index"] <= rollouts["index"].iloc[row]]
+        expected = so_far.loc[so_far["cost"].idxmin(), "term_feedback"] if len(so_far) else None
+        assert value == pytest.approx(expected) if expected is not None else np.isnan(value)
     summary = campaign_plots.summary(rollouts)
     assert summary["feedback_first_30"] == pytest.approx(first)
     assert summary["failed_in_first_15"] == 3  # rows 1, 4 and 5 of make_rollouts
+
+
+def test_the_current_minimums_feedback_skips_failures_and_worse_rollouts():
+    frame = pd.DataFrame({"cost": [100.0, 3.0, 5.0, 2.0, 1.0], "failed": [1, 0, 0, 0, 1],
+                          "term_feedback": [np.nan, 0.5, 0.1, 0.2, 0.9]})
+    got = campaign_plots.incumbent_feedback(frame, "term_feedback")
+    np.testing.assert_array_equal(got, [np.nan, 0.5, 0.5, 0.2, 0.2])
 
 
 @pytest.mark.parametrize("written", [["true", "false"], ["True", "False"], [1, 0], [True, False]])

@@ -140,8 +140,9 @@ def normalized_torque(rollouts: pd.DataFrame, out_dir: Path, trend_window: int =
 
 def feedback(rollouts: pd.DataFrame, out_dir: Path, window: int = 30) -> Plotted:
     """The weighted feedback term w·J_feedback (S18) of the rollouts that did not fail, against
-    the rollout index, with the median of the first and of the last ``window`` rollouts and the
-    paper's 0.13 at its simulated optimum: whether the neuroelastic activity falls."""
+    the rollout index, with the median of the first and of the last ``window`` rollouts, the
+    feedback of the current minimum (the lowest-cost rollout so far, as Fig. 5a's orange line)
+    and the paper's 0.13 at its simulated optimum: whether the neuroelastic activity falls."""
     ok = succeeded(rollouts)
     column = term_columns(rollouts).get("feedback")
     if column is None:
@@ -153,6 +154,9 @@ def feedback(rollouts: pd.DataFrame, out_dir: Path, window: int = 30) -> Plotted
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(7.0, 3.6))
     ax.plot(index, values, "o", color="tab:blue", markersize=3, label="rollout")
+    incumbent = incumbent_feedback(rollouts, column)
+    ax.step(rollouts["index"].to_numpy(), incumbent, where="post", color="tab:green",
+            linewidth=1.2, label="feedback of the current minimum")
     spans = ((rollouts["index"].min(), window, first, "first"),
              (rollouts["index"].max() - window + 1, window, last, "last"))
     for start, width, level, which in spans:
@@ -166,8 +170,24 @@ def feedback(rollouts: pd.DataFrame, out_dir: Path, window: int = 30) -> Plotted
     ax.set_ylabel("weighted feedback term")
     ax.legend(fontsize="small")
     ax.set_title("Neuroelastic activity over the optimisation")
-    series = {"index": index, "feedback": values, "first_median": first, "last_median": last}
+    series = {"index": index, "feedback": values, "first_median": first, "last_median": last,
+              "incumbent": incumbent}
     return Plotted(save_figure(fig, out_dir, "feedback_over_rollouts"), series)
+
+
+def incumbent_feedback(rollouts: pd.DataFrame, column: str) -> np.ndarray:
+    """For each journal row, the feedback term of the lowest-cost rollout that did not fail up
+    to and including that row (NaN before the first such rollout)."""
+    failed = failed_mask(rollouts)
+    costs = rollouts["cost"].to_numpy(dtype=float)
+    terms = rollouts[column].to_numpy(dtype=float)
+    out = np.full(len(rollouts), np.nan)
+    best, current = math.inf, math.nan
+    for row, (cost, term, bad) in enumerate(zip(costs, terms, failed, strict=True)):
+        if not bad and cost < best:
+            best, current = cost, term
+        out[row] = current
+    return out
 
 
 def feedback_medians(rollouts: pd.DataFrame, window: int = 30
