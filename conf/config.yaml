@@ -9,7 +9,7 @@ defaults:
   - control: default  # CPG network constants, smoothing rates, joint PID gains
   - rollout: default  # every rollout's entrainment and evaluated window, and whether a fall ends it
   - cost: paper  # weighted cost terms (Table S3) and the failure penalty
-  - optimizer: skopt_gp  # how the campaign proposes parameters
+  - optimizer: skopt_gp_campaign  # how the campaign proposes parameters (skopt_gp, told what a fall is)
   - executor: process  # how rollouts are run: serial, process, ray
   - calibration: morti  # robot keys task=calibrate may fit, with ranges and reasons
   - perturbations: []  # disturbances of a rollout, a list: [push, step, rough, friction, sensor_dropout]

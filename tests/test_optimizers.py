@@ -139,6 +139,9 @@ def test_skopt_models_log1p_of_the_cost_when_asked():
     assert logged._opt.yi == pytest.approx([math.log1p(c) for c in costs])
     with pytest.raises(ConfigError, match="optimizer.cost_transform"):
         make("skopt_gp", cost_transform="log")
+    with pytest.raises(ValueError, match="needs costs >= 0"):  # nothing told
+        logged.tell(logged.ask(1), [-0.5])
+    assert len(logged._opt.yi) == 3 and not logged._told[3:]
 
 
 def test_skopt_tells_failures_at_the_worst_walking_cost_when_asked():

@@ -154,6 +154,11 @@ class SkoptGp(Optimizer):
         return raw
 
     def _tell(self, values: list[list[float]], costs: list[float]) -> None:
+        if self.options.cost_transform == "log1p" and min(costs) < 0.0:
+            raise ValueError(
+                f"optimizer.cost_transform=log1p models log(1 + cost) and needs costs >= 0, "
+                f"got {min(costs)!r}: use optimizer.cost_transform=none for this objective"
+            )
         with self._threads.limit(limits=1), self._acquisitions():
             self._record(values, costs)
 
@@ -191,7 +196,7 @@ class SkoptGp(Optimizer):
                 worst = max(walking)
                 out = [worst if c >= options.failure_cost else c for c in costs]
         if options.cost_transform == "log1p":
-            out = [float(np.log1p(max(c, 0.0))) for c in out]
+            out = [float(np.log1p(c)) for c in out]
         return out
 
     def _prepare_fit(self, opt: Any, n_new: int) -> None:
