@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -82,6 +83,16 @@ def test_the_default_cpg_run_validates() -> None:
 )
 def test_reflex_choices(choice: str, enabled: set[str]) -> None:
     assert set(validate_run(composed([f"reflexes={choice}"])).reflexes) == enabled
+
+
+def test_the_default_optimiser_tells_falls_at_the_worst_walking_cost_on_log1p() -> None:
+    """The campaign's default is skopt_gp with the two cost-model options; skopt_gp itself keeps
+    gp_minimize's (the penalty, the cost as it is), with every other option the same."""
+    default = validate_run(composed([])).optimizer.options
+    paper = validate_run(composed(["optimizer=skopt_gp"])).optimizer.options
+    assert (default.failures, default.cost_transform) == ("worst", "log1p")
+    assert (paper.failures, paper.cost_transform) == ("penalty", "none")
+    assert replace(default, failures="penalty", cost_transform="none") == paper
 
 
 def test_reflex_options_reach_the_reflexes() -> None:
