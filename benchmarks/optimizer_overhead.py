@@ -15,21 +15,23 @@ import argparse
 import os
 import statistics
 import sys
-from importlib.resources import files
 
 import yaml
 from hartmann import HARTMANN6_MINIMUM, hartmann6
 
 from morti_lab import registry
-from morti_lab.config import build
+from morti_lab.config import build, compose_option
 from morti_lab.optimizers import SearchSpace
 from morti_lab.tasks.campaign import CampaignOptions
 
 
 def load_options(spec: str) -> tuple[str, dict]:
-    """(plugin name, options) of ``file[:key=value,...]`` in conf/optimizer."""
+    """(plugin name, options) of ``file[:key=value,...]`` in conf/optimizer, composed as Hydra
+    composes the preset (a preset may build on another through its defaults list)."""
     file, _, overrides = spec.partition(":")
-    options = yaml.safe_load((files("morti_lab.conf") / "optimizer" / f"{file}.yaml").read_text())
+    options = compose_option("optimizer", file)
+    if options is None:
+        raise SystemExit(f"optimizer_overhead.py: no preset conf/optimizer/{file}.yaml")
     for item in filter(None, overrides.split(",")):
         key, _, value = item.partition("=")
         options[key] = yaml.safe_load(value)
@@ -72,7 +74,10 @@ def main() -> None:
     for spec in args.configs:
         runs = []
         for seed in seeds:
-            runs.append(run(spec, seed, args.budget, args.initial))
+            try:
+                runs.append(run(spec, seed, args.budget, args.initial))
+            except ValueError as error:  # e.g. log1p told Hartmann's negative values
+                raise SystemExit(f"optimizer_overhead.py: {spec}: {error}") from None
             wall, cpu, best = runs[-1]
             line = f"  {spec} seed {seed}: overhead {wall:.1f} s wall, {cpu:.1f} s CPU"
             print(f"{line}, best {best:.3f}", file=sys.stderr, flush=True)
