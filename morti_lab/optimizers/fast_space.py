@@ -44,8 +44,6 @@ class ArraySpace(Space):
         for dim, low, high in zip(self.dimensions, lows, highs, strict=True):
             # Real.rvs: draw in the unit interval, Normalize.inverse_transform, clip, float
             unit = np.asarray(dim._rvs.rvs(size=n_samples, random_state=rng), dtype=float)
-            if np.any(unit > 1.0 + 1e-8) or np.any(unit < -1e-8):
-                raise ValueError("All values should be between 0.0 and 1.0")
             columns.append(np.clip(unit * (high - low) + low, low, high))
         return Rows(np.column_stack(columns))
 
