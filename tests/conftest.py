@@ -49,9 +49,17 @@ def pip_install_into(target: Path, source: Path) -> None:
 
 @pytest.fixture
 def scratch_registry(monkeypatch: pytest.MonkeyPatch) -> None:
-    """A copy of the plugin registry that the test may change freely."""
+    """A copy of the plugin registry that the test may change freely. The lazily registered
+    plugins are imported first: a module first imported during the test would register into
+    the copy only, and a later ``registry.get`` would find it imported but not registered."""
     from morti_lab import registry
 
     registry.load_plugins()
+    for kind, lazy in registry._LAZY.items():
+        for name in list(lazy):
+            try:
+                registry.get(kind, name)
+            except ImportError:  # an optional dependency that is not installed
+                pass
     monkeypatch.setattr(registry, "_PLUGINS", {k: dict(v) for k, v in registry._PLUGINS.items()})
     monkeypatch.setattr(registry, "_LAZY", {k: dict(v) for k, v in registry._LAZY.items()})

@@ -1,7 +1,7 @@
 """control.engine=compiled against the readable Python tick: the same numbers over every gait,
 every reflex set (none, each alone, all, each ablation), parameter and gait changes while the
-CPG runs, and MuJoCo rollouts through the compiled loop; a reflex without a compiled tick runs
-the Python engine and says so once."""
+CPG runs, and MuJoCo and PyBullet rollouts through the compiled loop; a reflex without a
+compiled tick runs the Python engine and says so once."""
 
 from __future__ import annotations
 
@@ -122,6 +122,71 @@ def test_engines_agree_on_mujoco(overrides: tuple[str, ...]) -> None:
     assert reference.keys() == compiled.keys()
     for name in reference:
         assert np.abs(reference[name] - compiled[name]).max() <= 1e-9, name
+
+
+def pybullet_loops(*overrides: str) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+    """One PyBullet rollout of the compiled controller through the Python loop (a plain wrap
+    keeps the compiled loop out) and one through the compiled loop, on the same setup."""
+    pytest.importorskip("pybullet")
+    from morti_lab.rollout import clear_cache, make_controller, setup_for, simulate
+    from morti_lab.rollout.loop import compiled_loop
+
+    cfg = spec_of("backend=pybullet", "rollout.entrainment_s=2", "rollout.evaluation_s=1.5",
+                  *overrides)
+    try:
+        setup = setup_for(cfg)
+        params = validate_run(cfg).params
+        assert compiled_loop(setup, make_controller(setup, params)) is not None
+        python_loop = simulate(setup, make_controller(setup, params), 0, params.frequency,
+                               wrap=lambda part, call: call)[0]
+        compiled = simulate(setup, make_controller(setup, params), 0, params.frequency)[0]
+    finally:
+        clear_cache()
+    return python_loop.columns, compiled.columns
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("overrides", [
+    (), ("gait=bound", "reflexes=no_eto"),
+    ("perturbations=push", "perturbations.push.start_s=1.0", "perturbations.push.force=15"),
+    ("perturbations=step", "perturbations.step.x=0.4", "perturbations.step.height=0.01"),
+    ("params.hip_offset=-20",),  # falls after 0.6 s
+])
+def test_compiled_loop_on_pybullet_matches_the_python_loop(overrides: tuple[str, ...]) -> None:
+    python_loop, compiled_loop = pybullet_loops(*overrides)
+    assert python_loop.keys() == compiled_loop.keys()
+    ticks = len(python_loop["t"])
+    assert ticks == len(compiled_loop["t"])
+    assert ticks > 200
+    if "params.hip_offset=-20" in overrides:
+        assert ticks < 500  # the fall ended both loops at the same tick
+    for name in python_loop:
+        assert np.array_equal(python_loop[name], compiled_loop[name]), name
+
+
+@pytest.mark.slow
+def test_engines_agree_on_pybullet() -> None:
+    pytest.importorskip("pybullet")
+    reference = rollout("python", "backend=pybullet", "gait=walk", "reflexes=no_lto")
+    compiled = rollout("compiled", "backend=pybullet", "gait=walk", "reflexes=no_lto")
+    for name in reference:
+        assert np.abs(reference[name] - compiled[name]).max() <= 1e-9, name
+
+
+def test_pybullet_runs_the_python_loop_where_the_foot_tile_draws_numbers() -> None:
+    pytest.importorskip("pybullet")
+    from morti_lab.rollout import clear_cache, make_controller, setup_for
+    from morti_lab.rollout.loop import compiled_loop
+
+    for extra, compiled in ((), True), (("robot.foot.pressure_noise=1.0",), False):
+        cfg = spec_of("backend=pybullet", *extra)
+        try:
+            setup = setup_for(cfg)
+            setup.backend.reset(0)
+            controller = make_controller(setup, validate_run(cfg).params)
+            assert (compiled_loop(setup, controller) is not None) == compiled, extra
+        finally:
+            clear_cache()
 
 
 @pytest.mark.slow

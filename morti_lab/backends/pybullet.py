@@ -22,7 +22,7 @@ from morti_lab.backends.foottile import ContactFaults, FootTile
 from morti_lab.config import RangeError, check_choice, check_range, defaults_from
 from morti_lab.extras import require
 from morti_lab.robots.morti import RobotModel
-from morti_lab.robots.urdf import morti_urdf
+from morti_lab.robots.urdf import ROTOR_SUFFIX, morti_urdf, rotors_urdf
 
 RAIL_JOINTS = ("rail_x", "rail_z", "pitch")
 LEG_JOINTS = ("hip", "knee", "ankle")
@@ -128,7 +128,10 @@ class PybulletBackend(SimulatedBackend):
         self._pb = pybullet
         self.options = options
         self.robot = robot
-        self.urdf = morti_urdf(robot, rotors=options.armature == "rotor")
+        rotors = options.armature == "rotor"
+        self.urdf = morti_urdf(robot, rotors=rotors)
+        self.rotors_urdf = rotors_urdf(robot) if rotors else None
+        """The armature rotors' URDF (a body of their own), or None for ``armature: link``."""
         self.control_dt = options.timestep * options.control_substeps
         self._substeps = options.control_substeps
         self._contact_every = options.contact_substeps // options.control_substeps
@@ -142,6 +145,7 @@ class PybulletBackend(SimulatedBackend):
             pybullet.disconnect(self.client)
             raise
         self._make_buffers()
+        self._glue: Any = None
         self.seed = seed
         self.reset(seed)
 
@@ -155,7 +159,8 @@ class PybulletBackend(SimulatedBackend):
             contactERP=options.contact_erp, enableConeFriction=int(options.cone == "elliptic"),
             deterministicOverlappingPairs=1, physicsClientId=client,
         )
-        self.body = self._load_urdf()
+        self.body = self._load_urdf(self.urdf)
+        self.rotor_body = None if self.rotors_urdf is None else self._load_urdf(self.rotors_urdf)
         self.floor = self._build_floor()
         self._index_joints()
         self._set_dynamics()
@@ -195,12 +200,12 @@ class PybulletBackend(SimulatedBackend):
             pb.changeDynamics(floor, link, lateralFriction=friction, physicsClientId=client)
         return floor
 
-    def _load_urdf(self) -> int:
+    def _load_urdf(self, urdf: str) -> int:
         pb = self._pb
         with tempfile.TemporaryDirectory() as folder:
-            path = os.path.join(folder, "morti.urdf")
+            path = os.path.join(folder, "body.urdf")
             with open(path, "w", encoding="utf-8") as file:
-                file.write(self.urdf)
+                file.write(urdf)
             return pb.loadURDF(path, useFixedBase=True, flags=pb.URDF_USE_INERTIA_FROM_FILE,
                                physicsClientId=self.client)
 
@@ -219,8 +224,14 @@ class PybulletBackend(SimulatedBackend):
         self._all_joints = self._rail_joints + self._leg_joints
         self._foot_leg = {by_name[f"{leg}_ankle"]: i for i, leg in enumerate(legs)}
         """Foot link index (= its ankle joint's index) -> leg index."""
-        self._rotors = [(by_name[f"{leg}_{j}_rotor"], by_name[f"{leg}_{j}"])
-                        for j in ("hip", "knee") for leg in legs if f"{leg}_{j}_rotor" in by_name]
+        self.rotor_joints: dict[str, int] = {}
+        """Joint index in the rotors' body by rotor name (empty for ``armature: link``)."""
+        if self.rotor_body is not None:
+            for index in range(pb.getNumJoints(self.rotor_body, physicsClientId=client)):
+                info = pb.getJointInfo(self.rotor_body, index, physicsClientId=client)
+                self.rotor_joints[info[1].decode()] = index
+        self._rotors = [(rotor, by_name[name.removesuffix(ROTOR_SUFFIX)])
+                        for name, rotor in self.rotor_joints.items()]
         """(rotor joint, motor joint) pairs: the armature rotors and the joints they follow."""
 
     def _set_dynamics(self) -> None:
@@ -228,7 +239,7 @@ class PybulletBackend(SimulatedBackend):
         default velocity motors off (force 0) so that only the applied torques drive joints."""
         pb, client, body = self._pb, self.client, self.body
         friction = self.robot.options.foot.friction
-        joints = self._all_joints + [rotor for rotor, _ in self._rotors]
+        joints = self._all_joints
         pb.changeDynamics(body, -1, linearDamping=0.0, angularDamping=0.0,
                           physicsClientId=client)
         for link in [-1, *joints]:
@@ -238,6 +249,16 @@ class PybulletBackend(SimulatedBackend):
         for joint in joints:
             pb.changeDynamics(body, joint, maxJointVelocity=UNLIMITED_JOINT_SPEED,
                               physicsClientId=client)
+        if self.rotor_body is not None:
+            rotors = [rotor for rotor, _ in self._rotors]
+            for link in [-1, *rotors]:
+                pb.changeDynamics(self.rotor_body, link, linearDamping=0.0, angularDamping=0.0,
+                                  jointDamping=0.0, physicsClientId=client)
+            for rotor in rotors:
+                pb.changeDynamics(self.rotor_body, rotor, maxJointVelocity=UNLIMITED_JOINT_SPEED,
+                                  physicsClientId=client)
+            pb.setJointMotorControlArray(self.rotor_body, rotors, pb.VELOCITY_CONTROL,
+                                         forces=[0.0] * len(rotors), physicsClientId=client)
         if self.options.contact_stiffness > 0:
             for foot in self._foot_leg:
                 pb.changeDynamics(body, foot, contactStiffness=self.options.contact_stiffness,
@@ -251,8 +272,9 @@ class PybulletBackend(SimulatedBackend):
         q̇_rotor + ratio·q̇_joint = 0 with ratio -1), so the joint carries the motor's armature."""
         pb, client, body = self._pb, self.client, self.body
         for rotor, joint in self._rotors:
-            gear = pb.createConstraint(body, rotor, body, joint, pb.JOINT_GEAR, [0.0, 1.0, 0.0],
-                                       [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], physicsClientId=client)
+            gear = pb.createConstraint(self.rotor_body, rotor, body, joint, pb.JOINT_GEAR,
+                                       [0.0, 1.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0],
+                                       physicsClientId=client)
             pb.changeConstraint(gear, gearRatio=-1.0, maxForce=GEAR_MAX_TORQUE,
                                 physicsClientId=client)
 
@@ -354,10 +376,34 @@ class PybulletBackend(SimulatedBackend):
         self._read_state()
         if obs.diverged:
             return obs
-        self._read_normal_forces()
+        self._read_contact_forces()
+        self._foot_tile.update(self._normal_force)
         if self._tick % self._contact_every == 0:
             self._foot_tile.sample(obs.foot_pressure, obs.contact)
         return obs
+
+    def advance(self) -> None:
+        """The physics of one control period for compiled code, which limited the currents
+        and set the motor torques before: the physics steps, the joint states and the floor's
+        contact forces (:mod:`morti_lab.backends.pybullet_kernels` does the rest of a step)."""
+        self._motor_list = self._motor_torque.tolist()
+        for _ in range(self._substeps):
+            self._physics_step()
+        self._read_joints()
+        self._read_contact_forces()
+
+    def kernel_glue(self) -> Any:
+        """This backend's step around its physics for compiled code
+        (:class:`~morti_lab.backends.pybullet_kernels.Glue`, built once), or None without
+        numba."""
+        if self._glue is None:
+            try:
+                from morti_lab.backends.pybullet_kernels import Glue
+            except ImportError:
+                self._glue = False
+            else:
+                self._glue = Glue(self)
+        return self._glue or None
 
     def _set_motor_torques(self) -> None:
         """Current -> joint torque through k_t·gear (the currents are already limited)."""
@@ -378,9 +424,9 @@ class PybulletBackend(SimulatedBackend):
 
     def _read_joints(self) -> None:
         """Joint states into the observation's arrays (rail joints first, then the legs)."""
-        states = self._states
-        self._positions[:] = [state[0] for state in states]
-        self._velocities[:] = [state[1] for state in states]
+        positions, velocities, _, _ = zip(*self._states, strict=True)
+        self._positions[:] = positions
+        self._velocities[:] = velocities
 
     def _read_state(self) -> None:
         obs, q, v = self.observation, self._positions, self._velocities
@@ -394,8 +440,8 @@ class PybulletBackend(SimulatedBackend):
         obs.body_pitch = float(q[2])
         obs.body_pitch_rate = float(v[2])
 
-    def _read_normal_forces(self) -> None:
-        """The floor's normal force on each dome (getContactPoints) into the FootTile lag."""
+    def _read_contact_forces(self) -> None:
+        """The floor's normal force on each dome (getContactPoints), N, into ``_normal_force``."""
         force = self._normal_force
         force[:] = 0.0
         points = self._pb.getContactPoints(self.body, self.floor, physicsClientId=self.client)
@@ -404,7 +450,6 @@ class PybulletBackend(SimulatedBackend):
             leg = feet.get(point[3])
             if leg is not None:
                 force[leg] += point[9]
-        self._foot_tile.update(force)
 
     def applied_controls(self) -> np.ndarray:
         """A copy of the motor currents (A) of the last step: hips, then knees."""

@@ -4,8 +4,9 @@ Links ``world`` (fixed), ``rail_x_carriage``, ``rail_z_carriage``, ``torso``, ``
 ``<leg>_shank``, ``<leg>_foot``; joints ``rail_x``, ``rail_z``, ``pitch``, ``<leg>_hip``,
 ``<leg>_knee``, ``<leg>_ankle`` with the MJCF's axes, so angles follow the project's conventions.
 URDF has no springs, no tendons and no armature: the PyBullet backend applies the springs as
-joint torques; each motor's armature is a virtual rotor link ``<leg>_<joint>_rotor`` on the
-fixed ``world`` link, with the armature as its inertia, that the backend gears 1:1 to the joint.
+joint torques; each motor's armature is a virtual rotor, link ``<leg>_<joint>_rotor`` of a
+second, fixed body (:func:`rotors_urdf`) with the armature as its inertia, that the backend
+gears 1:1 to the joint.
 """
 
 from __future__ import annotations
@@ -19,6 +20,8 @@ from morti_lab.robots.morti import RobotModel, Segment
 VIRTUAL_MASS = 1e-6
 """kg of the links that stand in for massless parts: the two rail carriages (MuJoCo's torso has
 three joints, a URDF link one) and the armature rotors."""
+ROTOR_SUFFIX = "_rotor"
+"""A rotor's link and joint are named after the motor's joint: ``<leg>_<joint>_rotor``."""
 VIRTUAL_INERTIA = 1e-9
 MIN_INERTIA = 1e-7
 """kg m^2: the MJCF's floor for a segment's inertia and its value about the segment's axis."""
@@ -27,11 +30,10 @@ FREE_LIMIT = 1e3
 
 
 def morti_urdf(robot: RobotModel, rotors: bool = True) -> str:
-    """The URDF string of Morti on the rail (the floor is the backend's). With ``rotors``, a
-    rotor on the fixed world link per motor carries its armature: geared 1:1 to the joint it
-    stores ½·armature·q̇² and nothing else, MuJoCo's armature. Without, each armature adds to
-    the pitch inertia of the joint's child link (cheaper, but it then also turns with the
-    parent link and couples the joints)."""
+    """The URDF string of Morti on the rail (the floor is the backend's). With ``rotors``, the
+    links leave out the armature, which the rotors of :func:`rotors_urdf` carry. Without, each
+    armature adds to the pitch inertia of the joint's child link (cheaper, but it then also
+    turns with the parent link and couples the joints)."""
     body = robot.options.body
     parts = [
         '<?xml version="1.0"?>',
@@ -77,16 +79,25 @@ def _leg(robot: RobotModel, index: int, rotors: bool) -> list[str]:
         _joint(f"{leg}_ankle", "revolute", f"{leg}_shank", f"{leg}_foot", ANKLE_AXIS,
                _point(shank, shank.length), limits=(-ankle_max, ankle_max)),
     ]
-    if rotors:
-        parts += [
-            _rotor_link(f"{leg}_hip_rotor", max(motors.hip_armature, VIRTUAL_INERTIA)),
-            _rotor_link(f"{leg}_knee_rotor", max(motors.knee_armature, VIRTUAL_INERTIA)),
-            _joint(f"{leg}_hip_rotor", "revolute", "world", f"{leg}_hip_rotor", HIP_AXIS,
-                   (0.0, 0.0, 0.0)),
-            _joint(f"{leg}_knee_rotor", "revolute", "world", f"{leg}_knee_rotor", KNEE_AXIS,
-                   (0.0, 0.0, 0.0)),
-        ]
     return parts
+
+
+def rotors_urdf(robot: RobotModel) -> str:
+    """The URDF string of the armature rotors: on a fixed ``world`` link, a revolute rotor per
+    motor, ``<leg>_hip_rotor`` and ``<leg>_knee_rotor``, with the motor's armature as its
+    inertia. Geared 1:1 to its joint, a rotor stores ½·armature·q̇² and couples to nothing
+    else: MuJoCo's armature. A body of their own keeps them out of the robot's tree, whose
+    every constraint row would otherwise span their freedoms too."""
+    motors = robot.options.motors
+    parts = ['<?xml version="1.0"?>', '<robot name="morti_rotors">', '  <link name="world"/>']
+    for leg in robot.legs:
+        for joint, armature, axis in (("hip", motors.hip_armature, HIP_AXIS),
+                                      ("knee", motors.knee_armature, KNEE_AXIS)):
+            name = f"{leg}_{joint}{ROTOR_SUFFIX}"
+            parts += [_rotor_link(name, max(armature, VIRTUAL_INERTIA)),
+                      _joint(name, "revolute", "world", name, axis, (0.0, 0.0, 0.0))]
+    parts.append("</robot>")
+    return "\n".join(parts) + "\n"
 
 
 def _segment_link(leg: str, segment: Segment, armature: float, collision: str = "") -> str:

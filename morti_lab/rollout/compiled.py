@@ -1,10 +1,12 @@
-"""The control loop as one compiled call (numba) for a compiled controller on the MuJoCo
-backend: per tick the controller's kernel, the backend's kernel (currents, ``mj_step``,
+"""The control loop as compiled code (numba) for a compiled controller. On MuJoCo one call runs
+many ticks: per tick the controller's kernel, the backend's kernel (currents, ``mj_step``,
 sensors) and the recorder's row, then the divergence and fall checks, in the order of the
-Python loop, so that the trace is the same. :func:`compiled_runner` gives the runner of a
-(setup, controller) pair, or None where the Python loop must run (another backend or
-controller, observers, a backend step replaced on the instance, or a FootTile with random
-inputs).
+Python loop, so that the trace is the same. On PyBullet, whose physics only Python can step,
+two compiled calls per tick surround the backend's ``advance``: the controller's kernel with
+the backend's currents, then the backend's sensing with the recorder's row and the checks.
+:func:`compiled_runner` gives the runner of a (setup, controller) pair, or None where the
+Python loop must run (another backend or controller, observers, a backend step replaced on the
+instance, or a FootTile with random inputs).
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ import numpy as np
 from numba import njit
 
 from morti_lab.backends import mujoco_kernels as plant
+from morti_lab.backends import pybullet_kernels as bullet
 from morti_lab.control import kernels as control
 from morti_lab.results.trace import PER_LEG_COLUMNS
 
@@ -24,6 +27,8 @@ CHUNK = 1000
 RUNNING, DIVERGED, FELL = 0, 1, 2
 _ACTIVITY_ROWS = {"ltd": control.LTD_ON, "etd": control.ETD_ON, "eto": control.ETO_ON,
                   "lto": control.LTO_ON}
+Runner = Callable[[int], tuple[Any, int, bool, bool]]
+"""``run(ticks) -> (observation, ticks run, diverged, fell)``."""
 
 
 @njit(cache=True)
@@ -40,33 +45,72 @@ def run_ticks(ticks, fall, legs, flags, counts, constants, links, glue, plant_co
                       torque_gains, hip_current, knee_current, hip_enabled, scalars, torques,
                       force, pressure, contact):
             return ran, DIVERGED
-        row = count[0]
-        data[0, row] = scalars[plant.TIME]
-        data[1, row] = scalars[plant.BODY_X]
-        data[2, row] = scalars[plant.BODY_Z]
-        data[3, row] = scalars[plant.BODY_PITCH]
-        for leg in range(4):
-            data[4 + leg, row] = legs[control.PHASE, leg]
-            data[8 + leg, row] = contact[leg]
-            data[12 + leg, row] = legs[control.HIP_DES, leg]
-            data[16 + leg, row] = hip_angle[leg]
-            data[20 + leg, row] = legs[control.KNEE_DES, leg]
-            data[24 + leg, row] = knee_angle[leg]
-            data[28 + leg, row] = torques[leg]
-            data[32 + leg, row] = torques[4 + leg]
-            for r in range(activity_rows.shape[0]):
-                source = activity_rows[r]
-                data[36 + 4 * r + leg, row] = flags[source, leg] if source >= 0 else 0.0
-        count[0] = row + 1
-        if fall[0] != 0.0 and (scalars[plant.BODY_Z] < fall[1]
-                               or abs(scalars[plant.BODY_PITCH]) > fall[2]):
+        record_row(data, count, scalars[plant.TIME], scalars[plant.BODY_X],
+                   scalars[plant.BODY_Z], scalars[plant.BODY_PITCH], legs, flags, contact,
+                   hip_angle, knee_angle, torques, activity_rows)
+        if fell(fall, scalars[plant.BODY_Z], scalars[plant.BODY_PITCH]):
             return ran, FELL
     return ticks, RUNNING
 
 
+@njit(cache=True)
+def record_row(data, count, time, body_x, body_z, body_pitch, legs, flags, contact, hip_angle,
+               knee_angle, torques, activity_rows):
+    """The recorder's row of this tick (the columns of :mod:`morti_lab.results.recorder`)."""
+    row = count[0]
+    data[0, row] = time
+    data[1, row] = body_x
+    data[2, row] = body_z
+    data[3, row] = body_pitch
+    for leg in range(4):
+        data[4 + leg, row] = legs[control.PHASE, leg]
+        data[8 + leg, row] = contact[leg]
+        data[12 + leg, row] = legs[control.HIP_DES, leg]
+        data[16 + leg, row] = hip_angle[leg]
+        data[20 + leg, row] = legs[control.KNEE_DES, leg]
+        data[24 + leg, row] = knee_angle[leg]
+        data[28 + leg, row] = torques[leg]
+        data[32 + leg, row] = torques[4 + leg]
+        for r in range(activity_rows.shape[0]):
+            source = activity_rows[r]
+            data[36 + 4 * r + leg, row] = flags[source, leg] if source >= 0 else 0.0
+    count[0] = row + 1
+
+
+@njit(cache=True)
+def fell(fall, body_z, body_pitch):
+    """Whether the run stops at a fall (``fall``: stop at a fall 0/1, min height, max |pitch|)."""
+    return fall[0] != 0.0 and (body_z < fall[1] or abs(body_pitch) > fall[2])
+
+
+@njit(cache=True)
+def control_and_actuate(legs, flags, counts, constants, links, contact, hip_angle, hip_velocity,
+                        knee_angle, knee_velocity, hip_current, knee_current, hip_enabled,
+                        actuation, currents, motor_torque):
+    """The first half of a tick on a backend whose physics runs in Python: the controller's
+    kernel, then the backend's currents and motor torques."""
+    control.tick(legs, flags, counts, constants, links, contact, hip_angle, hip_velocity,
+                 knee_angle, knee_velocity, hip_current, knee_current, hip_enabled)
+    bullet.actuate(actuation, hip_current, knee_current, hip_enabled, currents, motor_torque)
+
+
+@njit(cache=True)
+def sense_and_record(fall, glue, plant_counts, positions, velocities, normal_force, scalars,
+                     force, pressure, contact, legs, flags, hip_angle, knee_angle, torques, data,
+                     count, activity_rows):
+    """The second half, after the physics: the backend's sensing, the recorder's row and the
+    fall check; returns RUNNING, DIVERGED (nothing recorded) or FELL."""
+    if bullet.sense(glue, plant_counts, positions, velocities, normal_force, scalars, force,
+                    pressure, contact):
+        return DIVERGED
+    record_row(data, count, scalars[bullet.TIME], scalars[bullet.BODY_X],
+               scalars[bullet.BODY_Z], scalars[bullet.BODY_PITCH], legs, flags, contact,
+               hip_angle, knee_angle, torques, activity_rows)
+    return FELL if fell(fall, scalars[bullet.BODY_Z], scalars[bullet.BODY_PITCH]) else RUNNING
+
+
 def compiled_runner(backend: Any, controller: Any, recorder: Any, observers: Any,
-                    fall: tuple[float, float] | None
-                    ) -> Callable[[int], tuple[Any, int, bool, bool]] | None:
+                    fall: tuple[float, float] | None) -> Runner | None:
     """``run(ticks) -> (observation, ticks run, diverged, fell)`` over the compiled loop, or
     None where it does not apply (the Python loop runs instead). ``fall``: (min body height m,
     max |pitch| rad) of a fall that ends the run, or None."""
@@ -87,6 +131,8 @@ def compiled_runner(backend: Any, controller: Any, recorder: Any, observers: Any
     if any(type(controller.reflexes[name]).name != name for name in enabled):
         return None
     limits = np.zeros(3) if fall is None else np.array([1.0, fall[0], fall[1]])
+    if getattr(glue, "python_physics", False):
+        return _python_physics_runner(glue, controller, recorder, limits, activity_rows)
     arguments = (
         limits, *controller.kernel_arguments(), *glue.arguments, *glue.outputs, obs.hip_angle,
         obs.hip_velocity, obs.knee_angle, obs.knee_velocity, command.hip_current,
@@ -104,6 +150,39 @@ def compiled_runner(backend: Any, controller: Any, recorder: Any, observers: Any
             while done < ticks and status == RUNNING:
                 ran, status = run_ticks(min(CHUNK, ticks - done), *arguments)
                 done += ran
+        finally:
+            glue.finish(status == DIVERGED)
+        return obs, done, status == DIVERGED, status == FELL
+
+    return run
+
+
+def _python_physics_runner(glue: Any, controller: Any, recorder: Any, limits: np.ndarray,
+                           activity_rows: np.ndarray) -> Runner:
+    """The runner for a backend whose physics runs in Python (``glue.python_physics``): per tick
+    :func:`control_and_actuate`, the backend's ``advance`` and :func:`sense_and_record`, the
+    Python loop's ticks with two compiled calls in place of its controller, step and recorder."""
+    obs, command = glue.backend.observation, controller.command
+    state = controller.kernel_arguments()
+    before = (*state, obs.contact, obs.hip_angle, obs.hip_velocity, obs.knee_angle,
+              obs.knee_velocity, command.hip_current, command.knee_current, command.hip_enabled,
+              *glue.actuation)
+    after = (limits, *glue.sensing, state[0], state[1], obs.hip_angle, obs.knee_angle,
+             glue.torques, recorder.data, recorder.count, activity_rows)
+    advance, capacity = glue.advance, recorder.data.shape[1]
+
+    def run(ticks: int) -> tuple[Any, int, bool, bool]:
+        if len(recorder) + ticks > capacity:
+            raise ValueError(f"the recorder holds {capacity} ticks: {len(recorder)} recorded, "
+                             f"{ticks} more asked for")
+        done, status = 0, RUNNING
+        glue.start()
+        try:
+            while done < ticks and status == RUNNING:
+                done += 1
+                control_and_actuate(*before)
+                advance()
+                status = sense_and_record(*after)
         finally:
             glue.finish(status == DIVERGED)
         return obs, done, status == DIVERGED, status == FELL

@@ -5,7 +5,7 @@ next observation, which is recorded; a diverged observation or a fall ends it ea
 :func:`run_ticks` is the loop; :func:`simulate` runs a whole rollout of a setup through it
 (perturbation events between runs of plain ticks) and takes ``wrap``, the hook a benchmark uses
 to time the controller, the backend and the recorder apart. Without a wrap, a compiled
-controller on MuJoCo runs the same loop compiled (:mod:`morti_lab.rollout.compiled`).
+controller on MuJoCo or PyBullet runs the same loop compiled (:mod:`morti_lab.rollout.compiled`).
 """
 
 from __future__ import annotations
@@ -51,8 +51,9 @@ def _plain(part: str, call: Callable[..., Any]) -> Callable[..., Any]:
 
 def compiled_loop(setup: RolloutSetup, controller: Any) -> Any:
     """The compiled loop's runner for this setup and controller (``run(ticks)`` returning what
-    :func:`run_ticks` returns), or None: without numba, for the python engine, other backends,
-    observers, or random sensor inputs (:mod:`morti_lab.rollout.compiled`)."""
+    :func:`run_ticks` returns), or None: without numba, for the python engine, a backend
+    without compiled glue (``kernel_glue``), observers, or random sensor inputs
+    (:mod:`morti_lab.rollout.compiled`)."""
     if importlib.util.find_spec("numba") is None:
         return None
     from morti_lab.rollout.compiled import compiled_runner

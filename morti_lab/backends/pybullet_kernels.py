@@ -1,0 +1,117 @@
+"""The PyBullet backend's step around its physics as compiled code (numba). Bullet is stepped
+through its Python API, so a compiled loop calls Python once per tick for the physics (the
+passive torques, ``stepSimulation``, the joint states and the floor's contact forces:
+:meth:`~morti_lab.backends.pybullet.PybulletBackend.advance`) and compiles the rest of
+:meth:`~morti_lab.backends.pybullet.PybulletBackend.step`: :func:`actuate` before it (motor
+currents and torques), :func:`sense` after it (divergence, the observation's scalars, the
+FootTile lag and sample), the same operations in the same order.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from numba import njit
+
+# Entries of the float constants ``glue``.
+TIMESTEP, MAX_SPEED_SQ, LAG_STEP, PRESSURE_GAIN, IDLE_PRESSURE, THRESHOLD = range(6)
+GLUE = 6
+# Entries of the float constants ``actuation``.
+HIP_LIMIT, KNEE_LIMIT, HIP_GAIN, KNEE_GAIN = range(4)
+ACTUATION = 4
+# Entries of the integer state ``counts``.
+SUBSTEPS, CONTACT_EVERY, TICK = range(3)
+COUNTS = 3
+# Entries of the observation's scalars ``scalars`` (copied to the Observation after a run).
+TIME, BODY_X, BODY_Z, BODY_PITCH, BODY_PITCH_RATE = range(5)
+SCALARS = 5
+
+
+@njit(cache=True)
+def actuate(actuation, hip_current, knee_current, hip_enabled, currents, motor_torque):
+    """The commanded currents, limited (hip ±limit and off where disabled, knee [0, limit]),
+    into ``currents`` (hips, knees) and the joint torques k_t·gear·I into ``motor_torque``."""
+    hip_limit, knee_limit = actuation[HIP_LIMIT], actuation[KNEE_LIMIT]
+    for leg in range(4):
+        hip = max(min(hip_current[leg], hip_limit), -hip_limit) * hip_enabled[leg]
+        knee = max(min(knee_current[leg], knee_limit), 0.0)
+        currents[leg] = hip
+        currents[4 + leg] = knee
+        motor_torque[leg] = hip * actuation[HIP_GAIN]
+        motor_torque[4 + leg] = knee * actuation[KNEE_GAIN]
+
+
+@njit(cache=True)
+def sense(glue, counts, positions, velocities, normal_force, scalars, force, pressure, contact):
+    """After the physics of a tick: returns whether it diverged (a speed above the limit or a
+    non-finite position); else the observation's scalars, the FootTile lag towards the floor's
+    ``normal_force`` and, every ``contact_every`` ticks, the pressures and contacts."""
+    tick = counts[TICK] + 1
+    counts[TICK] = tick
+    speed, total = 0.0, 0.0
+    for dof in range(velocities.shape[0]):
+        speed += velocities[dof] * velocities[dof]
+        total += positions[dof]
+    if not speed < glue[MAX_SPEED_SQ] or not math.isfinite(total):
+        return True
+    scalars[TIME] = (tick * counts[SUBSTEPS]) * glue[TIMESTEP]
+    scalars[BODY_X], scalars[BODY_Z], scalars[BODY_PITCH] = positions[0], positions[1], positions[2]
+    scalars[BODY_PITCH_RATE] = velocities[2]
+    lag = glue[LAG_STEP]
+    for leg in range(4):
+        force[leg] += (normal_force[leg] - force[leg]) * lag
+    if tick % counts[CONTACT_EVERY] == 0:
+        gain, idle, threshold = glue[PRESSURE_GAIN], glue[IDLE_PRESSURE], glue[THRESHOLD]
+        for leg in range(4):
+            pressure[leg] = force[leg] * gain + idle
+            contact[leg] = pressure[leg] > threshold
+    return False
+
+
+class Glue:
+    """The arrays of one :class:`~morti_lab.backends.pybullet.PybulletBackend` that
+    :func:`actuate` and :func:`sense` work on, and its Python part of a tick (``advance``);
+    :meth:`start` and :meth:`finish` hand the backend's tick count and the observation's scalars
+    over before and after a compiled run."""
+
+    python_physics = True
+    """The physics runs in Python between the two kernels (a compiled loop calls ``advance``)."""
+
+    def __init__(self, backend: Any) -> None:
+        tile, obs = backend._foot_tile, backend.observation
+        self.backend = backend
+        self.glue = np.array([backend.options.timestep, backend._max_speed_sq, tile._lag_step,
+                              tile.pressure_gain, tile.idle_pressure, tile.threshold])
+        self.counts = np.array([backend.options.control_substeps, backend._contact_every, 0],
+                               dtype=np.intp)
+        self.scalars = np.zeros(SCALARS)
+        self.actuation = (np.array([backend._hip_limit, backend._knee_limit, backend._hip_gain,
+                                    backend._knee_gain]), backend._currents, backend._motor_torque)
+        """What :func:`actuate` takes after the command arrays."""
+        self.sensing = (self.glue, self.counts, backend._positions, backend._velocities,
+                        backend._normal_force, self.scalars, tile.force, obs.foot_pressure,
+                        obs.contact)
+        """What :func:`sense` takes."""
+        self.torques = backend._motor_torque
+        """The motor torques at the leg joints (hips, knees, ankles), as the observation's."""
+        self.advance = backend.advance
+
+    def usable(self) -> bool:
+        """Whether the backend's step is the plain one this code follows (no pressure noise or
+        contact faults: those draw random numbers in Python)."""
+        return not self.backend._foot_tile.random
+
+    def start(self) -> None:
+        obs = self.backend.observation
+        self.counts[TICK] = self.backend._tick
+        self.scalars[:] = (obs.time, obs.body_x, obs.body_z, obs.body_pitch,
+                           obs.body_pitch_rate)
+
+    def finish(self, diverged: bool) -> None:
+        obs = self.backend.observation
+        self.backend._tick = int(self.counts[TICK])
+        (obs.time, obs.body_x, obs.body_z, obs.body_pitch,
+         obs.body_pitch_rate) = self.scalars.tolist()
+        obs.diverged = obs.diverged or diverged
