@@ -16,15 +16,14 @@ from llvmlite import ir
 from numba import njit, types
 from numba.extending import intrinsic
 
+from morti_lab.backends.glue import BODY_PITCH, BODY_PITCH_RATE, BODY_X, BODY_Z, TIME, KernelGlue
+
 # Entries of the float constants ``glue``.
 CONTROL_DT, MAX_SPEED_SQ, LAG_STEP, PRESSURE_GAIN, IDLE_PRESSURE, THRESHOLD = range(6)
 GLUE = 6
 # Entries of the integer state ``counts``.
 STEP_ADDRESS, MODEL_ADDRESS, DATA_ADDRESS, SUBSTEPS, CONTACT_EVERY, PITCH_DOF, TICK = range(7)
 COUNTS = 7
-# Entries of the observation's scalars ``scalars`` (copied to the Observation after a run).
-TIME, BODY_X, BODY_Z, BODY_PITCH, BODY_PITCH_RATE = range(5)
-SCALARS = 5
 
 
 @intrinsic
@@ -127,24 +126,21 @@ def time_view(data: Any) -> np.ndarray:
     return np.ctypeslib.as_array((ctypes.c_double * 1).from_address(base + found[0]))
 
 
-class Glue:
+class Glue(KernelGlue):
     """The arrays and addresses of one :class:`~morti_lab.backends.mujoco.MujocoBackend` that
-    :func:`step` works on; :meth:`start` and :meth:`finish` hand the backend's tick count and the
-    observation's scalars over before and after a compiled run."""
+    :func:`step` works on."""
 
     def __init__(self, backend: Any) -> None:
         import mujoco
 
         d, tile = backend.data, backend._foot_tile
-        self.backend = backend
+        super().__init__(backend, np.zeros(COUNTS, dtype=np.intp), TICK)
         self.glue = np.zeros(GLUE)
         self.glue[:] = (backend.control_dt, backend._max_speed_sq, tile._lag_step,
                         tile.pressure_gain, tile.idle_pressure, tile.threshold)
-        self.counts = np.zeros(COUNTS, dtype=np.intp)
         self.counts[:TICK] = (_step_address(mujoco), backend.model._address, d._address,
                               backend.options.control_substeps, backend._contact_every,
                               backend._pitch_dof)
-        self.scalars = np.zeros(SCALARS)
         obs = backend.observation
         self.arguments = (
             self.glue, self.counts, d.ctrl, d.qpos, d.qvel, d.actuator_force, backend._touch,
@@ -153,21 +149,3 @@ class Glue:
         self.outputs = (self.scalars, backend._torques, tile.force, obs.foot_pressure,
                         obs.contact)
         """What :func:`step` takes after the command arrays."""
-
-    def usable(self) -> bool:
-        """Whether the backend's step is the plain one this code follows (no pressure noise or
-        contact faults: those draw random numbers in Python)."""
-        return not self.backend._foot_tile.random
-
-    def start(self) -> None:
-        obs = self.backend.observation
-        self.counts[TICK] = self.backend._tick
-        self.scalars[:] = (obs.time, obs.body_x, obs.body_z, obs.body_pitch,
-                           obs.body_pitch_rate)
-
-    def finish(self, diverged: bool) -> None:
-        obs = self.backend.observation
-        self.backend._tick = int(self.counts[TICK])
-        (obs.time, obs.body_x, obs.body_z, obs.body_pitch,
-         obs.body_pitch_rate) = self.scalars.tolist()
-        obs.diverged = obs.diverged or diverged

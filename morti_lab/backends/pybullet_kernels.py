@@ -15,6 +15,8 @@ from typing import Any
 import numpy as np
 from numba import njit
 
+from morti_lab.backends.glue import BODY_PITCH, BODY_PITCH_RATE, BODY_X, BODY_Z, TIME, KernelGlue
+
 # Entries of the float constants ``glue``.
 TIMESTEP, MAX_SPEED_SQ, LAG_STEP, PRESSURE_GAIN, IDLE_PRESSURE, THRESHOLD = range(6)
 GLUE = 6
@@ -24,9 +26,6 @@ ACTUATION = 4
 # Entries of the integer state ``counts``.
 SUBSTEPS, CONTACT_EVERY, TICK = range(3)
 COUNTS = 3
-# Entries of the observation's scalars ``scalars`` (copied to the Observation after a run).
-TIME, BODY_X, BODY_Z, BODY_PITCH, BODY_PITCH_RATE = range(5)
-SCALARS = 5
 
 
 @njit(cache=True)
@@ -70,23 +69,18 @@ def sense(glue, counts, positions, velocities, normal_force, scalars, force, pre
     return False
 
 
-class Glue:
+class Glue(KernelGlue):
     """The arrays of one :class:`~morti_lab.backends.pybullet.PybulletBackend` that
-    :func:`actuate` and :func:`sense` work on, and its Python part of a tick (``advance``);
-    :meth:`start` and :meth:`finish` hand the backend's tick count and the observation's scalars
-    over before and after a compiled run."""
+    :func:`actuate` and :func:`sense` work on, and its Python part of a tick (``advance``)."""
 
     python_physics = True
-    """The physics runs in Python between the two kernels (a compiled loop calls ``advance``)."""
 
     def __init__(self, backend: Any) -> None:
         tile, obs = backend._foot_tile, backend.observation
-        self.backend = backend
+        super().__init__(backend, np.array([backend.options.control_substeps,
+                                            backend._contact_every, 0], dtype=np.intp), TICK)
         self.glue = np.array([backend.options.timestep, backend._max_speed_sq, tile._lag_step,
                               tile.pressure_gain, tile.idle_pressure, tile.threshold])
-        self.counts = np.array([backend.options.control_substeps, backend._contact_every, 0],
-                               dtype=np.intp)
-        self.scalars = np.zeros(SCALARS)
         self.actuation = (np.array([backend._hip_limit, backend._knee_limit, backend._hip_gain,
                                     backend._knee_gain]), backend._currents, backend._motor_torque)
         """What :func:`actuate` takes after the command arrays."""
@@ -97,21 +91,3 @@ class Glue:
         self.torques = backend._motor_torque
         """The motor torques at the leg joints (hips, knees, ankles), as the observation's."""
         self.advance = backend.advance
-
-    def usable(self) -> bool:
-        """Whether the backend's step is the plain one this code follows (no pressure noise or
-        contact faults: those draw random numbers in Python)."""
-        return not self.backend._foot_tile.random
-
-    def start(self) -> None:
-        obs = self.backend.observation
-        self.counts[TICK] = self.backend._tick
-        self.scalars[:] = (obs.time, obs.body_x, obs.body_z, obs.body_pitch,
-                           obs.body_pitch_rate)
-
-    def finish(self, diverged: bool) -> None:
-        obs = self.backend.observation
-        self.backend._tick = int(self.counts[TICK])
-        (obs.time, obs.body_x, obs.body_z, obs.body_pitch,
-         obs.body_pitch_rate) = self.scalars.tolist()
-        obs.diverged = obs.diverged or diverged

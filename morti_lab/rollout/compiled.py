@@ -19,6 +19,7 @@ from numba import njit
 
 from morti_lab.backends import mujoco_kernels as plant
 from morti_lab.backends import pybullet_kernels as bullet
+from morti_lab.backends.glue import BODY_PITCH, BODY_X, BODY_Z, TIME
 from morti_lab.control import kernels as control
 from morti_lab.results.trace import PER_LEG_COLUMNS
 
@@ -45,23 +46,22 @@ def run_ticks(ticks, fall, legs, flags, counts, constants, links, glue, plant_co
                       torque_gains, hip_current, knee_current, hip_enabled, scalars, torques,
                       force, pressure, contact):
             return ran, DIVERGED
-        record_row(data, count, scalars[plant.TIME], scalars[plant.BODY_X],
-                   scalars[plant.BODY_Z], scalars[plant.BODY_PITCH], legs, flags, contact,
-                   hip_angle, knee_angle, torques, activity_rows)
-        if fell(fall, scalars[plant.BODY_Z], scalars[plant.BODY_PITCH]):
+        record_row(data, count, scalars, legs, flags, contact, hip_angle, knee_angle, torques,
+                   activity_rows)
+        if fell(fall, scalars):
             return ran, FELL
     return ticks, RUNNING
 
 
 @njit(cache=True)
-def record_row(data, count, time, body_x, body_z, body_pitch, legs, flags, contact, hip_angle,
-               knee_angle, torques, activity_rows):
+def record_row(data, count, scalars, legs, flags, contact, hip_angle, knee_angle, torques,
+               activity_rows):
     """The recorder's row of this tick (the columns of :mod:`morti_lab.results.recorder`)."""
     row = count[0]
-    data[0, row] = time
-    data[1, row] = body_x
-    data[2, row] = body_z
-    data[3, row] = body_pitch
+    data[0, row] = scalars[TIME]
+    data[1, row] = scalars[BODY_X]
+    data[2, row] = scalars[BODY_Z]
+    data[3, row] = scalars[BODY_PITCH]
     for leg in range(4):
         data[4 + leg, row] = legs[control.PHASE, leg]
         data[8 + leg, row] = contact[leg]
@@ -78,9 +78,9 @@ def record_row(data, count, time, body_x, body_z, body_pitch, legs, flags, conta
 
 
 @njit(cache=True)
-def fell(fall, body_z, body_pitch):
+def fell(fall, scalars):
     """Whether the run stops at a fall (``fall``: stop at a fall 0/1, min height, max |pitch|)."""
-    return fall[0] != 0.0 and (body_z < fall[1] or abs(body_pitch) > fall[2])
+    return fall[0] != 0.0 and (scalars[BODY_Z] < fall[1] or abs(scalars[BODY_PITCH]) > fall[2])
 
 
 @njit(cache=True)
@@ -103,10 +103,9 @@ def sense_and_record(fall, glue, plant_counts, positions, velocities, normal_for
     if bullet.sense(glue, plant_counts, positions, velocities, normal_force, scalars, force,
                     pressure, contact):
         return DIVERGED
-    record_row(data, count, scalars[bullet.TIME], scalars[bullet.BODY_X],
-               scalars[bullet.BODY_Z], scalars[bullet.BODY_PITCH], legs, flags, contact,
-               hip_angle, knee_angle, torques, activity_rows)
-    return FELL if fell(fall, scalars[bullet.BODY_Z], scalars[bullet.BODY_PITCH]) else RUNNING
+    record_row(data, count, scalars, legs, flags, contact, hip_angle, knee_angle, torques,
+               activity_rows)
+    return FELL if fell(fall, scalars) else RUNNING
 
 
 def compiled_runner(backend: Any, controller: Any, recorder: Any, observers: Any,
