@@ -13,8 +13,9 @@ homing in ``reset`` and the ``exclusive_realtime`` flag that executors honour.
 
 from __future__ import annotations
 
+import importlib
 from dataclasses import dataclass, field
-from typing import Protocol, runtime_checkable
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -134,6 +135,20 @@ class SimulatedBackend:
     health = HEALTHY
     overruns = 0
     armed = False
+    kernels: str | None = None
+    """The module of this backend's compiled kernels (its class ``Glue``), or None."""
+    _glue: Any = None
+
+    def kernel_glue(self) -> Any:
+        """This backend's step for compiled code (the ``Glue`` of :attr:`kernels`, built once),
+        or None: no kernels, or no numba."""
+        if self._glue is None:
+            try:
+                module = importlib.import_module(self.kernels) if self.kernels else None
+            except ImportError:
+                module = None
+            self._glue = False if module is None else module.Glue(self)
+        return self._glue or None
 
     def arm(self) -> None:
         self.armed = True

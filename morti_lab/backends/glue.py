@@ -1,16 +1,45 @@
-"""What the compiled kernels of a simulated backend share (:mod:`mujoco_kernels`,
-:mod:`pybullet_kernels`): the observation's scalars and the backend's tick count are arrays
-while a compiled run goes on, handed over from and back to the backend around it."""
+"""What the compiled kernels of the simulated backends share (:mod:`mujoco_kernels`,
+:mod:`pybullet_kernels`): the layout of their float constants ``glue``, the FootTile's lag and
+sample, and the hand-over around a compiled run (the observation's scalars and the backend's
+tick count are arrays while it goes on)."""
 
 from __future__ import annotations
 
 from typing import Any
 
 import numpy as np
+from numba import njit
 
+# Entries of the float constants ``glue`` (entry 0 is the backend's own).
+MAX_SPEED_SQ, LAG_STEP, PRESSURE_GAIN, IDLE_PRESSURE, THRESHOLD = range(1, 6)
+GLUE = 6
 # Entries of the observation's scalars ``scalars``.
 TIME, BODY_X, BODY_Z, BODY_PITCH, BODY_PITCH_RATE = range(5)
 SCALARS = 5
+
+
+
+@njit(cache=True)
+def foot_tile(glue, tick, contact_every, normal_force, force, pressure, contact):
+    """The FootTile of :mod:`morti_lab.backends.foottile` for one tick: the lag towards the
+    simulator's ``normal_force`` (N) and, every ``contact_every`` ticks, the pressures (kPa)
+    and contacts."""
+    lag = glue[LAG_STEP]
+    for leg in range(4):
+        force[leg] += (normal_force[leg] - force[leg]) * lag
+    if tick % contact_every == 0:
+        gain, idle, threshold = glue[PRESSURE_GAIN], glue[IDLE_PRESSURE], glue[THRESHOLD]
+        for leg in range(4):
+            pressure[leg] = force[leg] * gain + idle
+            contact[leg] = pressure[leg] > threshold
+
+
+def glue_constants(first: float, backend: Any) -> np.ndarray:
+    """The float constants ``glue`` of ``backend``: ``first`` (the backend's own), the speed
+    limit squared and the FootTile's lag step, pressure gain, idle pressure and threshold."""
+    tile = backend._foot_tile
+    return np.array([first, backend._max_speed_sq, tile._lag_step, tile.pressure_gain,
+                     tile.idle_pressure, tile.threshold])
 
 
 class KernelGlue:

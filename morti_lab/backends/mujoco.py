@@ -76,6 +76,8 @@ def _keep_warning(message: str) -> None:
 class MujocoBackend(SimulatedBackend):
     """A :class:`~morti_lab.backends.base.Backend` over one ``MjModel``/``MjData`` pair."""
 
+    kernels = "morti_lab.backends.mujoco_kernels"
+
     def __init__(self, options: MujocoOptions, robot: RobotModel, seed: int = 0) -> None:
         mujoco = require("mujoco", "backend=mujoco")
         mujoco.set_mju_user_warning(_keep_warning)
@@ -244,18 +246,6 @@ class MujocoBackend(SimulatedBackend):
         for row in controls:
             ctrl[:] = row
             mj.mj_step(m, d, nstep=n)
-
-    def kernel_glue(self) -> Any:
-        """This backend's step for compiled code (:class:`~morti_lab.backends.mujoco_kernels.Glue`,
-        built once), or None without numba."""
-        if self._glue is None:
-            try:
-                from morti_lab.backends.mujoco_kernels import Glue
-            except ImportError:
-                self._glue = False
-            else:
-                self._glue = Glue(self)
-        return self._glue or None
 
     def close(self) -> None:
         self._glue = None

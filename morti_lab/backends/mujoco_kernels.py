@@ -16,11 +16,20 @@ from llvmlite import ir
 from numba import njit, types
 from numba.extending import intrinsic
 
-from morti_lab.backends.glue import BODY_PITCH, BODY_PITCH_RATE, BODY_X, BODY_Z, TIME, KernelGlue
+from morti_lab.backends.glue import (
+    BODY_PITCH,
+    BODY_PITCH_RATE,
+    BODY_X,
+    BODY_Z,
+    MAX_SPEED_SQ,
+    TIME,
+    KernelGlue,
+    foot_tile,
+    glue_constants,
+)
 
-# Entries of the float constants ``glue``.
-CONTROL_DT, MAX_SPEED_SQ, LAG_STEP, PRESSURE_GAIN, IDLE_PRESSURE, THRESHOLD = range(6)
-GLUE = 6
+CONTROL_DT = 0
+"""The entry of the float constants ``glue`` that is MuJoCo's own (the rest: glue.py)."""
 # Entries of the integer state ``counts``.
 STEP_ADDRESS, MODEL_ADDRESS, DATA_ADDRESS, SUBSTEPS, CONTACT_EVERY, PITCH_DOF, TICK = range(7)
 COUNTS = 7
@@ -81,14 +90,7 @@ def step(glue, counts, ctrl, qpos, qvel, actuator_force, touch, time, torque_gai
     scalars[BODY_PITCH_RATE] = qvel[counts[PITCH_DOF]]
     for j in range(8):
         torques[j] = actuator_force[j] * torque_gains[j]
-    lag = glue[LAG_STEP]
-    for leg in range(4):
-        force[leg] += (touch[leg] - force[leg]) * lag
-    if tick % counts[CONTACT_EVERY] == 0:
-        gain, idle, threshold = glue[PRESSURE_GAIN], glue[IDLE_PRESSURE], glue[THRESHOLD]
-        for leg in range(4):
-            pressure[leg] = force[leg] * gain + idle
-            contact[leg] = pressure[leg] > threshold
+    foot_tile(glue, tick, counts[CONTACT_EVERY], touch, force, pressure, contact)
     return False
 
 
@@ -135,9 +137,7 @@ class Glue(KernelGlue):
 
         d, tile = backend.data, backend._foot_tile
         super().__init__(backend, np.zeros(COUNTS, dtype=np.intp), TICK)
-        self.glue = np.zeros(GLUE)
-        self.glue[:] = (backend.control_dt, backend._max_speed_sq, tile._lag_step,
-                        tile.pressure_gain, tile.idle_pressure, tile.threshold)
+        self.glue = glue_constants(backend.control_dt, backend)
         self.counts[:TICK] = (_step_address(mujoco), backend.model._address, d._address,
                               backend.options.control_substeps, backend._contact_every,
                               backend._pitch_dof)

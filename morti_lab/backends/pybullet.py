@@ -122,6 +122,8 @@ class PassiveTorques:
 class PybulletBackend(SimulatedBackend):
     """A :class:`~morti_lab.backends.base.Backend` over one PyBullet DIRECT-mode client."""
 
+    kernels = "morti_lab.backends.pybullet_kernels"
+
     def __init__(self, options: PybulletOptions, robot: RobotModel, seed: int = 0) -> None:
         pybullet = require("pybullet", "backend=pybullet")  # wheels for Python < 3.12
 
@@ -145,7 +147,6 @@ class PybulletBackend(SimulatedBackend):
             pybullet.disconnect(self.client)
             raise
         self._make_buffers()
-        self._glue: Any = None
         self.seed = seed
         self.reset(seed)
 
@@ -391,19 +392,6 @@ class PybulletBackend(SimulatedBackend):
             self._physics_step()
         self._read_joints()
         self._read_contact_forces()
-
-    def kernel_glue(self) -> Any:
-        """This backend's step around its physics for compiled code
-        (:class:`~morti_lab.backends.pybullet_kernels.Glue`, built once), or None without
-        numba."""
-        if self._glue is None:
-            try:
-                from morti_lab.backends.pybullet_kernels import Glue
-            except ImportError:
-                self._glue = False
-            else:
-                self._glue = Glue(self)
-        return self._glue or None
 
     def _set_motor_torques(self) -> None:
         """Current -> joint torque through k_t·gear (the currents are already limited)."""

@@ -15,11 +15,20 @@ from typing import Any
 import numpy as np
 from numba import njit
 
-from morti_lab.backends.glue import BODY_PITCH, BODY_PITCH_RATE, BODY_X, BODY_Z, TIME, KernelGlue
+from morti_lab.backends.glue import (
+    BODY_PITCH,
+    BODY_PITCH_RATE,
+    BODY_X,
+    BODY_Z,
+    MAX_SPEED_SQ,
+    TIME,
+    KernelGlue,
+    foot_tile,
+    glue_constants,
+)
 
-# Entries of the float constants ``glue``.
-TIMESTEP, MAX_SPEED_SQ, LAG_STEP, PRESSURE_GAIN, IDLE_PRESSURE, THRESHOLD = range(6)
-GLUE = 6
+TIMESTEP = 0
+"""The entry of the float constants ``glue`` that is PyBullet's own (the rest: glue.py)."""
 # Entries of the float constants ``actuation``.
 HIP_LIMIT, KNEE_LIMIT, HIP_GAIN, KNEE_GAIN = range(4)
 ACTUATION = 4
@@ -58,14 +67,7 @@ def sense(glue, counts, positions, velocities, normal_force, scalars, force, pre
     scalars[TIME] = (tick * counts[SUBSTEPS]) * glue[TIMESTEP]
     scalars[BODY_X], scalars[BODY_Z], scalars[BODY_PITCH] = positions[0], positions[1], positions[2]
     scalars[BODY_PITCH_RATE] = velocities[2]
-    lag = glue[LAG_STEP]
-    for leg in range(4):
-        force[leg] += (normal_force[leg] - force[leg]) * lag
-    if tick % counts[CONTACT_EVERY] == 0:
-        gain, idle, threshold = glue[PRESSURE_GAIN], glue[IDLE_PRESSURE], glue[THRESHOLD]
-        for leg in range(4):
-            pressure[leg] = force[leg] * gain + idle
-            contact[leg] = pressure[leg] > threshold
+    foot_tile(glue, tick, counts[CONTACT_EVERY], normal_force, force, pressure, contact)
     return False
 
 
@@ -79,8 +81,7 @@ class Glue(KernelGlue):
         tile, obs = backend._foot_tile, backend.observation
         super().__init__(backend, np.array([backend.options.control_substeps,
                                             backend._contact_every, 0], dtype=np.intp), TICK)
-        self.glue = np.array([backend.options.timestep, backend._max_speed_sq, tile._lag_step,
-                              tile.pressure_gain, tile.idle_pressure, tile.threshold])
+        self.glue = glue_constants(backend.options.timestep, backend)
         self.actuation = (np.array([backend._hip_limit, backend._knee_limit, backend._hip_gain,
                                     backend._knee_gain]), backend._currents, backend._motor_torque)
         """What :func:`actuate` takes after the command arrays."""

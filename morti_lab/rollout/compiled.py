@@ -130,12 +130,29 @@ def compiled_runner(backend: Any, controller: Any, recorder: Any, observers: Any
     if any(type(controller.reflexes[name]).name != name for name in enabled):
         return None
     limits = np.zeros(3) if fall is None else np.array([1.0, fall[0], fall[1]])
+    state = controller.kernel_arguments()
     if getattr(glue, "python_physics", False):
-        return _python_physics_runner(glue, controller, recorder, limits, activity_rows)
-    arguments = (
-        limits, *controller.kernel_arguments(), *glue.arguments, *glue.outputs, obs.hip_angle,
-        obs.hip_velocity, obs.knee_angle, obs.knee_velocity, command.hip_current,
-        command.knee_current, command.hip_enabled, recorder.data, recorder.count, activity_rows)
+        before = (*state, obs.contact, obs.hip_angle, obs.hip_velocity, obs.knee_angle,
+                  obs.knee_velocity, command.hip_current, command.knee_current,
+                  command.hip_enabled, *glue.actuation)
+        after = (limits, *glue.sensing, state[0], state[1], obs.hip_angle, obs.knee_angle,
+                 glue.torques, recorder.data, recorder.count, activity_rows)
+        advance = glue.advance
+
+        def chunk(ticks: int) -> tuple[int, int]:
+            """One tick: two compiled calls around the backend's physics in Python."""
+            control_and_actuate(*before)
+            advance()
+            return 1, sense_and_record(*after)
+    else:
+        arguments = (
+            limits, *state, *glue.arguments, *glue.outputs, obs.hip_angle, obs.hip_velocity,
+            obs.knee_angle, obs.knee_velocity, command.hip_current, command.knee_current,
+            command.hip_enabled, recorder.data, recorder.count, activity_rows)
+
+        def chunk(ticks: int) -> tuple[int, int]:
+            """Up to CHUNK ticks in one compiled call."""
+            return run_ticks(min(CHUNK, ticks), *arguments)
 
     capacity = recorder.data.shape[1]
 
@@ -147,41 +164,8 @@ def compiled_runner(backend: Any, controller: Any, recorder: Any, observers: Any
         glue.start()
         try:
             while done < ticks and status == RUNNING:
-                ran, status = run_ticks(min(CHUNK, ticks - done), *arguments)
+                ran, status = chunk(ticks - done)
                 done += ran
-        finally:
-            glue.finish(status == DIVERGED)
-        return obs, done, status == DIVERGED, status == FELL
-
-    return run
-
-
-def _python_physics_runner(glue: Any, controller: Any, recorder: Any, limits: np.ndarray,
-                           activity_rows: np.ndarray) -> Runner:
-    """The runner for a backend whose physics runs in Python (``glue.python_physics``): per tick
-    :func:`control_and_actuate`, the backend's ``advance`` and :func:`sense_and_record`, the
-    Python loop's ticks with two compiled calls in place of its controller, step and recorder."""
-    obs, command = glue.backend.observation, controller.command
-    state = controller.kernel_arguments()
-    before = (*state, obs.contact, obs.hip_angle, obs.hip_velocity, obs.knee_angle,
-              obs.knee_velocity, command.hip_current, command.knee_current, command.hip_enabled,
-              *glue.actuation)
-    after = (limits, *glue.sensing, state[0], state[1], obs.hip_angle, obs.knee_angle,
-             glue.torques, recorder.data, recorder.count, activity_rows)
-    advance, capacity = glue.advance, recorder.data.shape[1]
-
-    def run(ticks: int) -> tuple[Any, int, bool, bool]:
-        if len(recorder) + ticks > capacity:
-            raise ValueError(f"the recorder holds {capacity} ticks: {len(recorder)} recorded, "
-                             f"{ticks} more asked for")
-        done, status = 0, RUNNING
-        glue.start()
-        try:
-            while done < ticks and status == RUNNING:
-                done += 1
-                control_and_actuate(*before)
-                advance()
-                status = sense_and_record(*after)
         finally:
             glue.finish(status == DIVERGED)
         return obs, done, status == DIVERGED, status == FELL
