@@ -12,11 +12,9 @@ from numba import njit
 
 # Entries of the float constants ``glue`` (entry 0 is the backend's own).
 MAX_SPEED_SQ, LAG_STEP, PRESSURE_GAIN, IDLE_PRESSURE, THRESHOLD = range(1, 6)
-GLUE = 6
 # Entries of the observation's scalars ``scalars``.
 TIME, BODY_X, BODY_Z, BODY_PITCH, BODY_PITCH_RATE = range(5)
 SCALARS = 5
-
 
 
 @njit(cache=True)

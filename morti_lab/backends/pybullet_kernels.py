@@ -31,10 +31,8 @@ TIMESTEP = 0
 """The entry of the float constants ``glue`` that is PyBullet's own (the rest: glue.py)."""
 # Entries of the float constants ``actuation``.
 HIP_LIMIT, KNEE_LIMIT, HIP_GAIN, KNEE_GAIN = range(4)
-ACTUATION = 4
 # Entries of the integer state ``counts``.
 SUBSTEPS, CONTACT_EVERY, TICK = range(3)
-COUNTS = 3
 
 
 @njit(cache=True)
