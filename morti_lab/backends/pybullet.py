@@ -370,26 +370,21 @@ class PybulletBackend(SimulatedBackend):
         np.minimum(command.knee_current, self._knee_limit, out=knee)
         np.maximum(knee, 0.0, out=knee)
         self._set_motor_torques()
-        for _ in range(self._substeps):
-            self._physics_step()
+        self.advance()
         self._tick += 1
-        self._read_joints()
         self._read_state()
         if obs.diverged:
             return obs
-        self._read_contact_forces()
         self._foot_tile.update(self._normal_force)
         if self._tick % self._contact_every == 0:
             self._foot_tile.sample(obs.foot_pressure, obs.contact)
         return obs
 
     def advance(self) -> None:
-        """The physics of one control period for compiled code, which limited the currents
-        and set the motor torques before: the physics steps, the joint states and the floor's
-        contact forces (:mod:`morti_lab.backends.pybullet_kernels` does the rest of a step)."""
-        self._motor_list = self._motor_torque.tolist()
-        for _ in range(self._substeps):
-            self._physics_step()
+        """The physics of one control period, once the motor torques are set (by :meth:`step`,
+        or by compiled code, :mod:`morti_lab.backends.pybullet_kernels`, which does the rest of
+        a step): the physics steps, the joint states and the floor's contact forces."""
+        self._physics()
         self._read_joints()
         self._read_contact_forces()
 
@@ -397,7 +392,12 @@ class PybulletBackend(SimulatedBackend):
         """Current -> joint torque through k_t·gear (the currents are already limited)."""
         np.multiply(self._currents[0:4], self._hip_gain, out=self._motor_torque[0:4])
         np.multiply(self._currents[4:8], self._knee_gain, out=self._motor_torque[4:8])
+
+    def _physics(self) -> None:
+        """``control_substeps`` physics steps with the motor torques of ``_motor_torque``."""
         self._motor_list = self._motor_torque.tolist()
+        for _ in range(self._substeps):
+            self._physics_step()
 
     def _physics_step(self) -> None:
         """One 1 kHz step: the passive torques of the current state plus the motor torques,
@@ -449,8 +449,7 @@ class PybulletBackend(SimulatedBackend):
         for row in controls:
             self._currents[:] = row
             self._set_motor_torques()
-            for _ in range(self._substeps):
-                self._physics_step()
+            self._physics()
 
     def close(self) -> None:
         if self.client is not None and self._pb.isConnected(self.client):

@@ -131,7 +131,7 @@ def compiled_runner(backend: Any, controller: Any, recorder: Any, observers: Any
         return None
     limits = np.zeros(3) if fall is None else np.array([1.0, fall[0], fall[1]])
     state = controller.kernel_arguments()
-    if getattr(glue, "python_physics", False):
+    if glue.python_physics:
         before = (*state, obs.contact, obs.hip_angle, obs.hip_velocity, obs.knee_angle,
                   obs.knee_velocity, command.hip_current, command.knee_current,
                   command.hip_enabled, *glue.actuation)
