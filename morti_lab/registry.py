@@ -58,6 +58,7 @@ BUILTINS: dict[str, dict[str, str]] = {
         "campaign": "morti_lab.tasks.campaign:run_campaign",
         "compare": "morti_lab.tasks.compare:run_compare",
         "cpg": "morti_lab.tasks.cpg:run_cpg",
+        "doctor": "morti_lab.tasks.doctor:run_doctor",
         "parity": "morti_lab.tasks.parity:run_parity",
         "pendulum": "morti_lab.tasks.pendulum:run_pendulum",
         "plugins": "morti_lab.tasks.plugins:run_plugins",
@@ -201,6 +202,16 @@ def ordered_names(kind: str) -> list[str]:
     load_plugins()
     builtin = list(BUILTINS.get(kind, {}))
     return [*builtin, *[n for n in {**_PLUGINS[kind], **_LAZY[kind]} if n not in builtin]]
+
+
+def builtin(kind: str, name: str) -> bool:
+    """Whether the ``kind`` plugin ``name`` is registered by morti_lab itself (its origin, or
+    the module of its ``"module:attribute"``, lies in the ``morti_lab`` package), not by a third
+    party; False for an unknown name. Nothing is imported."""
+    load_plugins()
+    found = _PLUGINS[kind].get(name)
+    origin = found.origin if found is not None else _LAZY[kind].get(name, "").split(":")[0]
+    return origin.split(".")[0] == "morti_lab"
 
 
 def all_plugins() -> list[Plugin]:

@@ -45,6 +45,7 @@ from morti_lab.executors.base import (
 )
 from morti_lab.executors.ray_executor import RAYLET_LOGGER
 from morti_lab.optimizers.base import Optimizer
+from morti_lab.reflexes.base import recorded_reflex_names
 from morti_lab.results.journal import (
     JOURNAL_FILE,
     Journal,
@@ -315,9 +316,8 @@ def _check_budget(run_dir: Path, spec: RunSpec, rows: int) -> None:
 
 def _columns(spec: RunSpec) -> list[str]:
     names = spec.task.options.search_space(spec).names
-    return journal_columns(
-        names, list(spec.cost.terms), registry.names("reflex"), recovery=bool(spec.perturbations)
-    )
+    return journal_columns(names, list(spec.cost.terms), recorded_reflex_names(spec.reflexes),
+                           recovery=bool(spec.perturbations))
 
 
 class Campaign:

@@ -63,3 +63,14 @@ def scratch_registry(monkeypatch: pytest.MonkeyPatch) -> None:
                 pass
     monkeypatch.setattr(registry, "_PLUGINS", {k: dict(v) for k, v in registry._PLUGINS.items()})
     monkeypatch.setattr(registry, "_LAZY", {k: dict(v) for k, v in registry._LAZY.items()})
+
+
+@pytest.fixture
+def third_party_reflex(scratch_registry: None) -> str:
+    """The name of a reflex registered, in a scratch registry, the way a third party's
+    distribution registers one (:mod:`toy_reflexes`), whether or not a real plugin is
+    installed."""
+    import toy_reflexes
+
+    toy_reflexes.register()
+    return toy_reflexes.FootDown.name

@@ -23,6 +23,7 @@ from morti_lab.costs import (
 )
 from morti_lab.costs.signals import autocorrelation, event_rate, stride_slices
 from morti_lab.costs.terms import FeedbackOptions, distance_travelled
+from morti_lab.reflexes.base import recorded_reflex_names
 from morti_lab.results.trace import Trace, trace_columns
 
 DT = 0.002  # s, one control tick
@@ -400,6 +401,20 @@ def test_reflex_activity_is_the_percent_of_time_averaged_over_legs():
     set_periodic(trace, "reflex_etd", ("FL", "HR"), 0.10)
     activity = reflex_activity(evaluated(trace))
     assert activity == pytest.approx({"ltd": 7.0, "etd": 5.0, "eto": 0.0, "lto": 0.0}, abs=0.05)
+
+
+def test_a_third_party_reflex_is_counted_where_the_trace_records_it(third_party_reflex):
+    built_ins = ("ltd", "etd", "eto", "lto")
+    assert trace_columns() == trace_columns(built_ins)  # registered, not enabled: not recorded
+    assert set(reflex_activity(evaluated(make_trace()))) == set(built_ins)
+    recorded = recorded_reflex_names([third_party_reflex])
+    assert recorded == (*built_ins, third_party_reflex)
+    trace = make_trace()
+    set_periodic(trace, f"reflex_{third_party_reflex}", LEGS, 0.2)  # enabled: recorded last
+    assert list(trace.columns) == trace_columns(recorded)
+    activity = reflex_activity(evaluated(trace))
+    assert list(activity) == list(recorded)
+    assert activity[third_party_reflex] == pytest.approx(20.0, abs=0.05)
 
 
 def test_rollout_metrics_cover_the_window_up_to_end_s():

@@ -18,7 +18,7 @@ from morti_lab.config import Section
 from morti_lab.control.controller import ControlConfig, Controller, InitialParams, MotorConstants
 from morti_lab.cpg.params import CpgParams
 from morti_lab.cpg.trajectories import TWO_PI
-from morti_lab.reflexes.base import LegState, Reflex
+from morti_lab.reflexes.base import LegState, Reflex, recorded_reflex_names, reflex_names
 from morti_lab.robots.morti import MortiOptions
 from morti_lab.tasks.cpg import run_open_loop
 
@@ -102,10 +102,33 @@ def only_front_left(changed: Callable[[float, bool], bool]) -> Contact:
     return contact
 
 
-def test_every_registered_reflex_is_reported() -> None:
-    made = controller({"ltd": reflexes()["ltd"]})
-    assert set(made.reflex_active) == set(registry.names("reflex"))
+BUILT_INS = ("ltd", "etd", "eto", "lto")
+
+
+def test_the_built_ins_and_the_enabled_reflexes_are_reported(third_party_reflex: str) -> None:
+    chosen = reflexes()
+    made = controller({"ltd": chosen["ltd"]})  # an ablation: the built-ins keep their arrays
+    assert tuple(made.reflex_active) == BUILT_INS == recorded_reflex_names(["ltd"])
     assert all(a.shape == (4,) and a.dtype == bool for a in made.reflex_active.values())
+    assert not made.reflex_active["etd"].any()
+    # a third party's reflex registered but off is not reported; enabled, it comes last
+    enabled = controller({"etd": chosen["etd"], third_party_reflex: chosen[third_party_reflex]})
+    assert tuple(enabled.reflex_active) == (*BUILT_INS, third_party_reflex)
+    obs = Observation()
+    obs.contact[:] = [True, False, True, False]
+    enabled(obs)
+    assert enabled.reflex_active[third_party_reflex].tolist() == [True, False, True, False]
+
+
+def test_recorded_reflexes_are_the_built_ins_and_the_enabled_ones(third_party_reflex: str) -> None:
+    assert all(registry.builtin("reflex", name) for name in BUILT_INS)
+    assert not registry.builtin("reflex", third_party_reflex)
+    assert not registry.builtin("reflex", "no_such_reflex")
+    assert third_party_reflex in reflex_names()
+    assert recorded_reflex_names() == BUILT_INS
+    assert recorded_reflex_names([third_party_reflex, "eto"]) == (*BUILT_INS, third_party_reflex)
+    # an enabled reflex the registry does not know (built in code, not by name) comes last
+    assert recorded_reflex_names(["unregistered", "ltd"]) == (*BUILT_INS, "unregistered")
 
 
 @pytest.mark.parametrize(("shift", "overswing"), [(0.1, 0.13), (-0.3, -0.2), (0.5, 0.4)])

@@ -22,7 +22,7 @@ from morti_lab.config import ConfigError
 from morti_lab.cpg.params import CpgParams
 from morti_lab.plots import campaign as campaign_plots
 from morti_lab.plots import rollout as rollout_plots
-from morti_lab.reflexes.base import reflex_names
+from morti_lab.reflexes.base import recorded_reflex_names
 from morti_lab.results.rollout_result import RolloutResult
 from morti_lab.results.trace import Trace, trace_columns
 from morti_lab.spec import validate_run
@@ -108,7 +108,7 @@ def make_rollouts(n: int = 40, seed: int = 3) -> pd.DataFrame:
     frame["distance_m"] = 9.0 / frame["term_distance"]
     frame["normalized_torque"] = 2.5 - 1.5 * index / n + 0.1 * rng.random(n)
     frame.loc[failed, "normalized_torque"] = np.nan
-    for name in reflex_names():
+    for name in recorded_reflex_names():
         frame[f"reflex_{name}"] = 5.0 + rng.random(n)
     frame["wall_time_s"] = 20.0
     frame["worker"] = "pid-1"
@@ -246,7 +246,7 @@ def test_cpg_figure_marks_the_parameters(tmp_path):
 def test_reflex_figure_shows_each_reflex_share(tmp_path):
     plotted = rollout_plots.reflex_activity(make_trace(), FREQUENCY, tmp_path, n_strides=3)
     series = plotted.series
-    assert list(series["active"]) == list(reflex_names())
+    assert list(series["active"]) == list(recorded_reflex_names())
     for name, share in REFLEX_SHARE.items():
         np.testing.assert_allclose(series["activity_percent"][name], 100 * share, atol=0.2)
     np.testing.assert_allclose(series["contact"].mean(axis=0), DUTY[:2], atol=0.01)

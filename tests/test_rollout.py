@@ -9,10 +9,11 @@ import math
 import numpy as np
 import pandas as pd
 import pytest
+import toy_reflexes
 from hydra import compose, initialize_config_module
 from omegaconf import OmegaConf
 
-from morti_lab import rollout
+from morti_lab import LEGS, rollout
 from morti_lab.app import run_task
 from morti_lab.cpg.params import CpgParams
 from morti_lab.results.rollout_result import RolloutResult
@@ -54,6 +55,29 @@ def test_rollout_task_writes_result_and_trace(tmp_path, capsys):
     assert knee.min().min() > -1.0 and knee.max().max() < 100.0
     assert (knee.max() > 2 * math.pi).all()  # degrees: a knee angle in radians stays below 2π
     assert "cost" in capsys.readouterr().out
+
+
+def test_a_third_party_reflex_is_recorded_only_where_the_run_enables_it(scratch_registry,
+                                                                          tmp_path):
+    run_task(composed(SHORT), tmp_path / "before")
+    before = (tmp_path / "before" / "trace.csv").read_bytes()
+    toy_reflexes.register()  # a plugin installed: the default run writes the same bytes
+    rollout.clear_cache()
+    run_task(composed(SHORT), tmp_path / "installed")
+    run_task(composed([*SHORT, "+reflexes.foot_down.enabled=true"]), tmp_path / "enabled")
+    assert (tmp_path / "installed" / "trace.csv").read_bytes() == before
+    built_ins = ["ltd", "etd", "eto", "lto"]
+    for run, recorded in (("installed", built_ins), ("enabled", [*built_ins, "foot_down"])):
+        frame = pd.read_csv(tmp_path / run / "trace.csv")
+        assert list(frame.columns) == trace_columns(tuple(recorded)), run
+        result = RolloutResult.from_json(tmp_path / run / "result.json")
+        assert list(result.reflex_activity) == recorded, run
+    frame = pd.read_csv(tmp_path / "enabled" / "trace.csv")
+    window = frame[frame["t"] >= 1.0].iloc[:-1]
+    share = float(window[[f"reflex_foot_down_{leg}" for leg in LEGS]].to_numpy().mean())
+    assert share == pytest.approx(window[[f"contact_{leg}" for leg in LEGS]].to_numpy().mean(),
+                                  abs=0.02)  # active while the foot is down (as the reflex saw it)
+    assert result.reflex_activity["foot_down"] == pytest.approx(100 * share, abs=0.1)
 
 
 def test_params_file_overrides_params(tmp_path):

@@ -13,7 +13,6 @@ from typing import Any
 
 import numpy as np
 
-from morti_lab import registry
 from morti_lab.backends.base import Command, Observation
 from morti_lab.config import Section
 from morti_lab.control import kernels as k
@@ -23,6 +22,7 @@ from morti_lab.cpg.gaits import GaitConfig
 from morti_lab.cpg.params import CpgParams
 from morti_lab.cpg.smoothing import transition_ticks
 from morti_lab.cpg.trajectories import TWO_PI
+from morti_lab.reflexes.base import recorded_reflex_names
 from morti_lab.reflexes.etd import EarlyTouchdown
 from morti_lab.reflexes.eto import EarlyToeOff
 from morti_lab.reflexes.ltd import LateTouchdown
@@ -80,9 +80,10 @@ class CompiledController:
         self.knee_des = self.legs[k.KNEE_DES]
         """Θ_knee,des (S6) plus reflex flexion, rad."""
         self.reflex_active: dict[str, np.ndarray] = {
-            name: np.zeros(4, dtype=bool) for name in registry.names("reflex")
+            name: np.zeros(4, dtype=bool) for name in recorded_reflex_names(self.reflexes)
         }
-        """Per-leg activity of every registered reflex (all False for a disabled one)."""
+        """Per-leg activity of every recorded reflex (:func:`recorded_reflex_names`: the
+        built-ins and the enabled ones; all False for a built-in one left off)."""
         for name, reflex in self.reflexes.items():
             self.reflex_active[name] = self.flags[_ACTIVITY_ROWS[type(reflex)]]
         self.command = Command()

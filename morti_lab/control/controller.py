@@ -18,7 +18,6 @@ from typing import Any
 
 import numpy as np
 
-from morti_lab import registry
 from morti_lab.backends.base import Command, Observation
 from morti_lab.config import RangeError, Section, check_choice, check_range, defaults_from
 from morti_lab.control.motor import MotorConstants
@@ -28,7 +27,7 @@ from morti_lab.cpg.network import PhaseNetwork
 from morti_lab.cpg.params import CpgParams
 from morti_lab.cpg.smoothing import Smoother
 from morti_lab.cpg.trajectories import TWO_PI, KneeTiming, Warp, hip_angle, knee_angle, warp_phase
-from morti_lab.reflexes.base import LegState, Reflex
+from morti_lab.reflexes.base import LegState, Reflex, recorded_reflex_names
 
 ENGINES = ("compiled", "python")
 """``control.engine``: the compiled tick (morti_lab.control.compiled) or this module's."""
@@ -127,9 +126,10 @@ class Controller:
             name: section.create() for name, section in reflexes.items()
         }
         self.reflex_active: dict[str, np.ndarray] = {
-            name: np.zeros(4, dtype=bool) for name in registry.names("reflex")
+            name: np.zeros(4, dtype=bool) for name in recorded_reflex_names(self.reflexes)
         }
-        """Per-leg activity of every registered reflex (all False for a disabled one)."""
+        """Per-leg activity of every recorded reflex (:func:`recorded_reflex_names`: the
+        built-ins and the enabled ones; all False for a built-in one left off)."""
         for name, reflex in self.reflexes.items():
             self.reflex_active[name] = reflex.active
         self._reflex_list = list(self.reflexes.values())

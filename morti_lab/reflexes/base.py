@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
+from collections.abc import Iterable
 
 import numpy as np
 
@@ -20,9 +21,22 @@ TWO_PI = 2.0 * math.pi
 
 def reflex_names() -> tuple[str, ...]:
     """Every registered reflex, the built-ins first (late/early touchdown, early/late toe-off)
-    then the others as they were registered: the order of a trace's reflex columns. Nothing is
-    imported."""
+    then the others as they were registered: the order of a trace's reflex columns (which of
+    them a run records: :func:`recorded_reflex_names`). Nothing is imported."""
     return tuple(registry.ordered_names("reflex"))
+
+
+def recorded_reflex_names(enabled: Iterable[str] = ()) -> tuple[str, ...]:
+    """The reflexes a run with the reflexes ``enabled`` records: its trace's
+    ``reflex_<name>_<leg>`` columns, its result's ``reflex_activity`` and its campaign journal's
+    ``reflex_<name>``. Every built-in reflex (:func:`morti_lab.registry.builtin`; 0 for one the
+    run leaves off, so that ablations keep their columns) and every enabled one, in
+    :func:`reflex_names` order (an enabled name the registry lacks last): installing a plugin
+    never changes what a run that leaves its reflex off writes. Nothing is imported."""
+    chosen = list(dict.fromkeys(enabled))
+    ordered = reflex_names()
+    recorded = [n for n in ordered if n in chosen or registry.builtin("reflex", n)]
+    return (*recorded, *[n for n in chosen if n not in ordered])
 
 
 class LegState:

@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from morti_lab.reflexes.base import reflex_names
+from morti_lab.reflexes.base import recorded_reflex_names
 from morti_lab.results.trace import Trace, trace_columns
 
 ANGLE_COLUMNS = ("pitch", "hip_des", "hip", "knee_des", "knee")
@@ -26,8 +26,10 @@ class Recorder:
     """
 
     def __init__(self, capacity: int, reflexes: tuple[str, ...] | None = None) -> None:
-        self.reflexes = reflex_names() if reflexes is None else reflexes
-        self.columns = trace_columns(reflexes)
+        self.reflexes = recorded_reflex_names() if reflexes is None else reflexes
+        """The reflexes recorded, in column order (None: the built-ins; a run's:
+        ``recorded_reflex_names(spec.reflexes)``)."""
+        self.columns = trace_columns(self.reflexes)
         self.data = np.zeros((len(self.columns), capacity))
         """Column-major storage: ``data[column, tick]``, angles in radians."""
         self.count = np.zeros(1, dtype=np.intp)

@@ -4,7 +4,8 @@ Column names (angles in degrees, phases in radians, torques in N m, positions in
 ``t``, ``x``, ``z``, ``pitch`` and, for each leg in ``FL, FR, HL, HR``: ``phase_<leg>``,
 ``contact_<leg>``, ``hip_des_<leg>``, ``hip_<leg>``, ``knee_des_<leg>``, ``knee_<leg>``,
 ``hip_torque_<leg>``, ``knee_torque_<leg>``, ``reflex_<name>_<leg>`` (0/1 activity of every
-registered reflex, a third party's too; 0 for one the run leaves off), and one
+built-in reflex, 0 for one the run leaves off, and of every reflex the run enables, a third
+party's too: :func:`morti_lab.reflexes.base.recorded_reflex_names`), and one
 ``perturbation_<name>`` per perturbation of the rollout (non-zero while it acts).
 """
 
@@ -16,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from morti_lab import LEGS
-from morti_lab.reflexes.base import reflex_names
+from morti_lab.reflexes.base import recorded_reflex_names
 
 PER_LEG_COLUMNS = (
     "phase", "contact", "hip_des", "hip", "knee_des", "knee", "hip_torque", "knee_torque",
@@ -24,9 +25,10 @@ PER_LEG_COLUMNS = (
 
 
 def trace_columns(reflexes: tuple[str, ...] | None = None) -> list[str]:
-    """All column names of a trace, in file order; ``reflexes`` None: every registered reflex
-    (:func:`morti_lab.reflexes.base.reflex_names`)."""
-    reflexes = reflex_names() if reflexes is None else reflexes
+    """All column names of a trace, in file order; ``reflexes`` None: those of a run that
+    enables no third-party reflex, the built-ins
+    (:func:`morti_lab.reflexes.base.recorded_reflex_names`)."""
+    reflexes = recorded_reflex_names() if reflexes is None else reflexes
     names = ["t", "x", "z", "pitch"]
     names += [f"{c}_{leg}" for c in PER_LEG_COLUMNS for leg in LEGS]
     names += [f"reflex_{r}_{leg}" for r in reflexes for leg in LEGS]

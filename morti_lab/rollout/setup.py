@@ -15,6 +15,7 @@ from typing import Any
 
 from morti_lab.config import ConfigError
 from morti_lab.cpg.params import CpgParams
+from morti_lab.reflexes.base import recorded_reflex_names
 from morti_lab.results.recorder import Recorder
 from morti_lab.robots.world import build_world
 from morti_lab.spec import RolloutConfig, RunSpec, validate_run
@@ -109,7 +110,7 @@ def _build_setup(spec: RunSpec, seed: int | None = None) -> RolloutSetup:
                          perturbations=perturbations)
     if any(p.seeded_terrain for p in perturbations):
         setup.world_seed = seed
-    setup.recorder = Recorder(setup.ticks + 1)
+    setup.recorder = Recorder(setup.ticks + 1, recorded_reflex_names(spec.reflexes))
     return setup
 
 

@@ -15,6 +15,7 @@ from morti_lab import registry
 from morti_lab.config import ConfigError, RangeError, check_range, defaults_from
 from morti_lab.executors.base import check_evaluator
 from morti_lab.optimizers.space import SearchSpace
+from morti_lab.reflexes.base import recorded_reflex_names
 from morti_lab.registry import did_you_mean
 from morti_lab.results.journal import journal_columns
 from morti_lab.results.pareto import objective_columns
@@ -63,7 +64,9 @@ class CampaignOptions:
         terms = list((run.get("cost") or {}).get("terms") or {})
         perturbations = (run.get("perturbations") or {}).values()
         perturbed = any(isinstance(v, dict) and v.get("enabled") for v in perturbations)
-        columns = journal_columns([], terms, registry.names("reflex"), recovery=perturbed)
+        enabled = [name for name, options in (run.get("reflexes") or {}).items()
+                   if isinstance(options, dict) and options.get("enabled")]
+        columns = journal_columns([], terms, recorded_reflex_names(enabled), recovery=perturbed)
         allowed = objective_columns(columns, list(self.space))
         for name in self.objectives:
             if name not in allowed:

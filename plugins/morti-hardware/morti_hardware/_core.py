@@ -5,7 +5,7 @@ alone, so a move inside morti-lab changes one file."""
 from __future__ import annotations
 
 from morti_lab.config import ConfigError, FileError, RangeError, check_range, to_container
-from morti_lab.reflexes.base import reflex_names
+from morti_lab.reflexes.base import recorded_reflex_names
 from morti_lab.results.journal import JOURNAL_FILE, Journal, journal_columns, outcome_row, read_rows
 from morti_lab.results.recorder import Recorder
 from morti_lab.rollout import (
@@ -27,6 +27,6 @@ __all__ = [
     "BEST_PARAMS_FILE", "CONFIG_FILE", "ConfigError", "FileError", "JOURNAL_FILE", "Journal",
     "RangeError", "Recorder", "check_params_file", "check_range", "clear_cache", "failed_result",
     "initial_phases", "journal_columns", "load_params_file", "make_controller", "note_health",
-    "outcome_row", "read_rows", "reflex_names", "rollout_inputs", "score", "setup_for",
+    "outcome_row", "read_rows", "recorded_reflex_names", "rollout_inputs", "score", "setup_for",
     "to_container", "write_run",
 ]

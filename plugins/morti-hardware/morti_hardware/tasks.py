@@ -108,8 +108,8 @@ def run_validation(spec: Any, cfg: Any, run_dir: Path) -> float:
         sets_file.write_text(yaml.safe_dump({"optimum": params, "varied": varied, "sets": sets},
                                             sort_keys=False))
     names = list(sets[0])
-    columns = [*_core.journal_columns(names, list(spec.cost.terms), _core.reflex_names()),
-               *EXTRA_COLUMNS]
+    reflexes = _core.recorded_reflex_names(spec.reflexes)
+    columns = [*_core.journal_columns(names, list(spec.cost.terms), reflexes), *EXTRA_COLUMNS]
     journal = _core.Journal(run_dir / VALIDATION_FILE, columns)
     try:
         for index in range(len(journal), len(sets)):
@@ -185,7 +185,7 @@ def _run(setup: Any, controller: Any, seed: int, options: ValidationOptions, fre
     dt = backend.control_dt
     air, wait, run = (int(round(s / dt)) for s in (options.air_s, options.lowering_wait_s,
                                                      options.run_s))
-    recorder = _core.Recorder(air + wait + run + 1)
+    recorder = _core.Recorder(air + wait + run + 1, setup.recorder.reflexes)
     backend.start = "air"
     obs = backend.reset(seed)
     controller.reset(seed, _core.initial_phases(setup))
