@@ -16,6 +16,7 @@ defaults:
   - _self_
   - experiment: null  # a preset of conf/experiment/ (`-m experiment=reflex_ablation`)
   - override hydra/help: morti  # `morti-lab --help`: groups, choices and examples
+  - override hydra/job_logging: morti  # the console: warnings only, INFO in the log files
 
 seed: 0  # seeds the optimiser, the rollouts' initial conditions and everything random
 

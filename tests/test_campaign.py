@@ -297,6 +297,23 @@ def test_a_crashing_worker_is_retried_then_recorded_and_the_campaign_completes(t
 
 
 @pytest.mark.slow
+def test_the_console_shows_progress_warnings_and_result_and_the_log_keeps_the_rest(tmp_path):
+    process = cli(
+        tmp_path, "task.evaluator=crashing", "optimizer=random", "task.rollouts=12",
+        "task.initial_random=2", "executor.workers=2", "seed=3", *TIGHT_KNEE,
+    )
+    out, err = process.communicate(timeout=300)
+    assert process.returncode == 0, err
+    console = out + err
+    log = (tmp_path / "campaign.log").read_text()
+    for info in ("proposal rejected before its rollout: ", ") failed: worker process died twice"):
+        assert info in log and info not in console
+    assert "[INFO]" not in console and " INFO morti_lab.search: " in log
+    assert "[WARNING] - worker died (exit code 3) in job" in console
+    assert "campaign 12/12 [" in err and "  rejected " in err and "best cost " in out
+
+
+@pytest.mark.slow
 def test_a_short_mujoco_campaign_and_the_replay_of_its_best_gait(tmp_path):
     timing = ["rollout.entrainment_s=0.4", "rollout.evaluation_s=0.4"]
     cfg = composed(
