@@ -2,7 +2,8 @@
 
 The overrides are composed with Hydra's compose API (a sweep is checked through each of its
 listed values) and the result validated by :func:`morti_lab.spec.validate_run`, then by
-the task's own ``preflight`` check where it registered one (a resumed campaign's files). Hydra's
+the task's own ``preflight`` check where it registered one (a resumed campaign's files); a
+multirun's sweeper config by the sweeper class's ``check_config`` where it has one. Hydra's
 own composition errors are turned into the same one-line form: key, value, what is allowed.
 """
 
@@ -21,7 +22,7 @@ from hydra.errors import HydraException
 from omegaconf import OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
-from morti_lab.config import ConfigError
+from morti_lab.config import ConfigError, to_container
 from morti_lab.registry import did_you_mean
 from morti_lab.spec import MOVED_KEYS
 
@@ -71,6 +72,7 @@ def preflight(config_module: str, argv: list[str]) -> None:
         for variant in _variants(parsed):
             _check([*searchpath, *variant])
         if "-m" in argv or "--multirun" in argv:
+            check_sweeper(overrides)
             warning = identical_seeds_warning(overrides, parsed)
             if warning:
                 print(f"morti-lab: warning: {warning}", file=sys.stderr)
@@ -98,6 +100,123 @@ def identical_seeds_warning(overrides: list[str], parsed: list[Any]) -> str | No
     return (f"{varied} but no random input is on (robot.initial.perturbation, "
             "robot.foot.pressure_noise, a random perturbation): the rollouts will be identical")
 
+
+def check_sweeper(overrides: list[str]) -> None:
+    """Check the sweeper's own keys (``hydra.sweeper.*``) as Hydra will compose them, with the
+    sweeper class's ``check_config(options, arguments)`` where it has one (``hydra/sweeper=morti``
+    does): ``options`` are its keys, ``arguments`` the overrides Hydra will pass its ``sweep``.
+    Call it inside an initialised Hydra (:func:`preflight` does)."""
+    parser = OverridesParser.create()
+    try:
+        parsed = parser.parse_overrides(overrides)
+    except HydraException as error:
+        raise ConfigError("command line", " ".join(overrides), _first_line(error)) from None
+    own = [o for o in parsed if o.key_or_group.split(".", 2)[:2] == ["hydra", "sweeper"]]
+    for override in own:
+        if override.is_sweep_override():
+            raise _swept_sweeper_key(override)
+    plain = [o.input_line for o in parsed if not o.is_sweep_override()]
+    base = [line for line in plain if line not in {o.input_line for o in own}]
+    node, pending = _sweeper_node(plain), []
+    if node is None:  # a key of its own that Hydra refuses: apply them to the config without
+        node, pending = _sweeper_node(base), own
+    if node is None:  # something else Hydra refuses: Hydra says what
+        return
+    check = _sweeper_check(OmegaConf.select(node, "_target_", default=None))
+    if check is None:
+        return
+    options = _values(node)
+    for override in pending:
+        _apply(options, override)
+    check(options, [o.input_line for o in parsed if not _is_hydra(o.input_line)])
+    for override in pending:  # the sweeper accepts them: say why Hydra does not
+        _check_mergeable(base, override)
+
+
+def _swept_sweeper_key(override: Any) -> ConfigError:
+    """The error of a sweep over one of the sweeper's own keys, which Hydra does not allow."""
+    key, value = override.key_or_group, _value_text(override)
+    name = key.removeprefix("hydra.sweeper.params.")
+    searched = f"; to search {name}, sweep it on the command line: {name}={value}"
+    return ConfigError(key, value, "takes one value: Hydra's own config cannot be swept"
+                       + (searched if name != key else ""))
+
+
+def _check_mergeable(base: list[str], override: Any) -> None:
+    """Raise :class:`ConfigError` if Hydra cannot apply ``override`` to the config of ``base``."""
+    key, value = override.key_or_group, _value_text(override)
+    try:
+        compose(config_name="config", overrides=[*base, override.input_line],
+                return_hydra_config=True)
+    except (HydraException, OmegaConfBaseException) as error:
+        if "To append to your config use" in str(error):
+            allowed = f"not in the config: add it with +{key}={value}"
+            raise ConfigError(key, value, allowed) from None
+        raise ConfigError(key, value, _first_line(error.__cause__ or error)) from None
+    except Exception:  # OmegaConf's bare errors: merging a mapping into a null key
+        raise ConfigError(key, value, "Hydra cannot merge it into the sweeper's null key: set it "
+                          "in a config file, or sweep the keys on the command line") from None
+
+
+def _sweeper_node(overrides: list[str]) -> Any:
+    """``hydra.sweeper`` composed with ``overrides``; None if they do not compose."""
+    try:
+        cfg = compose(config_name="config", overrides=overrides, return_hydra_config=True)
+    except Exception:  # OmegaConf may fail with a bare error (merging a mapping into a null)
+        return None
+    return cfg.hydra.sweeper
+
+
+def _sweeper_check(target: Any) -> Any:
+    """The ``check_config`` of the sweeper class ``target``, or None."""
+    from hydra.utils import get_class
+
+    if not isinstance(target, str):
+        return None
+    try:
+        return getattr(get_class(target), "check_config", None)
+    except (ImportError, ValueError):
+        return None
+
+
+def _values(node: Any) -> dict[str, Any]:
+    """The keys of a sweeper's node as plain values (Hydra's ``_target_`` and the like aside);
+    a key whose interpolation does not resolve yet is left to the sweeper's own checks."""
+    values: dict[str, Any] = {}
+    for key in node:
+        if str(key).startswith("_"):
+            continue
+        try:
+            values[str(key)] = to_container(node[key])
+        except OmegaConfBaseException:
+            continue
+    return values
+
+
+def _apply(options: dict[str, Any], override: Any) -> None:
+    """Apply one ``hydra.sweeper[.key...]`` override to the plain ``options``."""
+    path = override.key_or_group.split(".")[2:]
+    if not path:
+        value = override.value()
+        if isinstance(value, dict):
+            options.update(value)
+        return
+    parent = options
+    for part in path[:-1]:
+        if not isinstance(parent.get(part), dict):
+            parent[part] = {}
+        parent = parent[part]
+    if override.is_delete():
+        parent.pop(path[-1], None)
+        return
+    value, old = override.value(), parent.get(path[-1])
+    if isinstance(old, dict) and isinstance(value, dict):
+        value = {**old, **value}
+    parent[path[-1]] = value
+
+
+def _value_text(override: Any) -> str:
+    return override.input_line.split("=", 1)[1] if "=" in override.input_line else ""
 
 
 def resume_overrides(argv: list[str]) -> list[str]:

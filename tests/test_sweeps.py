@@ -251,6 +251,61 @@ def test_sweep_syntax_outside_the_schema_fails_before_any_job(tmp_path: Path) ->
     assert not tmp_path.joinpath("0").exists()
 
 
+MORTI_SWEEP = ["-m", "task=rollout", "hydra/sweeper=morti"]
+
+
+@pytest.mark.parametrize(
+    ("overrides", "message"),
+    [
+        (["hydra.sweeper.n_trials=-1"], "hydra.sweeper.n_trials=-1: must lie in [1, inf]"),
+        (["hydra.sweeper.n_trials=abc"], "hydra.sweeper.n_trials=abc: must be an integer"),
+        (["hydra.sweeper.n_trails=3"], "hydra.sweeper.n_trails=3: unknown key (did you mean"),
+        (["hydra.sweeper.n_trials=3,4"], "hydra.sweeper.n_trials=3,4: takes one value"),
+        (
+            ["hydra.sweeper.optimizer_options.n_points=9", "params.hip_amplitude=10,20"],
+            "hydra.sweeper.optimizer_options.n_points=9: not in the config: add it with +hydra.",
+        ),
+        (["params.hip_amplitude=tag(log,interval(0,9))"], "params.hip_amplitude=tag(log,inter"),
+        ([], "hydra.sweeper.params=None: hydra/sweeper=morti needs a search space"),
+    ],
+)
+def test_the_sweepers_own_keys_fail_in_the_preflight(
+    overrides: list[str], message: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """One line naming the key, before Hydra makes a directory (a sweep dir or ./multirun);
+    the sweeper's checks of each key are its own tests'."""
+    from morti_lab.cli_checks import ConfigError, preflight
+
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(ConfigError) as raised:
+        preflight("morti_lab.conf", [*MORTI_SWEEP, *overrides, f"hydra.sweep.dir={tmp_path}/s"])
+    assert message in str(raised.value) and "\n" not in str(raised.value)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_good_morti_sweep_and_other_sweepers_pass_the_preflight(tmp_path: Path) -> None:
+    from morti_lab.cli_checks import preflight
+
+    sweep_dir = f"hydra.sweep.dir={tmp_path / 'sweep'}"
+    swept = "params.hip_amplitude=interval(5,20)"
+    preflight("morti_lab.conf", [*MORTI_SWEEP, swept, "hydra.sweeper.n_trials=4", sweep_dir])
+    preflight("morti_lab.conf", ["-m", "task=rollout", "hydra.sweeper.max_batch_size=2", sweep_dir])
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_bad_sweeper_key_exits_2_with_one_line_and_writes_nothing(tmp_path: Path) -> None:
+    sweep = tmp_path / "sweep"
+    result = morti_lab(
+        tmp_path, "-m", "task=rollout", "hydra/sweeper=morti", "hydra.sweeper.n_trials=-1",
+        f"hydra.sweep.dir={sweep}",
+    )
+    assert result.returncode == 2, result.stderr
+    assert result.stderr.strip() == (
+        "morti-lab: error: hydra.sweeper.n_trials=-1: must lie in [1, inf]"
+    )
+    assert list(tmp_path.iterdir()) == []  # neither the sweep dir nor ./multirun
+
+
 @pytest.mark.slow
 def test_morti_sweeper_minimises_any_hydra_app(tmp_path: Path) -> None:
     """The toy app returns (x - 2)^2; 12 GP trials over [-5, 5] find x = 2 closely."""

@@ -120,7 +120,7 @@ def test_multi_objective_example(with_commandline: bool, optimizer: str, tmp_pat
 
 
 def test_a_single_objective_optimizer_refuses_several_directions() -> None:
-    with pytest.raises(ValueError, match="skopt_gp is single-objective; with 2 directions") as e:
+    with pytest.raises(ValueError, match="optimizer=skopt_gp: is single-objective; with 2") as e:
         sweeper(optimizer="skopt_gp", direction=["minimize", "maximize"])
     assert "\n" not in str(e.value)
     several = sweeper(optimizer="tpe", direction=["minimize", "maximize"])
@@ -141,7 +141,7 @@ def test_nsga2_options_are_checked() -> None:
 def test_batch_size_is_the_old_name_of_n_jobs() -> None:
     assert sweeper(batch_size=3).n_jobs == 3
     assert sweeper(n_jobs=4).n_jobs == 4
-    with pytest.raises(ValueError, match="batch_size=3 is the old name of hydra.sweeper.n_jobs=2"):
+    with pytest.raises(ValueError, match="batch_size=3: the former name of n_jobs, here 2"):
         sweeper(n_jobs=2, batch_size=3)
 
 

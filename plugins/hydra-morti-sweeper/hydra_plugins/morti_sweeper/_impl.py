@@ -12,7 +12,6 @@ from __future__ import annotations
 import logging
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -24,7 +23,14 @@ from hydra.core.utils import JobReturn
 from hydra.plugins.sweeper import Sweeper
 from hydra.types import HydraContext, TaskFunction
 from hydra.utils import get_method
-from hydra_plugins.morti_sweeper._space import SweptKey, search_space
+from hydra_plugins.morti_sweeper._checks import (
+    check_options,
+    directions_of,
+    nsga2_options,
+    optimizer_section,
+    search_space_of,
+)
+from hydra_plugins.morti_sweeper._space import SweptKey
 from hydra_plugins.morti_sweeper._study import (
     JOB_ATTR,
     check_resumable,
@@ -35,30 +41,11 @@ from hydra_plugins.morti_sweeper._study import (
 from omegaconf import DictConfig, ListConfig, OmegaConf
 from optuna.trial import TrialState
 
-from morti_lab.config import Section, build, build_plugin_config, check_range, compose_option
 from morti_lab.optimizers import Optimizer
 from morti_lab.optimizers.space import Dimension, SearchSpace
 
 log = logging.getLogger(__name__)
 RESULTS_FILE = "optimization_results.yaml"
-DIRECTIONS = ("minimize", "maximize")
-STUDY_SAMPLERS = ("nsga2", "tpe", "random")
-"""Optimisers that can propose for several directions: Optuna's samplers in the study."""
-OPTIONS_KEY = "hydra.sweeper.optimizer_options"
-
-
-@dataclass(frozen=True)
-class Nsga2Options:
-    population_size: int = 50  # trials per generation
-    mutation_prob: float | None = None  # per-parameter mutation probability (None: 1/params)
-    crossover_prob: float = 0.9  # probability that a child is a crossover of two parents
-    swapping_prob: float = 0.5  # probability of taking each parameter from the other parent
-
-    def __post_init__(self) -> None:
-        check_range(self, "population_size", 2)
-        check_range(self, "mutation_prob", 0.0, 1.0)
-        check_range(self, "crossover_prob", 0.0, 1.0)
-        check_range(self, "swapping_prob", 0.0, 1.0)
 
 
 def finite(value: Any) -> float:
@@ -86,29 +73,10 @@ def job_values(job: JobReturn, n_objectives: int) -> list[float]:
     return [finite(value) for value in values]
 
 
-def directions_of(direction: Any) -> list[str]:
-    """``direction`` (a string or a list of them) as a checked list."""
-    listed = list(direction) if isinstance(direction, list | tuple | ListConfig) else [direction]
-    if not listed or any(d not in DIRECTIONS for d in listed):
-        raise ValueError(
-            f"hydra.sweeper.direction={direction}: must be one of {DIRECTIONS} or a list of them"
-        )
-    return [str(d) for d in listed]
-
-
-def optimizer_section(name: str, options: Any) -> Section:
-    """The optimiser ``name`` with its morti-lab preset's options (the config node
-    ``optimizer/<name>`` as Hydra composes it, a plugin's too), ``options`` on top."""
-    values = compose_option("optimizer", name) or {"name": name}
-    values.update(OmegaConf.to_container(options) if OmegaConf.is_config(options) else options)
-    return Section(*build_plugin_config("optimizer", values, OPTIONS_KEY))
-
-
 def study_sampler(name: str, options: Any, initial_random: int) -> Callable[[int], Any]:
     """A factory ``seed -> Optuna sampler`` for an optimiser that proposes in the study."""
     if name == "nsga2":
-        values = OmegaConf.to_container(options) if OmegaConf.is_config(options) else options
-        nsga2 = build(Nsga2Options, dict(values), OPTIONS_KEY)
+        nsga2 = nsga2_options(options)
         return lambda seed: optuna.samplers.NSGAIISampler(
             population_size=nsga2.population_size,
             mutation_prob=nsga2.mutation_prob,
@@ -142,58 +110,29 @@ def extender_sampler(initial_random: int) -> Callable[[int], Any]:
 class MortiSweeperImpl(Sweeper):
     """Ask/tell over batches of Hydra jobs; see :class:`~.config.MortiSweeperConf` for options."""
 
-    def __init__(
-        self,
-        optimizer: str,
-        optimizer_options: dict[str, Any],
-        n_trials: int,
-        n_jobs: int,
-        batch_size: int | None,
-        seed: int,
-        initial_random: int,
-        direction: Any,
-        storage: Any,
-        study_name: str | None,
-        max_failure_rate: float,
-        params: dict[str, str] | None,
-        custom_search_space: str | None,
-    ) -> None:
-        self.directions = directions_of(direction)
-        if batch_size is not None and n_jobs not in (1, batch_size):
-            raise ValueError(
-                f"hydra.sweeper.batch_size={batch_size} is the old name of hydra.sweeper.n_jobs"
-                f"={n_jobs}: set only one"
-            )
-        n_jobs = n_jobs if batch_size is None else batch_size
-        if n_trials < 1 or n_jobs < 1:
-            raise ValueError("hydra.sweeper.n_trials and hydra.sweeper.n_jobs must be >= 1")
-        if not 0.0 <= max_failure_rate <= 1.0:
-            raise ValueError(f"hydra.sweeper.max_failure_rate={max_failure_rate}: not in [0, 1]")
-        several = len(self.directions) > 1
-        if several and optimizer not in STUDY_SAMPLERS:
-            raise ValueError(
-                f"hydra.sweeper.optimizer={optimizer} is single-objective; with "
-                f"{len(self.directions)} directions choose one of {', '.join(STUDY_SAMPLERS)}"
-            )
-        self.optimizer_name = optimizer
-        self.in_study = several or optimizer == "nsga2"
+    def __init__(self, **options: Any) -> None:
+        conf = check_options(options)
+        self.directions = directions_of(conf.direction)
+        self.optimizer_name = conf.optimizer
+        self.in_study = len(self.directions) > 1 or conf.optimizer == "nsga2"
         if self.in_study:
             self.optimizer = None
-            self.sampler = study_sampler(optimizer, optimizer_options, initial_random)
+            options = conf.optimizer_options
+            self.sampler = study_sampler(conf.optimizer, options, conf.initial_random)
         else:
-            self.optimizer = optimizer_section(optimizer, optimizer_options)
-            self.sampler = extender_sampler(initial_random)
-        self.n_trials = n_trials
-        self.n_jobs = n_jobs
-        self.seed = seed
-        self.initial_random = initial_random
+            self.optimizer = optimizer_section(conf.optimizer, conf.optimizer_options)
+            self.sampler = extender_sampler(conf.initial_random)
+        self.n_trials = conf.n_trials
+        self.n_jobs = conf.n_jobs if conf.batch_size is None else conf.batch_size
+        self.seed = conf.seed
+        self.initial_random = conf.initial_random
         self.sign = 1.0 if self.directions[0] == "minimize" else -1.0
-        self.storage = storage
-        self.study_name = study_name
-        self.max_failure_rate = max_failure_rate
-        self.params = dict(params or {})
-        self.extend_space = get_method(custom_search_space) if custom_search_space else None
-        self.custom_search_space = custom_search_space
+        self.storage = conf.storage
+        self.study_name = conf.study_name
+        self.max_failure_rate = conf.max_failure_rate
+        self.params = dict(conf.params or {})
+        self.custom_search_space = custom = conf.custom_search_space
+        self.extend_space = get_method(custom) if custom else None
         self.job_idx = 0
 
     def setup(
@@ -206,13 +145,7 @@ class MortiSweeperImpl(Sweeper):
         self.job_idx = 0
 
     def sweep(self, arguments: list[str]) -> list[Any]:
-        lines = [f"{key}={value}" for key, value in self.params.items()] + list(arguments)
-        swept, fixed = search_space(lines)
-        if not swept:
-            raise ValueError(
-                "hydra/sweeper=morti needs a search space: a sweep override such as "
-                "'x=interval(0,1)' or hydra.sweeper.params"
-            )
+        swept, fixed = search_space_of(self.params, arguments)
         if self.storage is not None and self.study_name is None:
             log.warning(
                 "hydra.sweeper.storage without hydra.sweeper.study_name: a new study on every "

@@ -14,7 +14,10 @@ from typing import Any
 
 from hydra.core.override_parser.overrides_parser import OverridesParser
 from hydra.core.override_parser.types import Override, Transformer
+from hydra.errors import HydraException
 from optuna.distributions import CategoricalDistribution, FloatDistribution, IntDistribution
+
+from morti_lab.config import ConfigError
 
 STUDY_CHOICE_TYPES = (type(None), bool, int, float, str)
 """Values an Optuna categorical distribution holds; other listed values are stored as text."""
@@ -108,24 +111,34 @@ def _index(values: Sequence[Any], value: Any) -> int:
 
 
 def swept_key(override: Override) -> SweptKey:
-    """The dimension of one sweep override (interval, choice or range)."""
+    """The dimension of one sweep override (interval, choice or range); a
+    :class:`ConfigError` names a sweep that cannot be searched."""
     key = override.get_key_element()
+    text = override.input_line.split("=", 1)[1]
     if not override.is_interval_sweep():
-        texts = tuple(override.sweep_string_iterator())
+        try:
+            texts = tuple(override.sweep_string_iterator())
+        except HydraException as error:
+            reason = str(error).splitlines()[0]
+            raise ConfigError(key, text, f"cannot be searched: {reason}") from None
         values = tuple(override.sweep_iterator(transformer=Transformer.encode))
         if not texts:
-            raise ValueError(f"{key}: the sweep lists no values")
+            raise ConfigError(key, text, "the sweep lists no values")
         return SweptKey(key, 0.0, float(len(texts)), "choice", choices=values, choice_texts=texts)
     interval = override.value()
     start, end = interval.start, interval.end
     log_scale = "log" in interval.tags
     if log_scale and start <= 0:
-        raise ValueError(f"{key}: tag(log, interval(a, b)) needs a > 0, got {start}")
+        raise ConfigError(key, text, "tag(log, interval(a, b)) needs a > 0")
     if isinstance(start, int) and isinstance(end, int):
+        if start > end:
+            raise ConfigError(key, text, "int(interval(a, b)) needs a <= b")
         top = end + 1
         low, high = (math.log(start), math.log(top)) if log_scale else (start, top)
         kind = "log_int" if log_scale else "int"
         return SweptKey(key, float(low), float(high), kind, bounds=(start, end))
+    if start >= end:
+        raise ConfigError(key, text, "interval(a, b) needs a < b")
     low, high = (math.log(start), math.log(end)) if log_scale else (start, end)
     kind = "log_float" if log_scale else "float"
     return SweptKey(key, float(low), float(high), kind, bounds=(float(start), float(end)))

@@ -7,6 +7,7 @@ Optuna) lives in ``_impl.py``, which the scan skips, and is imported when a swee
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 from hydra.plugins.sweeper import Sweeper
@@ -22,6 +23,15 @@ class MortiSweeper(Sweeper):
         from hydra_plugins.morti_sweeper._impl import MortiSweeperImpl
 
         self.sweeper = MortiSweeperImpl(**options)
+
+    @staticmethod
+    def check_config(options: Mapping[str, Any], arguments: Sequence[str] = ()) -> None:
+        """Raise a ValueError (morti-lab's ``ConfigError``, one line) naming the first bad key of
+        ``options`` (those of ``hydra.sweeper``) or of the search space that ``params`` and the
+        command line's ``arguments`` make. A host app calls it before Hydra creates anything."""
+        from hydra_plugins.morti_sweeper._checks import check_options, search_space_of
+
+        search_space_of(check_options(options).params, arguments)
 
     def setup(
         self, *, hydra_context: HydraContext, task_function: TaskFunction, config: DictConfig
