@@ -1,5 +1,8 @@
-"""Plugins from outside: the example distribution in plugins/ is installed with pip into a
-temporary folder, and morti-lab finds its gait, cost term and reflex through the entry point."""
+"""Plugins from outside: an entry point of the ``morti_lab.plugins`` group is called once and
+its gait becomes a Hydra choice, a broken one is reported and skipped, a third party's cost term
+is checked and weighted, and ``task=plugins`` lists where each plugin comes from (in process);
+then the example distribution in plugins/ is installed with pip into a temporary folder, and
+morti-lab finds its gait, cost term and reflex through the entry point."""
 
 from __future__ import annotations
 
@@ -8,17 +11,131 @@ import os
 import shutil
 import subprocess
 import sys
+from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 from conftest import pip_install_into, require
+from hydra import compose, initialize_config_module
+from hydra.core.config_store import ConfigStore
+from test_costs import ENTRAINMENT, FREQUENCY, make_trace
 
-from morti_lab import LEGS
+from morti_lab import LEGS, registry
+from morti_lab.config import ConfigError, check_range
+from morti_lab.costs import evaluate_cost
+from morti_lab.cpg.gaits import GaitConfig, register_gait
+from morti_lab.results.trace import Trace
+from morti_lab.spec import validate_run
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE_PLUGIN = ROOT / "plugins" / "morti-example-plugin"
+SCRATCH_ORIGIN = "morti_scratch_plugin.plugin"
+"""The module a scratch third-party distribution registers its plugins from (in process)."""
+CANTER = GaitConfig(name="canter", phase_offsets=(0.0, 0.3, 0.7, 0.0))
+
+
+def register_canter() -> None:
+    """The scratch distribution's ``morti_lab.plugins`` entry point: the gait ``canter``."""
+    register_gait(CANTER, description="Canter (scratch third party)", origin=SCRATCH_ORIGIN)
+
+
+@dataclass(frozen=True)
+class KneeLoadOptions:
+    weight: float = 0.01  # weight of the knee load in the cost
+
+    def __post_init__(self) -> None:
+        check_range(self, "weight", 0.0)
+
+
+def knee_load(options: KneeLoadOptions, window: Trace, *, frequency: float) -> float:
+    """Mean over the window of Σ_legs τ_knee² (N² m²)."""
+    return float(np.mean(np.sum(window.legs("knee_torque") ** 2, axis=1)))
+
+
+def composed(*overrides: str):
+    with initialize_config_module("morti_lab.conf", version_base="1.3"):
+        return compose("config", overrides=list(overrides))
+
+
+def load_entry_points(monkeypatch: pytest.MonkeyPatch, *values: str) -> None:
+    """Load the plugins again, as a fresh process does, with one ``morti_lab.plugins`` entry
+    point per ``"module:attribute"`` value instead of the installed ones. The gait config
+    nodes the loading stores go to a copy of Hydra's ``gait`` group."""
+    entries = [
+        metadata.EntryPoint(f"scratch{i}", value, registry.ENTRY_POINT_GROUP)
+        for i, value in enumerate(values)
+    ]
+    monkeypatch.setattr(
+        registry,
+        "entry_points",
+        lambda group: entries if group == registry.ENTRY_POINT_GROUP else [],
+    )
+    monkeypatch.setattr(registry, "_loaded", False)
+    repo = ConfigStore.instance().repo
+    monkeypatch.setitem(repo, "gait", dict(repo.get("gait", {})))
+    registry.load_plugins()
+
+
+def test_an_entry_point_is_called_once_and_its_gait_becomes_a_hydra_choice(
+    scratch_registry: None, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    calls: list[None] = []
+
+    def counted() -> None:
+        calls.append(None)
+        register_canter()
+
+    monkeypatch.setattr(sys.modules[__name__], "counted", counted, raising=False)
+    load_entry_points(monkeypatch, f"{__name__}:counted")
+    registry.load_plugins()
+    assert len(calls) == 1
+    found = registry.get("gait", "canter")
+    assert found.origin == SCRATCH_ORIGIN and not registry.builtin("gait", "canter")
+    assert validate_run(composed("task=cpg", "gait=canter")).gait == CANTER
+
+
+def test_a_broken_entry_point_is_reported_and_the_others_still_load(
+    scratch_registry: None, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    load_entry_points(monkeypatch, "no_such_plugin_module:register", f"{__name__}:register_canter")
+    assert capsys.readouterr().out == (
+        "morti-lab: plugin entry point 'scratch0' failed to load: "
+        "No module named 'no_such_plugin_module'\n"
+    )
+    assert "canter" in registry.names("gait")
+
+
+def test_a_third_party_cost_term_is_checked_at_composition_and_weighted_into_the_cost(
+    scratch_registry: None,
+) -> None:
+    registry.register(
+        "cost_term", "knee_load", knee_load, schema=KneeLoadOptions, origin=SCRATCH_ORIGIN
+    )
+    spec = validate_run(composed("task=cpg", "+cost.terms.knee_load.weight=0.25"))
+    result = evaluate_cost(make_trace(), spec.cost, FREQUENCY, ENTRAINMENT)
+    assert result.raw_terms["knee_load"] == pytest.approx(4.0)  # four knees at -1 N m
+    assert result.terms["knee_load"] == pytest.approx(0.25 * 4.0)
+    assert result.cost == pytest.approx(sum(result.terms.values()))
+    with pytest.raises(ConfigError, match=r"^cost\.terms\.knee_load\.weight=-1\.0: must lie in"):
+        validate_run(composed("task=cpg", "+cost.terms.knee_load.weight=-1"))
+
+
+def test_the_plugin_listing_names_where_each_third_party_plugin_comes_from(
+    third_party_reflex: str, capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    registry.register(
+        "cost_term", "knee_load", knee_load, schema=KneeLoadOptions, origin=SCRATCH_ORIGIN
+    )
+    registry.get("task", "plugins").factory(None, None, tmp_path)
+    sections = _sections(capsys.readouterr().out)
+    assert list(sections) == list(registry.KINDS)
+    columns = {kind: [line.split() for line in lines] for kind, lines in sections.items()}
+    assert ["knee_load", "morti_scratch_plugin", f"({SCRATCH_ORIGIN})"] in columns["cost_term"]
+    assert [third_party_reflex, "toy_reflexes", "(toy_reflexes)"] in columns["reflex"]
+    assert ["trot", "morti-lab", "(morti_lab.cpg.gaits)"] in columns["gait"]
 
 
 @pytest.fixture(scope="module")

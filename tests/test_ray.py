@@ -1,9 +1,15 @@
-"""executor=ray: its own ray.init inside a campaign, the time-out past which a worker is
-killed, the retry after a worker dies, and the replacement of a worker a time-out broke."""
+"""executor=ray: its options checked at composition, the extra named when Ray is missing, the
+raylet's messages routed to campaign.log, its own ray.init inside a campaign, the time-out past
+which a worker is killed, the retry after a worker dies, and the replacement of a worker a
+time-out broke."""
 
 from __future__ import annotations
 
+import logging
+import logging.handlers
 import os
+import sys
+import types
 from pathlib import Path
 
 import pytest
@@ -12,14 +18,109 @@ from conftest import require
 from hydra import compose, initialize_config_module
 from test_executors import BAD, GOOD, PENALTY, executor, jobs
 
+from morti_lab import search
 from morti_lab.app import run_task
+from morti_lab.config import ConfigError
 from morti_lab.executors import ray_executor
+from morti_lab.executors.ray_executor import RAYLET_LOGGER, RayOptions
+from morti_lab.extras import MissingExtraError
 from morti_lab.results.journal import read_rows
+from morti_lab.spec import validate_run
 
 TESTS_DIR = str(Path(toy_evaluators.__file__).parent)
-pytestmark = pytest.mark.slow
+pytestmark = pytest.mark.xdist_group("ray")  # one worker: one Ray instance at a time, in order
+BAD_OPTIONS = [
+    ("executor.workers=0", "executor.workers=0: must lie in [1, inf]"),
+    ("executor.queued_ahead=-1", "executor.queued_ahead=-1: must lie in [0, inf]"),
+    ("executor.cpus_per_rollout=0", "executor.cpus_per_rollout=0.0: must be > 0"),
+    ("+executor.adress=auto", "executor.adress=auto: unknown key (did you mean 'address'?)"),
+]
+"""An option of executor=ray out of its range, and a misspelt key, with the start of the
+one-line message each fails with."""
 
 
+def composed(*overrides: str):
+    with initialize_config_module("morti_lab.conf", version_base="1.3"):
+        return compose("config", overrides=["executor=ray", *overrides])
+
+
+def without_ray(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Make ``import ray`` fail as it does where the extra is not installed."""
+    monkeypatch.setitem(sys.modules, "ray", None)
+
+
+def test_executor_ray_composes_and_validates_without_importing_ray(monkeypatch):
+    without_ray(monkeypatch)
+    spec = validate_run(composed("executor.workers=3"))
+    assert spec.executor.plugin.factory is ray_executor.make_ray
+    assert spec.executor.options == RayOptions(
+        address=None, workers=3, cpus_per_rollout=1.0, queued_ahead=1
+    )
+
+
+@pytest.mark.parametrize(("override", "message"), BAD_OPTIONS, ids=[o for o, _ in BAD_OPTIONS])
+def test_bad_ray_options_fail_at_composition_naming_the_key(override, message):
+    with pytest.raises(ConfigError) as caught:
+        validate_run(composed(override))
+    assert str(caught.value).startswith(message)
+
+
+def test_a_campaign_on_ray_without_ray_names_the_extra_before_any_rollout(tmp_path, monkeypatch):
+    without_ray(monkeypatch)
+    cfg = composed("task.evaluator=quadratic", "optimizer=random")
+    with pytest.raises(MissingExtraError) as caught:
+        run_task(cfg, tmp_path)
+    assert str(caught.value) == 'executor=ray needs the extra [ray]: pip install "morti-lab[ray]"'
+    assert read_rows(tmp_path / "rollouts.csv") == []
+
+
+def fake_ray_worker(monkeypatch: pytest.MonkeyPatch) -> types.ModuleType:
+    """A stand-in for ``ray._private.worker``, whose ``print_to_stdstream`` prints the raylet's
+    messages to the terminal (here: records them in ``printed``); no Ray is imported."""
+    worker = types.ModuleType("ray._private.worker")
+    worker.printed = []
+    worker.print_to_stdstream = lambda data, ignore_prefix: worker.printed.append(data)
+    private = types.ModuleType("ray._private")
+    private.worker = worker
+    ray = types.ModuleType("ray")
+    ray._private = private
+    for module in (ray, private, worker):
+        monkeypatch.setitem(sys.modules, module.__name__, module)
+    return worker
+
+
+def test_raylet_messages_go_uncoloured_to_campaign_log_and_not_to_the_terminal(
+    tmp_path, monkeypatch, capfd
+):
+    worker = fake_ray_worker(monkeypatch)
+    ray_printer = worker.print_to_stdstream
+    levels = {name: logging.getLogger(name).level for name in ("morti_lab", RAYLET_LOGGER)}
+    console = logging.handlers.BufferingHandler(capacity=10)  # Hydra puts its console one here
+    logging.getLogger().addHandler(console)
+    handler = search._log_to(tmp_path / "campaign.log")
+    try:
+        original = ray_executor._divert_raylet_messages()
+        message = "\x1b[33mA worker died or was killed while executing a task\x1b[0m"
+        # As Ray's error listener calls it.
+        worker.print_to_stdstream(
+            {"lines": [message], "pid": "raylet", "is_err": False}, ignore_prefix=False
+        )
+        ray_executor._restore_raylet_messages(original)
+    finally:
+        search._stop_logging(handler)
+        logging.getLogger().removeHandler(console)
+        for name, level in levels.items():
+            logging.getLogger(name).setLevel(level)
+    assert original is ray_printer and worker.print_to_stdstream is ray_printer
+    assert worker.printed == []
+    (line,) = (tmp_path / "campaign.log").read_text().splitlines()
+    assert line.endswith(
+        " WARNING morti_lab.raylet: (raylet) A worker died or was killed while executing a task"
+    )
+    assert console.buffer == [] and capfd.readouterr() == ("", "")
+
+
+@pytest.mark.slow
 def test_a_campaign_on_ray_starts_and_stops_its_own_instance(tmp_path, monkeypatch, capfd):
     ray = require("ray", "ray")
     assert not ray.is_initialized()  # first in this module, before the shared instance
@@ -61,6 +162,7 @@ def ray():
     ray.shutdown()
 
 
+@pytest.mark.slow
 def test_a_worker_stuck_past_its_time_out_is_killed_and_replaced(ray, monkeypatch):
     monkeypatch.setattr(ray_executor, "HARD_TIMEOUT_GRACE_S", 0.5)
     with executor("ray", "stubborn", timeout_s=0.3, workers=1) as pool:
@@ -70,12 +172,14 @@ def test_a_worker_stuck_past_its_time_out_is_killed_and_replaced(ray, monkeypatc
     assert not after.result.failed and after.worker != stuck.worker
 
 
+@pytest.mark.slow
 def test_an_actor_prepares_the_evaluator_before_its_first_job(ray):
     with executor("ray", "prepared", workers=1) as pool:
         first, second = pool.map(jobs(GOOD, GOOD))
     assert first.result.extra["prepared"] is True and second.result.extra["prepared"] is True
 
 
+@pytest.mark.slow
 def test_a_dead_worker_is_replaced_and_its_job_retried_once(ray):
     with executor("ray", "crashing", workers=1) as pool:
         good, crashed, after = pool.map(jobs(GOOD, BAD, GOOD))
@@ -86,6 +190,7 @@ def test_a_dead_worker_is_replaced_and_its_job_retried_once(ray):
     assert good.worker != after.worker
 
 
+@pytest.mark.slow
 def test_a_worker_whose_rollout_timed_out_is_replaced(ray):
     with executor("ray", "hanging", timeout_s=0.3, workers=1) as pool:
         good, slow, after = pool.map(jobs(GOOD, BAD, GOOD))
