@@ -1,0 +1,84 @@
+"""The parsed-config-file cache (morti_lab.config_files) composes what Hydra composes without
+it, and a file changed on disk is read again."""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+
+import pytest
+from hydra import compose, initialize_config_dir, initialize_config_module
+from hydra._internal.core_plugins.importlib_resources_config_source import (
+    ImportlibResourcesConfigSource,
+)
+from omegaconf import OmegaConf
+
+from morti_lab import config_files
+
+OVERRIDES = [
+    [],
+    ["task=rollout", "gait=bound", "reflexes=no_eto"],
+    ["optimizer=tpe", "executor=serial", "params.hip_amplitude=12"],
+    ["experiment=reflex_ablation"],
+    ["task=calibrate", "backend=pybullet"],
+]
+
+
+def composed(overrides: list[str]) -> str:
+    with initialize_config_module("morti_lab.conf", version_base="1.3"):
+        return OmegaConf.to_yaml(compose("config", overrides=overrides, return_hydra_config=True))
+
+
+@pytest.mark.parametrize("overrides", OVERRIDES)
+def test_a_composition_with_parsed_files_kept_is_the_one_without(overrides, monkeypatch):
+    config_files.keep_parsed_files()
+    cached = ImportlibResourcesConfigSource._read_config
+    assert getattr(cached, "keeps_parsed_files", False)
+    first, again = composed(overrides), composed(overrides)  # the second from the kept files
+    monkeypatch.setattr(ImportlibResourcesConfigSource, "_read_config", cached.__wrapped__)
+    assert not getattr(ImportlibResourcesConfigSource._read_config, "keeps_parsed_files", False)
+    plain = composed(overrides)
+    assert first == plain and again == plain
+
+
+def test_keeping_parsed_files_twice_wraps_hydra_once():
+    config_files.keep_parsed_files()
+    wrapped = ImportlibResourcesConfigSource._read_config
+    config_files.keep_parsed_files()
+    assert ImportlibResourcesConfigSource._read_config is wrapped
+
+
+def test_a_file_changed_on_disk_is_read_again(tmp_path: Path, monkeypatch):
+    package = tmp_path / "scratch_conf"
+    package.mkdir()
+    (package / "__init__.py").write_text("")
+    config = package / "config.yaml"
+    config.write_text("value: 1\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    config_files.keep_parsed_files()
+
+    def value() -> int:
+        with initialize_config_module("scratch_conf", version_base="1.3"):
+            return compose("config").value
+
+    def parsed() -> int:
+        return sum(key[2] == str(config) for key in config_files._PARSED)
+
+    assert value() == 1 and parsed() == 1
+    assert value() == 1 and parsed() == 1  # the second composition parsed nothing
+    config.write_text("value: 22\n")  # another size
+    assert value() == 22
+    stat = config.stat()
+    config.write_text("value: 33\n")  # same size: the modification time tells
+    os.utime(config, ns=(stat.st_atime_ns, stat.st_mtime_ns + 1_000_000))
+    assert value() == 33
+    assert parsed() == 3
+    sys.modules.pop("scratch_conf", None)
+
+
+def test_a_file_config_source_is_left_to_hydra(tmp_path: Path):
+    (tmp_path / "config.yaml").write_text("value: 5\n")
+    config_files.keep_parsed_files()
+    with initialize_config_dir(str(tmp_path), version_base="1.3"):
+        assert compose("config").value == 5
