@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib
+import importlib.util
 import os
 import subprocess
 import sys
@@ -74,3 +75,64 @@ def third_party_reflex(scratch_registry: None) -> str:
 
     toy_reflexes.register()
     return toy_reflexes.FootDown.name
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    """The tests compose as the command does: each config file parsed once per process."""
+    from morti_lab.config_files import keep_parsed_files
+
+    keep_parsed_files()
+
+
+WARM_KERNELS = """
+import sys
+from hydra import compose, initialize_config_module
+from omegaconf import OmegaConf
+from morti_lab.tasks.doctor import warm_kernels
+with initialize_config_module("morti_lab.conf", version_base="1.3"):
+    cfg = compose("config", overrides=[f"backend={sys.argv[1]}"])
+print(warm_kernels(OmegaConf.to_container(cfg, resolve=True)))
+"""
+"""Compiles (or loads) the numba kernels of one backend by a very short rollout."""
+
+
+def pytest_sessionstart(session: pytest.Session) -> None:
+    """Compile the numba kernels of both backends once, each in a process of its own and both
+    at once, before pytest-xdist starts its workers: on a cold cache (a fresh clone) every
+    worker and every subprocess a test starts would otherwise compile them anew, about 8 s of
+    a core each. An xdist worker, a collection or a run without numba skips this."""
+    if hasattr(session.config, "workerinput") or session.config.option.collectonly:
+        return
+    if importlib.util.find_spec("numba") is None:
+        return
+    warming = [subprocess.Popen([sys.executable, "-c", WARM_KERNELS, backend],
+                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+               for backend in ("mujoco", "pybullet")]
+    for process in warming:
+        process.wait(timeout=300)
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """For the parallel workers (pytest-xdist, ``--dist loadgroup``): the tests that share a
+    module- or session-scoped fixture of the suite's own go to one worker (an ``xdist_group``
+    named after where the fixture is defined), so each such fixture is built once; a test
+    that names its group keeps it. Then the slow tests first, each part in its collected
+    order, so the workers end on short tests instead of waiting on one long one."""
+    for item in items:
+        if item.get_closest_marker("xdist_group") is None:
+            shared = _shared_fixture(item)
+            if shared is not None:
+                item.add_marker(pytest.mark.xdist_group(shared))
+    items.sort(key=lambda item: item.get_closest_marker("slow") is None)
+
+
+def _shared_fixture(item: pytest.Item) -> str | None:
+    """Where the first module- or session-scoped fixture that ``item`` uses is defined (its
+    module or conftest folder), if the suite defines it (pytest's own, such as
+    ``tmp_path_factory``, are not counted); else None."""
+    definitions = getattr(getattr(item, "_fixtureinfo", None), "name2fixturedefs", {})
+    for name in getattr(item, "fixturenames", ()):
+        for fixture in definitions.get(name, ()):
+            if fixture.scope in ("module", "session") and fixture.baseid:
+                return fixture.baseid
+    return None

@@ -123,4 +123,4 @@ def test_every_extra_named_for_a_module_is_an_extra_of_the_distribution() -> Non
         "mujoco", "pybullet", "optim", "plots", "compiled", "ray", "launchers", "test", "dashboard"}
     core = {req.split(">")[0].split("<")[0].split("=")[0] for req in
             pyproject["project"]["dependencies"]}
-    assert core == {"hydra-core", "omegaconf", "numpy", "pandas"}
+    assert core == {"hydra-core", "omegaconf", "numpy", "pandas", "packaging"}
