@@ -19,11 +19,12 @@ def keep_parsed_files() -> None:
     """Make Hydra's ``pkg://`` config source (morti-lab's ``conf/`` and a plugin's packaged
     configs) parse each file once per process; a file whose modification time or size
     changed is read again. Calling it again changes nothing."""
-    from hydra._internal.core_plugins.importlib_resources_config_source import (
-        ImportlibResourcesConfigSource,
-    )
+    from hydra._internal.sources_registry import SourcesRegistry
+    from hydra.core.plugins import Plugins
 
-    read = ImportlibResourcesConfigSource._read_config
+    Plugins.instance()  # Hydra's plugin scan imports its config sources anew: wrap what it uses
+    source_class = SourcesRegistry.instance().resolve("pkg")
+    read = source_class._read_config
     if getattr(read, "keeps_parsed_files", False):
         return
 
@@ -43,4 +44,4 @@ def keep_parsed_files() -> None:
 
     read_once.keeps_parsed_files = True  # type: ignore[attr-defined]
     read_once.__wrapped__ = read  # type: ignore[attr-defined]  # Hydra's own reader
-    ImportlibResourcesConfigSource._read_config = read_once  # type: ignore[method-assign]
+    source_class._read_config = read_once  # type: ignore[method-assign]

@@ -9,12 +9,17 @@ from pathlib import Path
 
 import pytest
 from hydra import compose, initialize_config_dir, initialize_config_module
-from hydra._internal.core_plugins.importlib_resources_config_source import (
-    ImportlibResourcesConfigSource,
-)
+from hydra._internal.sources_registry import SourcesRegistry
+from hydra.core.plugins import Plugins
 from omegaconf import OmegaConf
 
 from morti_lab import config_files
+
+
+def pkg_source() -> type:
+    """The class Hydra reads ``pkg://`` config files with (its plugin scan imports it anew)."""
+    Plugins.instance()
+    return SourcesRegistry.instance().resolve("pkg")
 
 OVERRIDES = [
     [],
@@ -33,20 +38,22 @@ def composed(overrides: list[str]) -> str:
 @pytest.mark.parametrize("overrides", OVERRIDES)
 def test_a_composition_with_parsed_files_kept_is_the_one_without(overrides, monkeypatch):
     config_files.keep_parsed_files()
-    cached = ImportlibResourcesConfigSource._read_config
+    cached = pkg_source()._read_config
     assert getattr(cached, "keeps_parsed_files", False)
     first, again = composed(overrides), composed(overrides)  # the second from the kept files
-    monkeypatch.setattr(ImportlibResourcesConfigSource, "_read_config", cached.__wrapped__)
-    assert not getattr(ImportlibResourcesConfigSource._read_config, "keeps_parsed_files", False)
+    assert any(key[0] == "morti_lab.conf" and key[2].endswith("config.yaml")
+               for key in config_files._PARSED)  # Hydra read through the cache
+    monkeypatch.setattr(pkg_source(), "_read_config", cached.__wrapped__)
+    assert not getattr(pkg_source()._read_config, "keeps_parsed_files", False)
     plain = composed(overrides)
     assert first == plain and again == plain
 
 
 def test_keeping_parsed_files_twice_wraps_hydra_once():
     config_files.keep_parsed_files()
-    wrapped = ImportlibResourcesConfigSource._read_config
+    wrapped = pkg_source()._read_config
     config_files.keep_parsed_files()
-    assert ImportlibResourcesConfigSource._read_config is wrapped
+    assert pkg_source()._read_config is wrapped
 
 
 def test_a_file_changed_on_disk_is_read_again(tmp_path: Path, monkeypatch):
