@@ -215,6 +215,7 @@ def test_the_report_says_which_features_are_met(tmp_path):
         ),
     ],
 )
+@pytest.mark.slow
 def test_bad_targets_fail_with_one_line_before_any_rollout(tmp_path, make, message):
     target = make(tmp_path)
     result = morti_lab(

@@ -67,6 +67,7 @@ def test_the_default_run_is_the_papers_campaign():
     assert spec.optimizer.options.acq_func == "gp_hedge"
 
 
+@pytest.mark.slow
 def test_a_short_campaign_writes_journal_summary_and_best_params(tmp_path, capsys):
     best = campaign(tmp_path, "task.rollouts=8", "task.initial_random=3", *FAST_SKOPT)
     rows = journal_rows(tmp_path)
@@ -86,6 +87,7 @@ def test_a_short_campaign_writes_journal_summary_and_best_params(tmp_path, capsy
     assert (tmp_path / "campaign.log").read_text()
 
 
+@pytest.mark.slow
 def test_a_proposal_waits_queued_beside_the_running_rollouts(tmp_path, monkeypatch):
     """With ``queued_ahead`` the campaign keeps workers + queued_ahead points in flight, so a
     worker that finishes has its next rollout at once; the budget and journal stay exact."""
@@ -142,6 +144,7 @@ def test_failed_rollouts_get_the_penalty_and_the_campaign_goes_on(tmp_path, eval
     assert all(r["hip_offset"] <= 3.0 for r in rows if not r["failed"])
 
 
+@pytest.mark.slow
 def test_resume_completes_a_partial_journal_without_repeating_rows(tmp_path):
     campaign(tmp_path, "optimizer=tpe", "task.rollouts=10", "task.initial_random=4")
     lines = (tmp_path / "rollouts.csv").read_text().splitlines(keepends=True)
@@ -409,6 +412,7 @@ DAMAGES = {
 
 
 @pytest.mark.parametrize("case", list(DAMAGES))
+@pytest.mark.slow
 def test_a_damaged_run_directory_stops_a_resume_before_anything_changes(finished, tmp_path, case):
     damage, message = DAMAGES[case]
     run_dir = tmp_path / "run"
@@ -555,6 +559,7 @@ def resume_cfg(run_dir: Path, *overrides: str):
         )
 
 
+@pytest.mark.slow
 def test_task_rollouts_extends_a_finished_campaign(finished, tmp_path):
     run_dir = tmp_path / "run"
     shutil.copytree(finished, run_dir)
@@ -591,6 +596,7 @@ CHANGED = {
 
 
 @pytest.mark.parametrize("override", list(CHANGED))
+@pytest.mark.slow
 def test_a_resume_that_changes_a_key_is_one_line_before_anything_is_written(
     finished, tmp_path, override
 ):
@@ -605,6 +611,7 @@ def test_a_resume_that_changes_a_key_is_one_line_before_anything_is_written(
     assert snapshot(run_dir) == before and not (tmp_path / "other").exists()
 
 
+@pytest.mark.slow
 def test_a_key_given_with_its_stored_value_and_changed_defaults_resume(finished, tmp_path):
     """Only command-line keys are compared: a stored value that is no longer the default
     (seed=0 against seed=7 here) does not stop a plain resume."""
@@ -642,6 +649,7 @@ def rejected_rows(run_dir: Path) -> list[dict]:
 
 
 @pytest.mark.parametrize("optimizer", ["random", "tpe"])
+@pytest.mark.slow
 def test_points_the_cpg_rejects_cost_no_rollout_and_are_counted_apart(
     tmp_path, capsys, optimizer
 ):
@@ -667,6 +675,7 @@ def test_points_the_cpg_rejects_cost_no_rollout_and_are_counted_apart(
     assert len(journal_rows(tmp_path)) == 16
 
 
+@pytest.mark.slow
 def test_a_space_the_cpg_rejects_everywhere_stops_with_one_line(tmp_path):
     with pytest.raises(ConfigError, match=r"^task.space=.*500 points in a row that the CPG "
                        r"rejects \(the last: params.knee_phase_shift=.*no room"):

@@ -84,6 +84,7 @@ def open_loop(engine: type, gait: str, reflex_set: str, ticks: int = 4000) -> np
 
 @pytest.mark.parametrize("gait", GAITS)
 @pytest.mark.parametrize("reflex_set", REFLEX_SETS)
+@pytest.mark.slow
 def test_engines_agree_open_loop(gait: str, reflex_set: str) -> None:
     reference = open_loop(Controller, gait, reflex_set)
     compiled = open_loop(CompiledController, gait, reflex_set)
@@ -173,6 +174,7 @@ def test_engines_agree_on_pybullet() -> None:
         assert np.abs(reference[name] - compiled[name]).max() <= 1e-9, name
 
 
+@pytest.mark.slow
 def test_pybullet_runs_the_python_loop_where_the_foot_tile_draws_numbers() -> None:
     pytest.importorskip("pybullet")
     from morti_lab.rollout import clear_cache, make_controller, setup_for

@@ -95,6 +95,7 @@ def test_the_default_optimiser_tells_falls_at_the_worst_walking_cost_on_log1p() 
     assert replace(default, failures="penalty", cost_transform="none") == paper
 
 
+@pytest.mark.slow
 def test_reflex_options_reach_the_reflexes() -> None:
     spec = validate_run(composed(["reflexes.ltd.decay=0.9", "reflexes.etd.extra_knee_flexion=8"]))
     assert spec.reflexes["ltd"].options.decay == 0.9
@@ -207,6 +208,7 @@ def test_a_non_finite_number_anywhere_is_refused(override: str, message: str) ->
     ],
 )
 @pytest.mark.parametrize("task", ["rollout", "parity", "calibrate"])
+@pytest.mark.slow
 def test_a_bad_params_file_is_refused_naming_only_the_file_and_key(
     tmp_path: Path, content: str | None, message: str, task: str
 ) -> None:

@@ -36,6 +36,7 @@ def composed(overrides: list[str]) -> str:
 
 
 @pytest.mark.parametrize("overrides", OVERRIDES)
+@pytest.mark.slow
 def test_a_composition_with_parsed_files_kept_is_the_one_without(overrides, monkeypatch):
     config_files.keep_parsed_files()
     cached = pkg_source()._read_config
@@ -56,6 +57,7 @@ def test_keeping_parsed_files_twice_wraps_hydra_once():
     assert pkg_source()._read_config is wrapped
 
 
+@pytest.mark.slow
 def test_a_file_changed_on_disk_is_read_again(tmp_path: Path, monkeypatch):
     package = tmp_path / "scratch_conf"
     package.mkdir()

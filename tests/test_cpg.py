@@ -363,6 +363,7 @@ def cpg_trace(tmp_path, *overrides: str):
     return pd.read_csv(run_dir / "cpg_trace.csv")
 
 
+@pytest.mark.slow
 def test_task_cpg_commands_through_the_robots_motors(tmp_path) -> None:
     """``task=cpg`` turns torques into currents with ``robot.motors``: twice the knee gear, half
     the knee current (feed-forward and PID alike); the CPG itself does not change."""

@@ -153,6 +153,7 @@ def hydra_conf() -> Iterator[None]:
 
 
 @pytest.mark.parametrize(("group", "option"), group_options())
+@pytest.mark.slow
 def test_every_option_of_every_group_gives_every_field(
     group: str, option: str, hydra_conf: None
 ) -> None:

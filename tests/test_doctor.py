@@ -133,6 +133,7 @@ def test_the_numba_cache_is_cold_then_warm_then_stale_after_an_edit(
     ("import os; os.abort()", "crashed (signal"),
     ("import time; time.sleep(30)", "did not finish in 0.5 s"),
 ])
+@pytest.mark.slow
 def test_the_opengl_probe_survives_a_crash_or_a_hang(
         monkeypatch: pytest.MonkeyPatch, code: str, detail: str) -> None:
     monkeypatch.setattr(importlib.metadata, "version",
@@ -142,6 +143,7 @@ def test_the_opengl_probe_survives_a_crash_or_a_hang(
     assert found["install"] == "apt-get install libosmesa6 libegl1 libgl1 libgl1-mesa-dri"
 
 
+@pytest.mark.slow
 def test_task_doctor_composes_and_validates_its_options() -> None:
     spec = validate_run(composed())
     assert spec.task.name == "doctor"

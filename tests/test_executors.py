@@ -79,6 +79,7 @@ def test_a_rollout_error_gives_a_failed_result_with_the_penalty(name, function, 
 
 
 @pytest.mark.parametrize("name", EXECUTORS)
+@pytest.mark.slow
 def test_a_rollout_past_its_time_out_fails_and_the_next_runs(name):
     options = {"workers": 1} if name == "process" else {}
     with executor(name, "hanging", timeout_s=0.5, **options) as pool:
@@ -88,6 +89,7 @@ def test_a_rollout_past_its_time_out_fails_and_the_next_runs(name):
     assert not fast.result.failed
 
 
+@pytest.mark.slow
 def test_a_time_out_shorter_than_the_setup_interrupts_only_the_stepping(monkeypatch):
     monkeypatch.setattr(toy_evaluators, "_set_up", [])
     with executor("serial", "slow_setup", timeout_s=0.1) as pool:

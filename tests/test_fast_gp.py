@@ -70,6 +70,7 @@ def test_predictions_and_gradients_are_skopts_for_a_fitted_kernel():
 
 
 @pytest.mark.parametrize("isotropic", [False, True])
+@pytest.mark.slow
 def test_the_likelihood_and_its_gradient_are_sklearns(isotropic):
     """The kernel fit's objective, at thetas around the optimum and far from it, with the
     20 % of outliers at 30 a campaign's failure penalty makes."""
@@ -96,6 +97,7 @@ def test_the_likelihood_and_its_gradient_are_sklearns(isotropic):
             assert fast.log_marginal_likelihood(theta) == pytest.approx(theirs[0], rel=1e-12)
 
 
+@pytest.mark.slow
 def test_a_kernel_with_a_fixed_hyperparameter_is_fitted_by_sklearns_code():
     from morti_lab.optimizers.fast_gp import fit_structure
 
@@ -113,6 +115,7 @@ def test_a_kernel_with_a_fixed_hyperparameter_is_fitted_by_sklearns_code():
     np.testing.assert_array_equal(fast.kernel_.theta, skopt.kernel_.theta)
 
 
+@pytest.mark.slow
 def test_predictions_are_skopts_for_a_kernel_held_fixed():
     fitted, _ = pair(n_restarts_optimizer=0)
     X, y = data(seed=2)
@@ -126,6 +129,7 @@ def test_predictions_are_skopts_for_a_kernel_held_fixed():
     np.testing.assert_allclose(fast.predict(X[:7]), skopt.predict(X[:7]), rtol=1e-9)
 
 
+@pytest.mark.slow
 def test_another_kernel_is_left_to_skopt():
     X, y = data(seed=6)
     kwargs = {"kernel": RBF(np.ones(6)), "normalize_y": True, "noise": "gaussian"}
@@ -148,12 +152,14 @@ def proposals(fast: bool, seed: int) -> list[list[float]]:
     return asked
 
 
+@pytest.mark.slow
 def test_fast_prediction_proposes_the_points_skopt_proposes():
     """The first model-based proposals agree; later ones drift apart from rounding (the
     acquisition's L-BFGS amplifies differences of 1e-15)."""
     np.testing.assert_allclose(proposals(True, seed=3), proposals(False, seed=3), atol=1e-6)
 
 
+@pytest.mark.slow
 def test_the_acquisition_lbfgs_minimises_is_skopts():
     """EI, PI and LCB (kappa finite and inf) with their gradients, at random points and at a
     training point of a noise-free model (std 0), equal skopt's; another model goes to skopt."""

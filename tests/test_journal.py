@@ -231,6 +231,7 @@ def composed(*overrides: str):
         return compose("config", overrides=list(overrides))
 
 
+@pytest.mark.slow
 def test_a_campaign_journals_the_reflexes_its_rollouts_record(third_party_reflex, tmp_path):
     """The reflex columns follow the trace's rule (the built-ins, and a third party's reflex
     only where the campaign enables it), when the campaign starts and when it resumes."""

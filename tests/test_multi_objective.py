@@ -122,6 +122,7 @@ def test_several_objectives_with_skopt_are_one_line_and_exit_2_nothing_written(t
     assert not run_dir.exists()
 
 
+@pytest.mark.slow
 def test_a_resumed_multi_objective_campaign_rebuilds_from_the_journal(tmp_path):
     mo_campaign(tmp_path, "task.rollouts=14")
     journal = tmp_path / "rollouts.csv"
@@ -191,6 +192,7 @@ def test_hypervolume_of_known_fronts():
     assert list(non_dominated(front)) == [True, True, True, False]
 
 
+@pytest.mark.slow
 def test_report_draws_the_front_and_marks_the_paper_where_it_has_values(tmp_path):
     from morti_lab.plots.campaign import pareto
 
@@ -232,6 +234,7 @@ def make_sweep(sweep: Path, *overrides: str) -> None:
                  evaluator="tradeoff")
 
 
+@pytest.mark.slow
 def test_compare_gives_the_hypervolume_of_multi_objective_sweeps(swept, tmp_path, capsys):
     tmp_path = tmp_path / "sweep"
     shutil.copytree(swept, tmp_path)
@@ -281,6 +284,7 @@ def test_compare_refuses_campaigns_of_different_objectives(swept, tmp_path):
     assert not (sweep / "summary.csv").exists()
 
 
+@pytest.mark.slow
 def test_the_default_reference_lies_beyond_the_worst_rollout(swept, tmp_path, capsys):
     tmp_path = tmp_path / "sweep"
     shutil.copytree(swept, tmp_path)

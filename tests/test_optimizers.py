@@ -76,6 +76,7 @@ def test_bad_space_fails_at_composition():
 
 
 @pytest.mark.parametrize("name", AVAILABLE)
+@pytest.mark.slow
 def test_ask_returns_distinct_points_inside_the_box(name):
     optimizer = make(name)
     points = []

@@ -40,6 +40,7 @@ def test_least_power_sits_at_the_natural_frequency():
     assert power.min() < 0.05 * np.interp(1.4, frequency, power)
 
 
+@pytest.mark.slow
 def test_a_large_swing_lowers_the_frequency_of_least_power():
     """A 60° swing oscillates about 7 % slower than a small one (the free pendulum's period
     grows with amplitude), and the power minimum follows it."""
@@ -51,6 +52,7 @@ def test_a_large_swing_lowers_the_frequency_of_least_power():
     assert large[0][np.argmin(large[1])] == pytest.approx(0.657, abs=0.006)
 
 
+@pytest.mark.slow
 def test_task_writes_the_sweep_its_facts_and_figure(tmp_path):
     run_task(pendulum_config("task.n_frequencies=61", "task.f_min=0.4", "task.f_max=1.0"),
              tmp_path)

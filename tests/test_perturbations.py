@@ -69,6 +69,7 @@ def fresh_cache():
     rollout.clear_cache()
 
 
+@pytest.mark.slow
 def test_every_perturbation_is_registered_and_composes_as_a_list():
     assert registry.names("perturbation") == sorted(ACTING)
     cfg = composed(["task=rollout", "perturbations=[push,friction]"])
@@ -79,6 +80,7 @@ def test_every_perturbation_is_registered_and_composes_as_a_list():
 
 @pytest.mark.parametrize("backend", BACKENDS)
 @pytest.mark.parametrize("name", sorted(ACTING))
+@pytest.mark.slow
 def test_each_perturbation_acts_on_each_backend_and_is_in_the_trace(backend, name):
     base = [*SHORT, f"backend={backend}"]
     _, undisturbed = run(base)
@@ -96,6 +98,7 @@ def test_each_perturbation_acts_on_each_backend_and_is_in_the_trace(backend, nam
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
+@pytest.mark.slow
 def test_a_push_forward_speeds_the_body_up_and_its_column_holds_the_force(backend):
     base = [*SHORT, f"backend={backend}"]
     _, undisturbed = run(base)
@@ -134,6 +137,7 @@ def settled_height(backend_name: str, world_features: list, x: float) -> tuple[f
 
 @pytest.mark.parametrize("backend", BACKENDS)
 @pytest.mark.parametrize("rise", [0.03, -0.03])
+@pytest.mark.slow
 def test_the_robot_stands_on_a_step_at_its_height(backend, rise):
     flat, _ = settled_height(backend, [], 1.0)
     on_step, _ = settled_height(backend, [HeightStep(0.5, rise)], 1.0)
@@ -141,6 +145,7 @@ def test_the_robot_stands_on_a_step_at_its_height(backend, rise):
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
+@pytest.mark.slow
 def test_a_low_friction_patch_lets_the_feet_slide(backend):
     def slide(features: list) -> float:
         cfg = plain(["task=rollout", f"backend={backend}"])
@@ -187,6 +192,7 @@ def test_the_floor_pieces_carry_height_and_friction_into_the_mjcf():
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
+@pytest.mark.slow
 def test_missed_contacts_read_no_contact_while_the_dropout_lasts(backend):
     _, trace = run([*SHORT, f"backend={backend}", "perturbations=sensor_dropout",
                     "perturbations.sensor_dropout.start_s=1.5",
@@ -209,6 +215,7 @@ def test_stuck_contacts_repeat_the_last_reading():
     assert (during == during[0]).all()
 
 
+@pytest.mark.slow
 def test_a_perturbation_that_is_not_enabled_stays_off_but_its_options_are_checked():
     cfg = plain(["task=rollout", "+perturbations.push.force=5"])
     assert validate_run(cfg).perturbations == {}
@@ -246,6 +253,7 @@ RANDOM_INPUTS = {
 
 
 @pytest.mark.parametrize("key", sorted(RANDOM_INPUTS))
+@pytest.mark.slow
 def test_two_seeds_differ_when_a_random_input_is_on(key):
     overrides = [*SHORT, *RANDOM_INPUTS[key]]
     assert random_inputs(validate_run(plain(overrides))) == [key]
@@ -257,6 +265,7 @@ def test_two_seeds_differ_when_a_random_input_is_on(key):
 
 
 @pytest.mark.parametrize("extra", [[], ["perturbations=[push,step,friction]"]])
+@pytest.mark.slow
 def test_seeds_are_bit_identical_when_no_random_input_is_on(extra):
     overrides = [*SHORT, *extra]
     assert random_inputs(validate_run(plain(overrides))) == []
@@ -271,6 +280,7 @@ def warning_for(line: list[str]) -> str | None:
         return identical_seeds_warning(line, parsed)
 
 
+@pytest.mark.slow
 def test_a_seed_sweep_without_random_inputs_warns_in_one_line():
     message = warning_for(["task=rollout", "seed=0,1,2"])
     assert message is not None and "identical" in message and "\n" not in message
@@ -284,6 +294,7 @@ def test_a_seed_sweep_without_random_inputs_warns_in_one_line():
                         "robot.foot.pressure_noise=0"]) is not None
 
 
+@pytest.mark.slow
 def test_recovery_metrics_land_in_result_json(tmp_path):
     result = rollout.evaluate(plain([*SHORT, *ACTING["push"]]), {}, 0, tmp_path)
     written = json.loads((tmp_path / "result.json").read_text())["recovery"]

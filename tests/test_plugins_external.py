@@ -108,6 +108,7 @@ def test_a_broken_entry_point_is_reported_and_the_others_still_load(
     assert "canter" in registry.names("gait")
 
 
+@pytest.mark.slow
 def test_a_third_party_cost_term_is_checked_at_composition_and_weighted_into_the_cost(
     scratch_registry: None,
 ) -> None:
@@ -123,6 +124,7 @@ def test_a_third_party_cost_term_is_checked_at_composition_and_weighted_into_the
         validate_run(composed("task=cpg", "+cost.terms.knee_load.weight=-1"))
 
 
+@pytest.mark.slow
 def test_the_plugin_listing_names_where_each_third_party_plugin_comes_from(
     third_party_reflex: str, capsys: pytest.CaptureFixture[str], tmp_path: Path
 ) -> None:

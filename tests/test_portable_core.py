@@ -51,6 +51,7 @@ def python(code_or_args: list[str], cwd: Path, blocked: tuple[str, ...] = ()
                           timeout=120, env=env, cwd=cwd)
 
 
+@pytest.mark.slow
 def test_the_core_imports_no_simulator_optimiser_or_plotting_module(tmp_path: Path) -> None:
     code = (
         "import sys, json\n"

@@ -389,6 +389,7 @@ def test_the_default_rollout_agrees_between_mujoco_and_pybullet():
     )
 
 
+@pytest.mark.slow
 def test_the_compiled_step_around_the_physics_is_the_python_step(robot):
     """pybullet_kernels.actuate and sense, with the backend's advance between them, do what
     step does: currents limited (a disabled hip gets 0 A), torques, joints, scalars, the

@@ -140,6 +140,7 @@ def linked_files(markdown: str) -> list[str]:
     return re.findall(r"\]\(([^)]+)\)", markdown)
 
 
+@pytest.mark.slow
 def test_running_minimum_follows_the_cost_and_marks_failures(tmp_path):
     rollouts = make_rollouts()
     plotted = campaign_plots.reward(rollouts, tmp_path)
@@ -154,6 +155,7 @@ def test_running_minimum_follows_the_cost_and_marks_failures(tmp_path):
     assert all(p.stat().st_size > 1000 for p in plotted.paths)
 
 
+@pytest.mark.slow
 def test_terms_and_torque_figures_leave_out_failed_rollouts(tmp_path):
     rollouts = make_rollouts()
     terms = campaign_plots.reward_terms(rollouts, tmp_path).series
@@ -169,6 +171,7 @@ def test_terms_and_torque_figures_leave_out_failed_rollouts(tmp_path):
     assert (tmp_path / "fig6_normalized_torque.png").is_file()
 
 
+@pytest.mark.slow
 def test_feedback_figure_compares_the_first_and_last_30_rollouts(tmp_path):
     rollouts = make_rollouts(n=70)
     plotted = campaign_plots.feedback(rollouts, tmp_path)
@@ -229,6 +232,7 @@ def test_footfall_uses_the_strides_a_short_trace_has(tmp_path):
         rollout_plots.fold_contacts(make_trace(0.5), FREQUENCY)
 
 
+@pytest.mark.slow
 def test_cpg_figure_marks_the_parameters(tmp_path):
     params = CpgParams(**PARAMS)
     plotted = rollout_plots.cpg_trajectories(make_trace(), params, tmp_path, n_strides=2)
@@ -243,6 +247,7 @@ def test_cpg_figure_marks_the_parameters(tmp_path):
     assert (tmp_path / "fig4a_cpg_trajectories.pdf").is_file()
 
 
+@pytest.mark.slow
 def test_reflex_figure_shows_each_reflex_share(tmp_path):
     plotted = rollout_plots.reflex_activity(make_trace(), FREQUENCY, tmp_path, n_strides=3)
     series = plotted.series
@@ -350,6 +355,7 @@ def test_report_reruns_a_stale_best_rollout(tmp_path, monkeypatch):
     assert len(calls) == 1  # the re-run rollout is kept and reused
 
 
+@pytest.mark.slow
 def test_report_without_a_trace_or_config_says_so(tmp_path):
     write_campaign(tmp_path, with_best_trace=False)
     run_task(report_config(tmp_path, "task.rerun_best=false"), tmp_path / "hydra")

@@ -57,6 +57,7 @@ def test_rollout_task_writes_result_and_trace(tmp_path, capsys):
     assert "cost" in capsys.readouterr().out
 
 
+@pytest.mark.slow
 def test_a_third_party_reflex_is_recorded_only_where_the_run_enables_it(scratch_registry,
                                                                           tmp_path):
     run_task(composed(SHORT), tmp_path / "before")

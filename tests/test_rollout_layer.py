@@ -111,6 +111,7 @@ def test_a_stored_config_with_the_old_keys_is_upgraded():
     assert upgrade_stored(current) is current
 
 
+@pytest.mark.slow
 def test_a_campaign_stored_with_the_old_keys_resumes(tmp_path):
     cfg = composed("task.evaluator=quadratic", "executor=serial", "task.rollouts=3",
                    "task.initial_random=2", "rollout.entrainment_s=0.7")
@@ -144,6 +145,7 @@ def test_a_backend_that_hides_its_rate_is_checked_when_built():
     assert not rollout.setup._SETUPS
 
 
+@pytest.mark.slow
 def test_the_validated_spec_flows_down(monkeypatch, tmp_path):
     calls = []
     import morti_lab.rollout.setup as setup_module
@@ -157,6 +159,7 @@ def test_the_validated_spec_flows_down(monkeypatch, tmp_path):
     assert len(calls) == 1  # the command's own validation; the rollout gets that spec
 
 
+@pytest.mark.slow
 def test_bench_profiles_the_same_ticks_as_the_rollout():
     for overrides in (SHORT, [*SHORT, "cost.failure.min_height_m=10"]):
         setup = rollout.setup_for(plain(overrides))

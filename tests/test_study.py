@@ -55,6 +55,7 @@ def finished_trials(storage: str, name: str) -> list[optuna.trial.FrozenTrial]:
 @pytest.mark.parametrize(
     "optimizer,kind", [("random", "sqlite"), ("skopt_gp", "journal")]
 )
+@pytest.mark.slow
 def test_every_journal_row_is_a_trial_of_the_study(tmp_path, optimizer, kind):
     db = tmp_path / ("runs.db" if kind == "sqlite" else "runs.log")
     storage = f"sqlite:///{db}" if kind == "sqlite" else str(db)
@@ -91,6 +92,7 @@ def test_a_bad_storage_is_one_line_before_anything_is_written(tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.slow
 def test_a_study_of_another_campaign_is_refused(tmp_path):
     storage = f"sqlite:///{tmp_path / 'runs.db'}"
     args = ["optimizer=random", "task.rollouts=3", "task.initial_random=1",
@@ -185,6 +187,7 @@ def indexed(trials, attr="index"):
     return sorted((t for t in trials if attr in t.user_attrs), key=lambda t: t.user_attrs[attr])
 
 
+@pytest.mark.slow
 def test_an_optuna_optimiser_resumes_from_the_study(tmp_path, monkeypatch):
     """The study holds the rows and the rejected proposals; a resume tells the optimiser the
     study's trials (with their sampler attributes), not the journal's rows."""
@@ -227,6 +230,7 @@ def test_an_optuna_optimiser_resumes_from_the_study(tmp_path, monkeypatch):
     assert len(indexed(trials, "rejected")) == len(rejected_rows(run_dir))
 
 
+@pytest.mark.slow
 def test_a_resume_into_a_new_storage_fills_it_from_the_journal(tmp_path):
     run_dir = tmp_path / "run"
     campaign(run_dir, "optimizer=tpe", "task.rollouts=6", "task.initial_random=3", *TIGHT_KNEE)
@@ -239,6 +243,7 @@ def test_a_resume_into_a_new_storage_fills_it_from_the_journal(tmp_path):
     assert len(trials) == 7 + len(rejected_rows(run_dir))
 
 
+@pytest.mark.slow
 def test_a_multi_objective_study_has_a_direction_per_objective(tmp_path):
     storage = f"sqlite:///{tmp_path / 'runs.db'}"
     run_dir = tmp_path / "run"
@@ -262,6 +267,7 @@ def test_a_multi_objective_study_has_a_direction_per_objective(tmp_path):
         StudyMirror(storage, "front", SearchSpace.from_config(composed().task.space))
 
 
+@pytest.mark.slow
 def test_resuming_from_the_study_proposes_what_a_replay_of_the_journal_does():
     space = SearchSpace.from_config(composed().task.space)
     first = registry_optimizer("tpe", space)

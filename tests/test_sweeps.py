@@ -70,6 +70,7 @@ def compose_with_hydra(overrides: list[str]):
         ("optimizer_comparison", "campaign", {"optimizer", "seed"}),
     ],
 )
+@pytest.mark.slow
 def test_experiment_presets_compose_and_every_swept_value_validates(
     experiment: str, task: str, swept: set[str]
 ) -> None:
@@ -269,6 +270,7 @@ MORTI_SWEEP = ["-m", "task=rollout", "hydra/sweeper=morti"]
         ([], "hydra.sweeper.params=None: hydra/sweeper=morti needs a search space"),
     ],
 )
+@pytest.mark.slow
 def test_the_sweepers_own_keys_fail_in_the_preflight(
     overrides: list[str], message: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
@@ -283,6 +285,7 @@ def test_the_sweepers_own_keys_fail_in_the_preflight(
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.slow
 def test_a_good_morti_sweep_and_other_sweepers_pass_the_preflight(tmp_path: Path) -> None:
     from morti_lab.cli_checks import preflight
 
@@ -293,6 +296,7 @@ def test_a_good_morti_sweep_and_other_sweepers_pass_the_preflight(tmp_path: Path
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.slow
 def test_a_bad_sweeper_key_exits_2_with_one_line_and_writes_nothing(tmp_path: Path) -> None:
     sweep = tmp_path / "sweep"
     result = morti_lab(
@@ -390,6 +394,7 @@ def test_project_setup_installs_a_discoverable_sweeper() -> None:
     assert "MortiSweeper" in result.stdout, "install: pip install ./plugins/hydra-morti-sweeper"
 
 
+@pytest.mark.slow
 def test_best_cost_curves_leave_out_the_failure_penalty(tmp_path):
     import numpy as np
 

@@ -42,6 +42,7 @@ def read_frames(path):
         return [frame for frame in reader]
 
 
+@pytest.mark.slow
 def test_render_video_writes_one_frame_per_qpos_row(ball_model, tmp_path):
     qpos = np.tile(ball_model.qpos0, (7, 1))
     qpos[:, 2] = np.linspace(0.5, 0.1, 7)
@@ -53,6 +54,7 @@ def test_render_video_writes_one_frame_per_qpos_row(ball_model, tmp_path):
     assert frames[0].std() > 0  # a scene was drawn, not a blank buffer
 
 
+@pytest.mark.slow
 def test_video_writer_renders_a_frame_every_one_over_fps(ball_model, tmp_path):
     import mujoco
 
@@ -255,6 +257,7 @@ def colour_mask(frame, rgba, tolerance=40):
     return np.all(np.abs(scene - target) < tolerance, axis=2)
 
 
+@pytest.mark.slow
 def test_feet_and_overlay_follow_contact_and_reflex(tmp_path):
     import mujoco
 
@@ -299,6 +302,7 @@ def test_feet_and_overlay_follow_contact_and_reflex(tmp_path):
 
 
 @pytest.mark.parametrize("stepped", [False, True])
+@pytest.mark.slow
 def test_the_robot_is_in_view_on_flat_and_stepped_floors(stepped):
     """A floor of boxes makes the model's extent 220 m, and MuJoCo's near clipping plane
     (1 % of it) would hide everything within 2.2 m of the camera: the renderer caps it."""

@@ -37,6 +37,7 @@ def sweeper(**options: object) -> MortiSweeperImpl:
     return MortiSweeperImpl(**{**defaults, **options})  # type: ignore[arg-type]
 
 
+@pytest.mark.slow
 def test_launch_jobs_in_process(tmp_path: Path) -> None:
     """8 trials in batches of 3 (hydra-optuna-sweeper's test_launch_jobs), each in the study."""
     storage = f"sqlite:///{tmp_path / 'sphere.db'}"

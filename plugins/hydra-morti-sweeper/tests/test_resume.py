@@ -61,6 +61,7 @@ def interrupted_at(job: int):
 
 
 @pytest.mark.parametrize("optimizer", ["skopt_gp", "nsga2"])
+@pytest.mark.slow
 def test_trials_running_when_the_sweep_stopped_are_proposed_anew(
     optimizer: str, tmp_path: Path
 ) -> None:
@@ -145,6 +146,7 @@ def test_a_killed_sweep_resumes_with_its_trials_in_flight_proposed_anew(tmp_path
         ),
     ],
 )
+@pytest.mark.slow
 def test_a_changed_search_space_or_direction_is_refused(
     changed: list[str], message: str, tmp_path: Path
 ) -> None:
@@ -159,6 +161,7 @@ def test_a_changed_search_space_or_direction_is_refused(
     assert len(load_study(storage, "sphere").trials) == 2 and not (tmp_path / "b").exists()
 
 
+@pytest.mark.slow
 def test_the_same_space_written_otherwise_resumes(tmp_path: Path) -> None:
     storage = f"sqlite:///{tmp_path / 'sphere.db'}"
     common = ["hydra.sweeper.optimizer=random", f"hydra.sweeper.storage={storage}"]
@@ -169,3 +172,28 @@ def test_the_same_space_written_otherwise_resumes(tmp_path: Path) -> None:
         "sphere", tmp_path, SPHERE, *common, "hydra.sweeper.n_trials=3", "x=interval(-2.0,2.0)"
     )
     assert job_dirs(tmp_path) == [0, 1, 2]
+
+
+def test_a_study_remembers_its_space_and_refuses_another_or_foreign_trials() -> None:
+    import optuna
+    from hydra_plugins.morti_sweeper._study import check_resumable
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    space = {"x": "interval(-2.0, 2.0)"}
+    study = optuna.create_study(study_name="sphere")
+    check_resumable(study, ["minimize"], space)  # a new study stores its space
+    check_resumable(study, ["minimize"], dict(space))  # the same space resumes
+    with pytest.raises(ValueError, match=re.escape(
+            "search space differs from study 'sphere': x was interval(-2.0, 2.0), now "
+            "interval(-3.0, 2.0)")):
+        check_resumable(study, ["minimize"], {"x": "interval(-3.0, 2.0)"})
+    with pytest.raises(ValueError, match=re.escape(
+            "search space differs from study 'sphere': y was not swept, now choice(1, 2)")):
+        check_resumable(study, ["minimize"], {**space, "y": "choice(1, 2)"})
+    with pytest.raises(ValueError, match=re.escape(
+            "hydra.sweeper.direction=maximize differs from study 'sphere', made with minimize")):
+        check_resumable(study, ["maximize"], space)
+    foreign = optuna.create_study(study_name="other")
+    foreign.optimize(lambda trial: trial.suggest_float("x", -1, 1), n_trials=1)
+    with pytest.raises(ValueError, match="holds 1 trials that hydra/sweeper=morti did not make"):
+        check_resumable(foreign, ["minimize"], space)

@@ -141,6 +141,7 @@ def test_every_injected_fault_turns_the_motors_off_in_time(backend_factory, faul
     assert kinds[-1] == "disarmed"
 
 
+@pytest.mark.slow
 def test_without_faults_nothing_stops(backend_factory):
     backend = backend_factory()
     backend.reset(0)
@@ -230,6 +231,7 @@ def test_dry_run_never_drives_a_motor(backend_factory):
     assert "dry run" in [e for e in backend.safety_events if e["kind"] == "armed"][0]["detail"]
 
 
+@pytest.mark.slow
 def test_loop_statistics_under_a_slow_bus(backend_factory):
     fast = backend_factory()
     fast.reset(0)
