@@ -117,6 +117,12 @@ def rollout(engine: str, *overrides: str) -> dict[str, np.ndarray]:
     (), ("gait=pace", "reflexes=none"), ("gait=bound", "reflexes=etd"),
     ("gait=walk", "reflexes=no_eto"), ("params.hip_offset=-5",),
     ("reflexes=ltd", "params.duty_factor_front=0.45", "params.duty_factor_hind=0.45"),
+    # every reflex option off its default: a margin's sign or a flag's branch shows
+    ("reflexes.ltd.margin=0.2", "reflexes.ltd.decay=0.9", "reflexes.etd.margin=0.15",
+     "reflexes.etd.window_start=0.3", "reflexes.etd.extra_knee_flexion=8",
+     "reflexes.eto.margin=0.25", "reflexes.eto.earliest=1.2", "reflexes.lto.margin=0.3"),
+    ("reflexes.etd.disable_hip=false", "reflexes.eto.retime_knee=false",
+     "reflexes.lto.decelerate=true", "reflexes.lto.decay=0.9", "reflexes.lto.margin=0.1"),
 ])
 def test_engines_agree_on_mujoco(overrides: tuple[str, ...]) -> None:
     reference, compiled = rollout("python", *overrides), rollout("compiled", *overrides)
