@@ -10,6 +10,10 @@ from typing import Any
 import numpy as np
 from numba import njit
 
+from morti_lab import kernel_cache
+
+kernel_cache.install()  # before the first @njit: the cache keyed on every kernel module
+
 # Entries of the float constants ``glue`` (entry 0 is the backend's own).
 MAX_SPEED_SQ, LAG_STEP, PRESSURE_GAIN, IDLE_PRESSURE, THRESHOLD = range(1, 6)
 # Entries of the observation's scalars ``scalars``.

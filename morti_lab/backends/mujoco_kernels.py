@@ -16,6 +16,7 @@ from llvmlite import ir
 from numba import njit, types
 from numba.extending import intrinsic
 
+from morti_lab import kernel_cache
 from morti_lab.backends.glue import (
     BODY_PITCH,
     BODY_PITCH_RATE,
@@ -27,6 +28,8 @@ from morti_lab.backends.glue import (
     foot_tile,
     glue_constants,
 )
+
+kernel_cache.install()  # before the first @njit: the cache keyed on every kernel module
 
 CONTROL_DT = 0
 """The entry of the float constants ``glue`` that is MuJoCo's own (the rest: glue.py)."""

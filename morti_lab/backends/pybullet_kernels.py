@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 from numba import njit
 
+from morti_lab import kernel_cache
 from morti_lab.backends.glue import (
     BODY_PITCH,
     BODY_PITCH_RATE,
@@ -26,6 +27,8 @@ from morti_lab.backends.glue import (
     foot_tile,
     glue_constants,
 )
+
+kernel_cache.install()  # before the first @njit: the cache keyed on every kernel module
 
 TIMESTEP = 0
 """The entry of the float constants ``glue`` that is PyBullet's own (the rest: glue.py)."""

@@ -13,6 +13,10 @@ import math
 
 from numba import njit
 
+from morti_lab import kernel_cache
+
+kernel_cache.install()  # before the first @njit: the cache keyed on every kernel module
+
 TWO_PI = 2.0 * math.pi
 PI = math.pi
 

@@ -17,11 +17,14 @@ from typing import Any
 import numpy as np
 from numba import njit
 
+from morti_lab import kernel_cache
 from morti_lab.backends import mujoco_kernels as plant
 from morti_lab.backends import pybullet_kernels as bullet
 from morti_lab.backends.glue import BODY_PITCH, BODY_X, BODY_Z, TIME
 from morti_lab.control import kernels as control
 from morti_lab.results.trace import PER_LEG_COLUMNS
+
+kernel_cache.install()  # before the first @njit: the cache keyed on every kernel module
 
 CHUNK = 1000
 """Ticks per compiled call: a time-out's signal is handled between two calls (2 s simulated)."""
