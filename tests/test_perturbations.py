@@ -15,6 +15,7 @@ from omegaconf import OmegaConf
 
 from morti_lab import registry, rollout
 from morti_lab.backends.base import Command
+from morti_lab.backends.mujoco import MujocoOptions
 from morti_lab.cli_checks import identical_seeds_warning
 from morti_lab.config import ConfigError
 from morti_lab.cpg.params import CpgParams
@@ -186,9 +187,9 @@ def test_the_floor_pieces_carry_height_and_friction_into_the_mjcf():
     robot = dataclasses.replace(spec.robot.create(), world=world)
     dome = robot.options.foot.friction  # the floor outside a patch keeps the dome's friction
     assert [f for _, f in floor_geoms(robot)] == [dome, dome, 0.2, dome]
-    xml = morti_mjcf(robot)
+    xml = morti_mjcf(robot, MujocoOptions().physics())
     assert 'name="floor_2"' in xml and 'type="plane"' not in xml
-    assert 'type="plane"' in morti_mjcf(spec.robot.create())
+    assert 'type="plane"' in morti_mjcf(spec.robot.create(), MujocoOptions().physics())
 
 
 @pytest.mark.parametrize("backend", BACKENDS)

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from morti_lab import LEGS, registry
+from morti_lab.backends.mujoco import MujocoOptions
 from morti_lab.config import ConfigError, build
 from morti_lab.robots.mjcf import morti_mjcf
 from morti_lab.robots.morti import MortiOptions, build_morti
@@ -21,7 +22,7 @@ def robot():
 
 @pytest.fixture()
 def sim(robot):
-    model = mujoco.MjModel.from_xml_string(morti_mjcf(robot))
+    model = mujoco.MjModel.from_xml_string(morti_mjcf(robot, MujocoOptions().physics()))
     return model, mujoco.MjData(model)
 
 

@@ -142,13 +142,14 @@ def morti_model(world=None):
     import dataclasses
 
     mujoco = require("mujoco")
+    from morti_lab.backends.mujoco import MujocoOptions
     from morti_lab.robots.mjcf import morti_mjcf
     from morti_lab.robots.morti import MortiOptions, build_morti
 
     robot = build_morti(MortiOptions())
     if world is not None:
         robot = dataclasses.replace(robot, world=world)
-    xml = morti_mjcf(robot)
+    xml = morti_mjcf(robot, MujocoOptions().physics())
     return mujoco.MjModel.from_xml_string(xml), xml
 
 

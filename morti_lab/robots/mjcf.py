@@ -47,22 +47,26 @@ ROLLING_FRICTION = 0.0001
 
 @dataclass(frozen=True)
 class PhysicsSettings:
-    """Simulator settings that go into ``<option>`` and the contact parameters."""
+    """Simulator settings that go into ``<option>`` and the contacts' solref: the backend's
+    options (``conf/backend/mujoco.yaml``, :meth:`MujocoOptions.physics`) give them."""
 
-    timestep: float = 0.001
-    integrator: str = "Euler"
-    solver: str = "Newton"
-    iterations: int = 20
-    ls_iterations: int = 10
-    cone: str = "pyramidal"
-    contact_solref: tuple[float, float] = (0.005, 1.0)
-    contact_solimp: tuple[float, float, float] = (0.9, 0.95, 0.001)
-    limit_solref: tuple[float, float] = (0.005, 1.0)
+    timestep: float
+    integrator: str
+    solver: str
+    iterations: int
+    ls_iterations: int
+    cone: str
+    contact_solref: tuple[float, float]
 
 
-def morti_mjcf(robot: RobotModel, physics: PhysicsSettings | None = None) -> str:
+CONTACT_SOLIMP = (0.9, 0.95, 0.001)
+"""solimp of every contact (MuJoCo's default impedance curve)."""
+LIMIT_SOLREF = (0.005, 1.0)
+"""solreflimit of the joints' and tendons' limits (the hard stops)."""
+
+
+def morti_mjcf(robot: RobotModel, physics: PhysicsSettings) -> str:
     """The MJCF string of Morti on the rail, on the floor of ``robot.world``."""
-    physics = physics or PhysicsSettings()
     body = robot.options.body
     legs = "\n".join(_leg_xml(robot, i) for i in range(4))
     tendons = "\n".join(_tendon_xml(robot, leg) for leg in robot.legs)
@@ -80,11 +84,11 @@ def morti_mjcf(robot: RobotModel, physics: PhysicsSettings | None = None) -> str
   <size memory="1M"/>
 {VISUAL_ASSETS}
   <default>
-    <geom solref="{_join(physics.contact_solref)}" solimp="{_join(physics.contact_solimp)}"
+    <geom solref="{_join(physics.contact_solref)}" solimp="{_join(CONTACT_SOLIMP)}"
           friction="{robot.options.foot.friction} {TORSIONAL_FRICTION} {ROLLING_FRICTION}"
           condim="3"/>
-    <joint solreflimit="{_join(physics.limit_solref)}"/>
-    <tendon solreflimit="{_join(physics.limit_solref)}"/>
+    <joint solreflimit="{_join(LIMIT_SOLREF)}"/>
+    <tendon solreflimit="{_join(LIMIT_SOLREF)}"/>
   </default>
   <worldbody>
 {_floor_xml(robot)}
@@ -129,7 +133,7 @@ def _contact_pairs_xml(robot: RobotModel, physics: PhysicsSettings) -> str:
                           ROLLING_FRICTION))
         lines += [
             f'    <pair geom1="{floor}" geom2="{geom}" condim="3" friction="{friction}" '
-            f'solref="{_join(physics.contact_solref)}" solimp="{_join(physics.contact_solimp)}"/>'
+            f'solref="{_join(physics.contact_solref)}" solimp="{_join(CONTACT_SOLIMP)}"/>'
             for geom in colliders(robot)
         ]
     return "\n".join(lines)

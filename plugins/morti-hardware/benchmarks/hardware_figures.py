@@ -100,7 +100,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=20.0, help="realtime rollout length")
     parser.add_argument("--runs", type=int, default=20, help="rollouts per fault")
-    parser.add_argument("--out", type=Path, default=Path("hardware_figures.json"))
+    parser.add_argument("--out", type=Path, default=Path("outputs/hardware_figures.json"),
+                        help="the JSON file of the figures (outputs/ is not versioned)")
     parser.add_argument("--parts", default="loop,work,faults", help="loop, work, faults")
     args = parser.parse_args()
     registry.load_plugins()
@@ -115,6 +116,7 @@ def main() -> None:
         figures["work"] = work
     if "faults" in args.parts:
         figures["faults"] = print_faults(fault_to_off(args.runs))
+    args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(figures, indent=2) + "\n")
 
 
