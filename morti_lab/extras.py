@@ -26,13 +26,18 @@ EXTRAS = {
 """The top-level module -> the extra of ``morti-lab`` that installs it."""
 
 
+def install_command(extra: str) -> str:
+    """The one command that installs the extra ``extra`` of morti-lab."""
+    return f'pip install "morti-lab[{extra}]"'
+
+
 class MissingExtraError(ConfigError):
     """``<what> needs the extra [<extra>]: pip install "morti-lab[<extra>]"``: a
     :class:`ConfigError`, so the command ends with that one line (exit status 2)."""
 
     def __init__(self, needed_by: str, extra: str) -> None:
         self.key, self.value = needed_by, None
-        self.allowed = f'needs the extra [{extra}]: pip install "morti-lab[{extra}]"'
+        self.allowed = f"needs the extra [{extra}]: {install_command(extra)}"
         self.needed_by, self.extra = needed_by, extra
         ValueError.__init__(self, f"{needed_by} {self.allowed}")
 

@@ -26,7 +26,7 @@ _STAMPS: dict[tuple[Any, ...], bytes] = {}
 def kernel_sources_stamp() -> bytes:
     """sha256 over the names and contents of :data:`KERNEL_FILES` (read again when one's
     modification time or size changed)."""
-    stats = tuple((path, path.stat().st_mtime_ns, path.stat().st_size) for path in KERNEL_FILES)
+    stats = tuple((path, *_changed(path)) for path in KERNEL_FILES)
     stamp = _STAMPS.get(stats)
     if stamp is None:
         digest = hashlib.sha256()
@@ -35,6 +35,12 @@ def kernel_sources_stamp() -> bytes:
             digest.update(path.read_bytes())
         stamp = _STAMPS[stats] = digest.digest()
     return stamp
+
+
+def _changed(path: Path) -> tuple[int, int]:
+    """What tells that ``path`` changed: its modification time (ns) and size."""
+    stat = path.stat()
+    return stat.st_mtime_ns, stat.st_size
 
 
 def is_kernel_file(py_file: str) -> bool:

@@ -23,7 +23,8 @@ from packaging.utils import canonicalize_name
 
 from morti_lab import registry
 from morti_lab.config import ConfigError, check_range, defaults_from, to_container
-from morti_lab.extras import EXTRAS
+from morti_lab.extras import EXTRAS, install_command
+from morti_lab.kernel_cache import KERNEL_FILES, PACKAGE
 from morti_lab.plots.video import DEBIAN_PACKAGES
 
 DOCTOR_FILE = "doctor.json"
@@ -37,14 +38,14 @@ PLUGINS = {
 VERSIONS = {"mujoco": "mujoco", "numba": "numba", "pybullet": "pybullet",
             "skopt": "scikit-optimize", "optuna": "optuna"}
 """Label -> distribution of the versions reported beside Python's and morti-lab's."""
+BACKEND_KERNELS = {"mujoco_kernels": "mujoco", "pybullet_kernels": "pybullet"}
+"""The kernel modules that serve one backend only; every other serves them all."""
 KERNEL_MODULES = {
-    "morti_lab.rollout.compiled": None,
-    "morti_lab.control.kernels": None,
-    "morti_lab.backends.glue": None,
-    "morti_lab.backends.mujoco_kernels": "mujoco",
-    "morti_lab.backends.pybullet_kernels": "pybullet",
+    ".".join(("morti_lab", *path.relative_to(PACKAGE).with_suffix("").parts)):
+        BACKEND_KERNELS.get(path.stem) for path in KERNEL_FILES
 }
-"""The modules of ``@njit(cache=True)`` kernels -> the backend they serve (None: every one)."""
+"""The modules of ``@njit(cache=True)`` kernels (:data:`morti_lab.kernel_cache.KERNEL_FILES`)
+-> the backend they serve (None: every one)."""
 WARM_COMMAND = "morti-lab task=doctor task.warm=true"
 WARM_ROLLOUT_S = 0.1
 """s of entrainment and of evaluation in the rollout of ``task.warm``."""
@@ -77,11 +78,6 @@ def installed_version(distribution: str) -> str | None:
         return metadata.version(distribution)
     except metadata.PackageNotFoundError:
         return None
-
-
-def extra_command(extra: str) -> str:
-    """The one command that installs ``extra`` of morti-lab."""
-    return f'pip install "{DISTRIBUTION}[{extra}]"'
 
 
 def _requirement_row(requirement: Requirement, extra: str) -> dict[str, Any]:
@@ -118,7 +114,7 @@ def extras_report() -> list[dict[str, Any]]:
         }
     for extra in names:
         rows[extra]["installed"] = _extra_installed(rows, extra)
-        rows[extra]["install"] = None if rows[extra]["installed"] else extra_command(extra)
+        rows[extra]["install"] = None if rows[extra]["installed"] else install_command(extra)
     return list(rows.values())
 
 
@@ -155,7 +151,7 @@ def probe_opengl(timeout_s: float, code: str = GL_PROBE) -> dict[str, Any]:
     unless ok, the command that installs what is missing."""
     if installed_version("mujoco") is None:
         return {"ok": False, "backend": None, "detail": "needs the extra [mujoco]",
-                "install": extra_command("mujoco")}
+                "install": install_command("mujoco")}
     failed = {"ok": False, "backend": os.environ.get("MUJOCO_GL"),
               "install": f"apt-get install {DEBIAN_PACKAGES}"}
     try:
@@ -170,7 +166,7 @@ def probe_opengl(timeout_s: float, code: str = GL_PROBE) -> dict[str, Any]:
             detail = f"the probe crashed (signal {-done.returncode}): {detail}"
         module = re.search(r"No module named '(\w+)", detail)
         if module and module.group(1) in EXTRAS:  # a broken install of an extra, not of GL
-            failed["install"] = extra_command(EXTRAS[module.group(1)])
+            failed["install"] = install_command(EXTRAS[module.group(1)])
         return {**failed, "detail": detail}
     found = json.loads(done.stdout.strip().splitlines()[-1])
     return {"ok": True, "backend": found["backend"], "detail": "rendered a frame",
@@ -220,7 +216,7 @@ def numba_cache_report(backend: str, modules: dict[str, str | None] = KERNEL_MOD
     try:
         import numba
     except ImportError:
-        return {"state": "no numba", "install": extra_command("compiled"),
+        return {"state": "no numba", "install": install_command("compiled"),
                 "detail": "control.engine=compiled runs the slower python engine"}
     if numba.config.DISABLE_JIT:
         return {"state": "disabled", "install": None, "detail": "NUMBA_DISABLE_JIT is set"}
