@@ -20,17 +20,18 @@ defaults:
 
 seed: 0  # seeds the optimiser, the rollouts' initial conditions and everything random
 
-# CPG parameters p_m (Table S2); defaults: the paper's simulation optimum (Table S6).
+# CPG parameters p_m (Table S2); defaults: the robot's (robot.params; Morti's are the paper's
+# simulation optimum, Table S6).
 params:
-  hip_offset: 0.0  # Θ_hipOffset, deg
-  hip_amplitude: 16.0  # Θ_hipAmplitude, deg
-  knee_amplitude: 30.0  # Θ_kneeAmplitude, deg
-  knee_offset: 5.0  # Θ_kneeOffset, deg (knee flexion in stance; see docs/cpg.md)
-  frequency: 1.0  # f, Hz
-  knee_phase_shift: 0.1  # δ_φ,knee: knee flexion onset after toe-off, share of the swing (S7)
-  duty_factor_front: 0.56  # D_front
-  duty_factor_hind: 0.56  # D_hind
-  overswing: 0.13  # δ_overSwing, rad
+  hip_offset: ${robot.params.hip_offset}  # Θ_hipOffset, deg
+  hip_amplitude: ${robot.params.hip_amplitude}  # Θ_hipAmplitude, deg
+  knee_amplitude: ${robot.params.knee_amplitude}  # Θ_kneeAmplitude, deg
+  knee_offset: ${robot.params.knee_offset}  # Θ_kneeOffset, deg (knee flexion in stance; see docs/cpg.md)
+  frequency: ${robot.params.frequency}  # f, Hz
+  knee_phase_shift: ${robot.params.knee_phase_shift}  # δ_φ,knee: knee flexion onset after toe-off, share of the swing (S7)
+  duty_factor_front: ${robot.params.duty_factor_front}  # D_front
+  duty_factor_hind: ${robot.params.duty_factor_hind}  # D_hind
+  overswing: ${robot.params.overswing}  # δ_overSwing, rad
   # per leg pair, +params.<name>_front=<value> (or _hind) overrides a value above (docs/cpg.md)
 
 hydra:

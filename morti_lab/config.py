@@ -141,7 +141,35 @@ def defaults_from(path: str, key: str | None = None, package: str = "morti_lab.c
 
 @functools.cache
 def _config_file(package: str, path: str) -> dict[str, Any]:
+    """The plain values of a config file; a ``${robot.<key>}`` value (a default the robot
+    gives, as ``params.*``) is the default robot's (config.yaml's defaults list)."""
+    return _robot_values(package, _raw_file(package, path))
+
+
+@functools.cache
+def _raw_file(package: str, path: str) -> Any:
     return read_yaml((importlib.resources.files(package) / path).read_text(encoding="utf-8"))
+
+
+def _robot_values(package: str, values: Any) -> Any:
+    if isinstance(values, dict):
+        return {k: _robot_values(package, v) for k, v in values.items()}
+    if isinstance(values, str) and values.startswith(ROBOT_REFERENCE) and values.endswith("}"):
+        found: Any = _raw_file(package, f"robot/{_default_robot(package)}.yaml")
+        for part in values[len(ROBOT_REFERENCE):-1].split("."):
+            found = found[part]
+        return found
+    return values
+
+
+ROBOT_REFERENCE = "${robot."
+"""How a config file takes a default from the robot's section."""
+
+
+def _default_robot(package: str) -> str:
+    """The robot config.yaml's defaults list chooses."""
+    defaults = _raw_file(package, "config.yaml")["defaults"]
+    return next(entry["robot"] for entry in defaults if isinstance(entry, dict) and "robot" in entry)
 
 
 def read_yaml(text: str) -> Any:

@@ -23,7 +23,11 @@ KINDS = (
 ENTRY_POINT_GROUP = "morti_lab.plugins"
 
 BUILTINS: dict[str, dict[str, str]] = {
-    "robot": {"morti": "morti_lab.robots.morti:build_morti"},
+    "robot": {
+        "morti": "morti_lab.robots.morti:build_morti",
+        **{name: "morti_lab.robots.from_file:build_file_robot"
+           for name in ("a1", "mini_cheetah", "urdf")},
+    },
     "backend": {
         "mujoco": "morti_lab.backends.mujoco:make_mujoco",
         "pybullet": "morti_lab.backends.pybullet:make_pybullet",

@@ -21,16 +21,16 @@ initial:  # parameter values at reset, ramped to params.* by S13; null: start at
   knee_phase_shift: null  # δ_φ,knee
   overswing: null  # rad
   duty_factor: null  # D, both leg pairs
-  frequency: 0.0  # Hz: start from standing still
-hip_pid:  # hip position loop (S14), gains at the joint; current = gain/(k_t·i_gear)
-  kp: 15.0  # N m/rad (docs/robot.md, model log 7: measured against 10, 20 and 30)
-  ki: 0.0  # N m/(rad s)
-  kd: 0.8  # N m s/rad: about critical damping of the swinging leg
-  integral_limit: 0.2  # rad·s: anti-windup bound of the error integral
-knee_pid:  # knee position loop (S15) plus the knee-spring feed-forward, gains at the joint
-  kp: 15.0  # N m/rad
-  ki: 0.0  # N m/(rad s)
-  kd: 0.4  # N m s/rad (docs/robot.md, model log 8: measured against 0.2 and 0.55)
-  integral_limit: 0.2  # rad·s: anti-windup bound of the error integral
-knee_flex_only: true  # clip the knee current to >= 0: the cable drive can only flex the knee
+  frequency: ${robot.control.start_frequency}  # Hz: the robot's (Morti: 0, start from standing still)
+hip_pid:  # hip position loop (S14), gains at the joint; current = gain/(k_t·i_gear); the robot's (robot.control)
+  kp: ${robot.control.hip_pid.kp}  # N m/rad
+  ki: ${robot.control.hip_pid.ki}  # N m/(rad s)
+  kd: ${robot.control.hip_pid.kd}  # N m s/rad
+  integral_limit: ${robot.control.hip_pid.integral_limit}  # rad·s: anti-windup bound of the error integral
+knee_pid:  # knee position loop (S15) plus the knee-spring feed-forward, gains at the joint; the robot's
+  kp: ${robot.control.knee_pid.kp}  # N m/rad
+  ki: ${robot.control.knee_pid.ki}  # N m/(rad s)
+  kd: ${robot.control.knee_pid.kd}  # N m s/rad
+  integral_limit: ${robot.control.knee_pid.integral_limit}  # rad·s: anti-windup bound of the error integral
+knee_flex_only: ${robot.control.knee_flex_only}  # clip the knee current to >= 0 (Morti's cable drive can only flex the knee)
 engine: compiled  # the control tick: compiled (numba, one call per tick) or python (the readable reference); docs/rollout.md

@@ -2,7 +2,7 @@
 failure_penalty: 100.0  # cost of a fall during entrainment, of backward motion or divergence (S4)
 failure:
   max_pitch_deg: 60.0  # a fall: |body pitch| beyond this, deg (hardware never passed 30°)
-  min_height_m: 0.15  # a fall: body height z below this, m (~40% of Morti's 0.37 m standing height)
+  min_height_m: ${robot.reference.fall_height_m}  # a fall: body height z below this, m; the robot's (Morti: 0.15, ~40% of its 0.37 m standing height)
   min_distance_m: 0.1  # backward motion: evaluated x at or below this, m (9/x > 100 below 0.09 m)
 terms:
   feedback:

@@ -46,3 +46,35 @@ initial:
   knee: 5.0  # deg, knee flexion of every leg at reset
   drop: 0.002  # m, toes above the ground at reset
   perturbation: 0.0  # deg, std of a seeded random hip-angle perturbation at reset
+reference:  # sizes the failure rules use (cost.failure.min_height_m)
+  fall_height_m: 0.15  # m, a fall: body height z below this (~40% of the 0.37 m standing height)
+params:  # the default CPG parameters (params.* take these unless set): the paper's simulation optimum (Table S6)
+  hip_offset: 0.0  # Θ_hipOffset, deg
+  hip_amplitude: 16.0  # Θ_hipAmplitude, deg
+  knee_amplitude: 30.0  # Θ_kneeAmplitude, deg
+  knee_offset: 5.0  # Θ_kneeOffset, deg (knee flexion in stance; see docs/cpg.md)
+  frequency: 1.0  # f, Hz
+  knee_phase_shift: 0.1  # δ_φ,knee: knee flexion onset after toe-off, share of the swing (S7)
+  duty_factor_front: 0.56  # D_front
+  duty_factor_hind: 0.56  # D_hind
+  overswing: 0.13  # δ_overSwing, rad
+space:  # the campaign's search box (task.space takes these unless set): Table S6
+  hip_offset: [-5.0, 5.0]  # Θ_hipOffset, deg
+  hip_amplitude: [5.0, 20.0]  # Θ_hipAmplitude, deg
+  duty_factor_front: [0.3, 0.6]  # D_front
+  duty_factor_hind: [0.3, 0.6]  # D_hind
+  knee_phase_shift: [-0.6283185307179586, 0.6283185307179586]  # δ_φ,knee, rad: ±0.2π
+  overswing: [-0.6283185307179586, 0.6283185307179586]  # δ_overSwing, rad: ±0.2π
+control:  # the joint loops (control.* take these unless set), gains at the joint
+  hip_pid:  # hip position loop (S14)
+    kp: 15.0  # N m/rad (docs/robot.md, model log 7: measured against 10, 20 and 30)
+    ki: 0.0  # N m/(rad s)
+    kd: 0.8  # N m s/rad: about critical damping of the swinging leg
+    integral_limit: 0.2  # rad·s: anti-windup bound of the error integral
+  knee_pid:  # knee position loop (S15)
+    kp: 15.0  # N m/rad
+    ki: 0.0  # N m/(rad s)
+    kd: 0.4  # N m s/rad (docs/robot.md, model log 8: measured against 0.2 and 0.55)
+    integral_limit: 0.2  # rad·s: anti-windup bound of the error integral
+  knee_flex_only: true  # the cable drive can only flex the knee
+  start_frequency: 0.0  # Hz, the CPG's frequency at reset (control.initial.frequency): from standing still

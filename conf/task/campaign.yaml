@@ -1,13 +1,13 @@
 # Neuroplastic matching (III-E): Bayesian optimisation of the CPG over rollouts.
 # Resume a stopped campaign in its own run directory: morti-lab task.resume=<run dir>
 name: campaign
-space:  # optimised CPG parameters (params.* names): [low, high] in config units (Table S6)
-  hip_offset: [-5.0, 5.0]  # Θ_hipOffset, deg
-  hip_amplitude: [5.0, 20.0]  # Θ_hipAmplitude, deg
-  duty_factor_front: [0.3, 0.6]  # D_front
-  duty_factor_hind: [0.3, 0.6]  # D_hind
-  knee_phase_shift: [-0.6283185307179586, 0.6283185307179586]  # δ_φ,knee, rad: ±0.2π
-  overswing: [-0.6283185307179586, 0.6283185307179586]  # δ_overSwing, rad: ±0.2π
+space:  # optimised CPG parameters (params.* names): [low, high] in config units; the robot's box (robot.space; Morti's: Table S6)
+  hip_offset: ${robot.space.hip_offset}  # Θ_hipOffset, deg
+  hip_amplitude: ${robot.space.hip_amplitude}  # Θ_hipAmplitude, deg
+  duty_factor_front: ${robot.space.duty_factor_front}  # D_front
+  duty_factor_hind: ${robot.space.duty_factor_hind}  # D_hind
+  knee_phase_shift: ${robot.space.knee_phase_shift}  # δ_φ,knee, rad
+  overswing: ${robot.space.overswing}  # δ_overSwing, rad
 rollouts: 150  # budget: rollouts in all, the random ones included (paper: 150)
 initial_random: 15  # random rollouts before the optimiser's model is used (paper: 15)
 evaluator: rollout  # the registered evaluator (kind evaluator) run for each rollout

@@ -53,6 +53,10 @@ class Observation:
     body_pitch: float = 0.0
     """Body pitch in rad, positive nose up."""
     body_pitch_rate: float = 0.0
+    body_y: float = 0.0
+    """Lateral position in m, +y left (a free mount; 0 on the rail)."""
+    body_roll: float = 0.0
+    """Body roll in rad, positive right side down (a free mount; 0 on the rail)."""
     diverged: bool = False
     """True when the physics produced NaN or blew up; the rollout ends as failed."""
 

@@ -15,6 +15,7 @@ from morti_lab.backends.base import Command, Observation, SimulatedBackend
 from morti_lab.backends.foottile import ContactFaults, FootTile
 from morti_lab.config import RangeError, check_choice, check_range, defaults_from
 from morti_lab.extras import require
+from morti_lab.robots.from_file import FileRobotModel
 from morti_lab.robots.mjcf import PhysicsSettings, morti_mjcf
 from morti_lab.robots.morti import RobotModel
 
@@ -85,8 +86,7 @@ class MujocoBackend(SimulatedBackend):
         self._mj_step = mujoco.mj_step
         self.options = options
         self.robot = robot
-        self.xml = morti_mjcf(robot, options.physics())
-        self.model = mujoco.MjModel.from_xml_string(self.xml)
+        self.model = self._compile(options.physics())
         self.data = mujoco.MjData(self.model)
         self.control_dt = options.timestep * options.control_substeps
         self._substeps = options.control_substeps
@@ -98,6 +98,11 @@ class MujocoBackend(SimulatedBackend):
         self._index_model()
         self._make_buffers()
         self.reset(seed)
+
+    def _compile(self, physics: PhysicsSettings) -> Any:
+        """The model of the robot (``self.xml``: its MJCF)."""
+        self.xml = morti_mjcf(self.robot, physics)
+        return self._mujoco.MjModel.from_xml_string(self.xml)
 
     def _index_model(self) -> None:
         m, mj = self.model, self._mujoco
@@ -253,8 +258,13 @@ class MujocoBackend(SimulatedBackend):
         self.data = None  # type: ignore[assignment]
 
 
-def make_mujoco(options: MujocoOptions, robot: RobotModel, seed: int = 0) -> Any:
-    """Backend factory: ``factory(options, robot_model, seed) -> Backend``."""
+def make_mujoco(options: MujocoOptions, robot: Any, seed: int = 0) -> Any:
+    """Backend factory: ``factory(options, robot_model, seed) -> Backend``: Morti's generated
+    model, or a robot from a file (:class:`FileRobotModel`)."""
+    if isinstance(robot, FileRobotModel):
+        from morti_lab.backends.mujoco_file import MujocoFileBackend
+
+        return MujocoFileBackend(options, robot, seed)
     return MujocoBackend(options, robot, seed)
 
 

@@ -49,6 +49,15 @@ class MotorConstants:
             knee_cam_radius=springs.knee_cam_radius,
         )
 
+    @classmethod
+    def torque_commanded(cls, hip_max_torque: float, knee_max_torque: float) -> MotorConstants:
+        """The constants of a robot commanded in joint torque (a file robot): k_t·gear = 1, so
+        the loop's "current" is N m, limited to the joints' torques; no knee spring."""
+        return cls(hip_torque_constant=1.0, knee_torque_constant=1.0, hip_gear=1.0,
+                   knee_gear=1.0, hip_max_current=hip_max_torque,
+                   knee_max_current=knee_max_torque, knee_spring_stiffness=0.0,
+                   knee_cam_radius=1.0)
+
     @property
     def hip_torque_per_amp(self) -> float:
         """N m at the hip joint per A: k_t·i_gear."""

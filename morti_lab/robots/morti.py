@@ -192,6 +192,10 @@ class MortiOptions:
     motors: MotorConfig  # hip and knee drives
     foot: FootConfig  # FootTile domes and contact sensing
     initial: InitialPose  # standing pose at reset
+    reference: dict[str, float]  # sizes the failure rules use (fall_height_m)
+    params: dict[str, float]  # the default CPG parameters (params.*)
+    space: dict[str, list[float]]  # the campaign's search box (task.space)
+    control: dict[str, Any]  # the joint loops' gains (control.*)
 
 
 @dataclass(frozen=True)

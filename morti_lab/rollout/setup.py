@@ -54,6 +54,8 @@ def motor_constants(robot: Any) -> Any:
     """The controller's :class:`MotorConstants` from the robot model's numbers."""
     from morti_lab.control.controller import MotorConstants
 
+    if hasattr(robot, "legs_map"):  # a robot from a file, commanded in joint torque
+        return MotorConstants.torque_commanded(robot.hip_max_torque, robot.knee_max_torque)
     return MotorConstants.from_robot(robot.options)
 
 

@@ -1,0 +1,52 @@
+# A quadruped from a URDF file (docs/robots.md): every key a file robot has, with the values a
+# robot's own file (conf/robot/a1.yaml, or yours with `defaults: [urdf]`) changes.
+name: urdf
+file: ???  # the URDF: a path, or pybullet_data:<path> for a file pybullet_data ships (a1/a1.urdf)
+mount: rail  # rail: the body held to the sagittal plane (x, z, pitch), as Morti on its boom; free: a floating base in 3D
+mounts: [rail, free]  # the mounts this robot supports
+legs: auto  # per leg FL, FR, HL, HR: {abduction, hip, knee, foot}; auto: from Unitree-style joint names
+repair: []  # MuJoCo compiler repairs the file needs: balanceinertia, boundmass, boundinertia
+collision: feet  # feet: only the feet touch the floor (spheres); file: every collision element of the file
+signs:  # +1 or -1: the file's joint direction that swings the foot forward (hip) and flexes the knee
+  hip: null  # null: from the hip axis (a +y axis swings the foot back: -1)
+  knee: null  # null: from the knee axis, as the hip
+stand:  # the nominal standing pose, the CPG's zero: the knee flexed, the foot below the hip
+  knee_flexion_deg: 90.0  # deg, knee flexion from the file's straight leg
+  abduction_deg: 0.0  # deg, every abduction joint held here (the file's direction)
+motors:  # where the file's <limit effort> and <dynamics> do not say
+  hip_max_torque: null  # N m at the hip; null: the file's effort limit
+  knee_max_torque: null  # N m at the knee; null: the file's effort limit
+  abduction_kp: 100.0  # N m/rad, the position loop that holds each abduction joint
+  abduction_kd: 2.0  # N m s/rad
+  armature: 0.0  # kg m^2, reflected rotor inertia of every leg joint
+  damping: 0.1  # N m s/rad, viscous friction of every leg joint
+contact:  # a contact-force threshold per foot (the plain sensor of A1-class robots)
+  threshold_n: 5.0  # N, contact while the foot's normal force is above this
+  friction: 0.8  # sliding friction coefficient of the feet on the floor
+initial:
+  drop: 0.005  # m, feet above the ground at reset
+  perturbation: 0.0  # deg, std of a seeded random hip-angle perturbation at reset
+reference:  # sizes the failure rules use (cost.failure.min_height_m)
+  fall_height_m: null  # m, a fall: the body below this; null: half the standing height
+params:  # the robot's default CPG parameters (params.* take these unless set)
+  hip_offset: 0.0
+  hip_amplitude: 12.0
+  knee_amplitude: 30.0
+  knee_offset: 5.0
+  frequency: 1.5
+  knee_phase_shift: 0.1
+  duty_factor_front: 0.55
+  duty_factor_hind: 0.55
+  overswing: 0.1
+space:  # the campaign's search box (task.space takes these unless set)
+  hip_offset: [-8.0, 8.0]
+  hip_amplitude: [5.0, 20.0]
+  duty_factor_front: [0.35, 0.65]
+  duty_factor_hind: [0.35, 0.65]
+  knee_phase_shift: [-0.6283185307179586, 0.6283185307179586]
+  overswing: [-0.6283185307179586, 0.6283185307179586]
+control:  # the joint loops (control.* take these unless set), gains at the joint
+  hip_pid: {kp: 60.0, ki: 0.0, kd: 1.5, integral_limit: 0.2}
+  knee_pid: {kp: 60.0, ki: 0.0, kd: 1.5, integral_limit: 0.2}
+  knee_flex_only: false  # the knee motor drives both ways
+  start_frequency: null  # Hz at reset (control.initial.frequency); null: the target, as a free robot in a diagonal stance tips over while the frequency ramps up from 0
