@@ -337,6 +337,12 @@ def _explain(overrides: list[str], error: Exception) -> ConfigError:
             continue
         parent = OmegaConf.select(base, parent_key) if parent_key else base
         if parent is None:
+            found = _leaf_above(base, key)
+            if found is not None:
+                above, held = found
+                return ConfigError(
+                    key, value, f"{above} is {held!r}, not a section: set {above} as a whole "
+                    f"(e.g. {above}='{{...}}')")
             top = key.split(".")[0]
             hint = did_you_mean(top, list(base))
             return ConfigError(key, value, f"unknown section {top!r}{hint}")
@@ -346,6 +352,21 @@ def _explain(overrides: list[str], error: Exception) -> ConfigError:
                 key, value, f"unknown key{did_you_mean(leaf, known)}; allowed: {', '.join(known)}"
             )
     return ConfigError("command line", " ".join(overrides), _first_line(error))
+
+
+def _leaf_above(base: Any, key: str) -> tuple[str, Any] | None:
+    """The first key above ``key`` that holds a plain value (``robot.legs: auto`` below
+    ``robot.legs.FL.hip``), with that value; None where every key above is a section or
+    missing."""
+    parts = key.split(".")
+    for end in range(1, len(parts)):
+        above = ".".join(parts[:end])
+        held = OmegaConf.select(base, above)
+        if held is None:
+            return None
+        if not OmegaConf.is_config(held):
+            return above, held
+    return None
 
 
 def _first_line(error: Exception) -> str:

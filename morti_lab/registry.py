@@ -41,7 +41,7 @@ BUILTINS: dict[str, dict[str, str]] = {
     },
     "cost_term": {
         name: f"morti_lab.costs.terms:{name}"
-        for name in ("feedback", "distance", "periodicity", "contact", "pitch")
+        for name in ("feedback", "distance", "periodicity", "contact", "pitch", "roll", "lateral")
     },
     "optimizer": {
         "skopt_gp": "morti_lab.optimizers.skopt_gp:make_skopt_gp",
@@ -67,6 +67,7 @@ BUILTINS: dict[str, dict[str, str]] = {
         "pendulum": "morti_lab.tasks.pendulum:run_pendulum",
         "plugins": "morti_lab.tasks.plugins:run_plugins",
         "report": "morti_lab.tasks.report:run_report",
+        "robot": "morti_lab.tasks.robot:run_robot",
         "rollout": "morti_lab.tasks.rollout:run_rollout",
     },
     "perturbation": {

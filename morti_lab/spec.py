@@ -9,6 +9,7 @@ Hydra job). Components get their own validated options; nothing downstream reads
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -132,7 +133,7 @@ def validate_run(cfg: DictConfig | dict[str, Any]) -> RunSpec:
         robot=Section(*build_plugin_config("robot", values["robot"], "robot")),
         backend=backend,
         control=build(ControlConfig, values["control"], "control"),
-        cost=_cost(values["cost"]),
+        cost=_cost(values["cost"], _mount(values["robot"])),
         optimizer=Section(*build_plugin_config("optimizer", values["optimizer"], "optimizer")),
         executor=Section(*build_plugin_config("executor", values["executor"], "executor")),
         seed=coerce(int, to_container(values["seed"]), "seed"),
@@ -140,6 +141,7 @@ def validate_run(cfg: DictConfig | dict[str, Any]) -> RunSpec:
         perturbations=_perturbations(values.get("perturbations"), backend),
         calibration=CalibrationConfig.from_config(to_container(values.get("calibration"))),
     )
+    spec = _robot_fall_height(spec)
     check_control_rate(spec.control, backend)
     _check_exclusive(spec)
     _check_failure_cost(spec)
@@ -201,6 +203,17 @@ def check_control_rate(control: ControlConfig, backend: Section) -> None:
             f"must equal the backend's control rate, {rate:g} Hz (backend.timestep={timestep:g} "
             f"s x backend.control_substeps={substeps}); change those to change the rate",
         )
+
+
+def _robot_fall_height(spec: RunSpec) -> RunSpec:
+    """``cost.failure.min_height_m: null`` (a robot's ``reference.fall_height_m: null``): the
+    robot's own fall height, from its model (a file robot: half its standing height)."""
+    rules = spec.cost.failure
+    if rules.min_height_m is not None:
+        return spec
+    height = float(spec.robot.create().fall_height)
+    failure = dataclasses.replace(rules, min_height_m=height)
+    return dataclasses.replace(spec, cost=dataclasses.replace(spec.cost, failure=failure))
 
 
 def _check_exclusive(spec: RunSpec) -> None:
@@ -290,8 +303,19 @@ def _reflexes(node: Any) -> dict[str, Section]:
     return chosen
 
 
-def _cost(node: Any) -> CostSpec:
+def _mount(node: Any) -> str:
+    """The robot's mount (``robot.mount``; rail where a robot has no such key)."""
+    mount = (to_container(node) or {}).get("mount", "rail")
+    return mount if isinstance(mount, str) else "rail"
+
+
+def _cost(node: Any, mount: str = "rail") -> CostSpec:
+    """``cost``: the terms, with those ``cost.mount_terms`` adds for the robot's mount."""
     values = dict(to_container(node) or {})
+    mount_terms = values.pop("mount_terms", None) or {}
+    if not isinstance(mount_terms, dict):
+        raise ConfigError("cost.mount_terms", mount_terms,
+                          "must map a mount (rail, free) to the cost terms it adds")
     if "failure_penalty" not in values:
         raise ConfigError("cost.failure_penalty", "???", MISSING)
     penalty = coerce(float, values.pop("failure_penalty"), "cost.failure_penalty")
@@ -300,14 +324,20 @@ def _cost(node: Any) -> CostSpec:
     if values:
         key = next(iter(values))
         raise ConfigError(
-            f"cost.{key}", values[key], "unknown key; allowed: failure, failure_penalty, terms"
+            f"cost.{key}", values[key],
+            "unknown key; allowed: failure, failure_penalty, terms, mount_terms",
         )
     if not isinstance(terms_node, dict) or not terms_node:
         raise ConfigError("cost.terms", terms_node, "must map cost-term names to their options")
     terms = {}
-    for name, options in terms_node.items():
-        found = plugin("cost_term", name, f"cost.terms.{name}")
-        terms[name] = Section(found, build(found.schema, options, f"cost.terms.{name}"))
+    added = {f"mount_terms.{mount}.{name}": options
+             for name, options in (mount_terms.get(mount) or {}).items()}
+    for key, options in [*[(f"terms.{n}", o) for n, o in terms_node.items()], *added.items()]:
+        name = key.rsplit(".", 1)[1]
+        found = plugin("cost_term", name, f"cost.{key}")
+        if name in terms:
+            raise ConfigError(f"cost.{key}", options, f"cost.terms already has {name}")
+        terms[name] = Section(found, build(found.schema, options, f"cost.{key}"))
     return CostSpec(terms=terms, failure_penalty=penalty, failure=failure)
 
 

@@ -1,16 +1,23 @@
 """control.engine=compiled against the readable Python tick: the same numbers over every gait,
-every reflex set (none, each alone, all, each ablation), parameter and gait changes while the
-CPG runs, and MuJoCo and PyBullet rollouts through the compiled loop; a reflex without a
-compiled tick runs the Python engine and says so once."""
+every reflex set (none, each alone, all, each ablation), every option of every reflex off its
+default, parameter and gait changes while the CPG runs, and MuJoCo and PyBullet rollouts through
+the compiled loop; a reflex without a kernel of its own runs the Python engine and says so
+once."""
 
 from __future__ import annotations
 
+import functools
 import logging
 import math
+import subprocess
+import sys
+from dataclasses import fields
 from importlib.resources import files
+from typing import Any
 
 import numpy as np
 import pytest
+import yaml
 from hydra import compose, initialize_config_dir
 from hydra.core.global_hydra import GlobalHydra
 
@@ -25,17 +32,21 @@ from morti_lab.control.controller import (
     make_controller,
 )
 from morti_lab.cpg.params import CpgParams
-from morti_lab.reflexes.base import Reflex
+from morti_lab.reflexes.base import Reflex, declared_kernel
+from morti_lab.reflexes.lto import LateToeOff
 from morti_lab.spec import validate_run
 
 pytest.importorskip("numba")
 
-from morti_lab.control.compiled import CompiledController  # noqa: E402
+from morti_lab.control.compiled import CompiledController, without_kernel  # noqa: E402
 
 CONF = str(files("morti_lab.conf"))
 GAITS = ("trot", "pace", "bound", "walk")
 REFLEX_SETS = tuple(sorted(p.name[:-5] for p in files("morti_lab.conf").joinpath(
     "reflexes").iterdir() if p.name.endswith(".yaml")))
+TWO_PI = 2.0 * math.pi
+TOUCHDOWN_LAGS = (0.0, 0.3, -0.1, -0.6)
+"""rad of warped phase by which the open-loop contacts begin after the expected touchdown."""
 OTHER = CpgParams(hip_offset=2.0, hip_amplitude=12.0, knee_amplitude=25.0, knee_offset=7.0,
                   frequency=1.3, knee_phase_shift=0.2, duty_factor_front=0.5,
                   duty_factor_hind=0.62, overswing=-0.05)
@@ -49,11 +60,13 @@ def spec_of(*overrides: str):
     return {k: v for k, v in to_container(cfg).items() if k != "hydra"}
 
 
-def open_loop(engine: type, gait: str, reflex_set: str, ticks: int = 4000) -> np.ndarray:
+def open_loop(engine: type, gait: str, reflex_set: str, *overrides: str, ticks: int = 4000
+              ) -> np.ndarray:
     """The controller against contacts around its expected stance that end early or late (by
-    0.4 rad, alternating every second) and flip at random, with noisy joint readings, new
-    parameters every 1.2 s and a gait change at 4 s."""
-    spec = validate_run(spec_of(f"gait={gait}", f"reflexes={reflex_set}"))
+    0.4 rad, alternating every second), begin on time, late or early (:data:`TOUCHDOWN_LAGS`,
+    each for 1.4 s) and flip at random, with noisy joint readings, new parameters every 1.2 s
+    and a gait change at 4 s."""
+    spec = validate_run(spec_of(f"gait={gait}", f"reflexes={reflex_set}", *overrides))
     motor = MotorConstants.from_robot(spec.robot.options)
     made = engine(CpgParams(), spec.gait, spec.reflexes, spec.control, motor)
     made.reset(3)
@@ -70,7 +83,9 @@ def open_loop(engine: type, gait: str, reflex_set: str, ticks: int = 4000) -> np
         if tick == 2000:
             made.set_gait(other_gait)
         lag = 0.4 if (tick // 500) % 2 else -0.4
-        np.not_equal(made.warped_phase < math.pi + lag, flips[tick], out=obs.contact)
+        late = TOUCHDOWN_LAGS[(tick // 700) % len(TOUCHDOWN_LAGS)]
+        down = (made.warped_phase - late) % TWO_PI < math.pi + lag - late
+        np.not_equal(down, flips[tick], out=obs.contact)
         obs.hip_angle[:] = made.hip_des + noise[tick, :, 0]
         obs.knee_angle[:] = made.knee_des + noise[tick, :, 1]
         obs.hip_velocity[:] = noise[tick, :, 2]
@@ -129,6 +144,88 @@ def test_engines_agree_on_mujoco(overrides: tuple[str, ...]) -> None:
     assert reference.keys() == compiled.keys()
     for name in reference:
         assert np.abs(reference[name] - compiled[name]).max() <= 1e-9, name
+
+
+REFLEX_OPTIONS = {
+    # reflex: {option: (a value off its default, the other overrides it needs to act)}
+    "ltd": {"decay": ("0.9",), "margin": ("0.2",)},
+    "etd": {"extra_knee_flexion": ("8",), "disable_hip": ("false",), "margin": ("0.15",),
+            "window_start": ("0.3",)},
+    "eto": {"retime_knee": ("false",), "margin": ("0.25",), "earliest": ("1.2",)},
+    "lto": {"decelerate": ("true",), "decay": ("0.9", "reflexes.lto.decelerate=true"),
+            "margin": ("0.3",)},
+}
+"""Every option of every reflex with a kernel, off its default: the engines must agree there too
+(every margin defaults to 0, where a sign error in a kernel does not show)."""
+REFLEX_OPTION_CASES = [(reflex, option) for reflex, options in REFLEX_OPTIONS.items()
+                       for option in options]
+
+
+def option_overrides(reflex: str, option: str) -> tuple[str, ...]:
+    """The overrides that set ``option`` of ``reflex`` off its default (and what it needs)."""
+    value, *needs = REFLEX_OPTIONS[reflex][option]
+    return (f"reflexes.{reflex}.{option}={value}", *needs)
+
+
+def test_every_option_of_every_reflex_with_a_kernel_is_varied() -> None:
+    with_kernel = [name for name in registry.ordered_names("reflex")
+                   if vars(registry.get("reflex", name).factory).get("kernel")]
+    assert sorted(with_kernel) == sorted(REFLEX_OPTIONS)
+    for name in with_kernel:
+        schema = registry.get("reflex", name).schema
+        assert set(REFLEX_OPTIONS[name]) == {f.name for f in fields(schema)}, name
+        for option, (value, *_) in REFLEX_OPTIONS[name].items():
+            assert float(yaml.safe_load(value)) != float(getattr(schema(), option)), option
+
+
+@functools.cache
+def open_loop_python(*overrides: str) -> np.ndarray:
+    return open_loop(Controller, "trot", "all", *overrides)
+
+
+@pytest.mark.parametrize(("reflex", "option"), REFLEX_OPTION_CASES)
+def test_engines_agree_open_loop_on_each_reflex_option(reflex: str, option: str) -> None:
+    overrides = option_overrides(reflex, option)
+    reference = open_loop_python(*overrides)
+    compiled = open_loop(CompiledController, "trot", "all", *overrides)
+    assert np.abs(reference - compiled).max() <= 1e-9
+    # The option acts in this run: the comparison above tests it.
+    assert not np.array_equal(reference, open_loop_python(*overrides[1:]))
+
+
+def rollout_result(engine: str, *overrides: str) -> tuple[Any, dict[str, np.ndarray]]:
+    """A 4 s MuJoCo rollout (2 s entrainment, 2 s evaluated) of ``engine``: result and trace."""
+    from morti_lab.rollout import clear_cache, evaluate_with_trace
+
+    cfg = spec_of(f"control.engine={engine}", "rollout.entrainment_s=2",
+                  "rollout.evaluation_s=2", *overrides)
+    try:
+        result, trace = evaluate_with_trace(cfg, {}, 1)
+    finally:
+        clear_cache()
+    return result, trace.columns
+
+
+def figures(result: Any) -> dict[str, float]:
+    """The numbers of a rollout result, by name."""
+    return {"cost": result.cost, "distance_m": result.distance_m,
+            "normalized_torque": result.normalized_torque, "failed": float(result.failed),
+            **{f"term_{n}": v for n, v in result.terms.items()},
+            **{f"reflex_{n}": v for n, v in result.reflex_activity.items()}}
+
+
+@pytest.mark.parametrize(("reflex", "option"), REFLEX_OPTION_CASES)
+def test_engines_agree_on_mujoco_on_each_reflex_option(reflex: str, option: str) -> None:
+    overrides = option_overrides(reflex, option)
+    (reference, reference_trace), (compiled, compiled_trace) = (
+        rollout_result(engine, *overrides) for engine in ("python", "compiled"))
+    assert reference_trace.keys() == compiled_trace.keys()
+    for name in reference_trace:
+        assert np.abs(reference_trace[name] - compiled_trace[name]).max() <= 1e-9, name
+    expected, got = figures(reference), figures(compiled)
+    assert expected.keys() == got.keys()
+    for name, value in expected.items():
+        assert got[name] == pytest.approx(value, abs=1e-9, nan_ok=True), name
 
 
 def pybullet_loops(*overrides: str) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
@@ -273,6 +370,66 @@ def test_a_python_reflex_runs_the_python_engine(caplog: pytest.LogCaptureFixture
     builtin = make_controller(CpgParams(), spec.gait, spec.reflexes, spec.control,
                               MotorConstants.from_robot(spec.robot.options))
     assert type(builtin) is CompiledController
+
+
+class WatchingLateToeOff(LateToeOff):
+    """A built-in reflex's subclass: another update, so not the built-in's kernel."""
+
+    def update(self, legs) -> None:  # noqa: ANN001
+        for leg in range(4):
+            self._set(leg, not legs.contact[leg])
+
+
+class UnknownKernel(Watching):
+    """A reflex that names a kernel the compiled tick does not have."""
+
+    kernel = "no_such_kernel"
+
+
+@pytest.mark.parametrize("kind", [WatchingLateToeOff, UnknownKernel])
+def test_a_reflex_without_a_kernel_of_its_own_runs_the_python_engine(
+        kind: type, caplog: pytest.LogCaptureFixture) -> None:
+    spec = validate_run(spec_of())
+    chosen = dict(spec.reflexes)
+    options = spec.reflexes["lto"].options
+    chosen["odd"] = Section(registry.Plugin("reflex", "odd", kind), options)
+    _SAID.clear()
+    with caplog.at_level(logging.INFO, logger="morti_lab.control.controller"):
+        motor = MotorConstants.from_robot(spec.robot.options)
+        made = make_controller(CpgParams(), spec.gait, chosen, spec.control, motor)
+    assert type(made) is Controller
+    said = [r.getMessage() for r in caplog.records if "no compiled kernel" in r.getMessage()]
+    assert said == ["reflexes odd have no compiled kernel: running the python engine"]
+    with pytest.raises(ValueError, match="odd"):
+        CompiledController(CpgParams(), spec.gait, chosen, spec.control, motor)
+
+
+def test_every_built_in_reflex_brings_its_kernel_and_constants() -> None:
+    from morti_lab.control import kernels
+
+    spec = validate_run(spec_of())
+    used: set[int] = set()
+    for name, section in spec.reflexes.items():
+        reflex = section.create()
+        assert declared_kernel(reflex) in kernels.REFLEX_KERNELS, name
+        switch, count, activity = kernels.REFLEX_KERNELS[declared_kernel(reflex)]
+        assert callable(getattr(kernels, declared_kernel(reflex)))
+        assert len(reflex.kernel_constants()) == count, name
+        entries = set(range(switch, switch + count + 1))
+        assert not entries & used and max(entries) < kernels.CONSTANTS, name
+        used |= entries
+        assert kernels.LTD_ON <= activity < kernels.FLAG_ROWS
+    assert not without_kernel({n: s.create() for n, s in spec.reflexes.items()})
+
+
+def test_the_compiled_engine_does_not_import_the_python_one() -> None:
+    """Imports point one way: the python engine's module chooses (and lazily imports) the
+    compiled one, which imports the shared control config only."""
+    code = ("import sys, morti_lab.control.compiled; "
+            "print('morti_lab.control.controller' in sys.modules)")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          check=True, timeout=120)
+    assert done.stdout.strip() == "False"
 
 
 def test_engine_is_checked() -> None:

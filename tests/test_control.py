@@ -122,3 +122,31 @@ def test_control_config_nested_errors_name_the_key() -> None:
     assert math.isclose(
         build(ControlConfig, {"smoothing": {"frequency": 2}}, "c").smoothing.frequency, 2.0
     )
+
+
+def test_both_engines_get_the_smoothed_values_in_controller_units() -> None:
+    from morti_lab.control.config import (
+        SMOOTHED_NAMES,
+        InitialParams,
+        internal_values,
+        smoothing_rates,
+    )
+    from morti_lab.cpg.params import PARAMETERS, CpgParams
+
+    params = CpgParams(hip_offset=3.0, hip_amplitude_front=10.0, overswing=0.1, frequency=1.5)
+    values = internal_values(params)
+    assert list(values) == [name for name in SMOOTHED_NAMES if name != "phase_offset"]
+    for name, legs in values.items():
+        if name == "omega":
+            assert legs == pytest.approx([2.0 * math.pi * 1.5] * 4)
+        elif PARAMETERS[name].unit == "deg":
+            assert legs == pytest.approx(np.radians(params.per_leg(name)))
+        else:
+            assert legs == pytest.approx(params.per_leg(name))
+    assert values["hip_amplitude"][0] != values["hip_amplitude"][2]
+    started = internal_values(params, InitialParams(hip_amplitude=0.0, frequency=None))
+    assert started["hip_amplitude"] == [0.0] * 4 and "omega" not in started
+    rates = smoothing_rates(ControlConfig().smoothing)
+    assert tuple(rates) == SMOOTHED_NAMES
+    assert rates["omega"] == ControlConfig().smoothing.frequency
+    assert rates["phase_offset"] == ControlConfig().smoothing.phase_difference

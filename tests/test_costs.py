@@ -24,7 +24,7 @@ from morti_lab.costs import (
 from morti_lab.costs.signals import autocorrelation, event_rate, stride_slices
 from morti_lab.costs.terms import FeedbackOptions, distance_travelled
 from morti_lab.reflexes.base import recorded_reflex_names
-from morti_lab.results.trace import Trace, trace_columns
+from morti_lab.results.trace import FREE_COLUMNS, Trace, trace_columns
 
 DT = 0.002  # s, one control tick
 FREQUENCY = 1.0  # Hz, CPG frequency of the synthetic gait
@@ -59,7 +59,10 @@ def make_trace(
 
 def paper_cost(**failure: float) -> SimpleNamespace:
     """The cost of conf/cost/paper.yaml, built the way the run spec builds it."""
-    values = OmegaConf.to_container(OmegaConf.load(files("morti_lab.conf") / "cost" / "paper.yaml"))
+    conf = files("morti_lab.conf")
+    run = OmegaConf.create({"robot": OmegaConf.load(conf / "robot" / "morti.yaml"),
+                            "cost": OmegaConf.load(conf / "cost" / "paper.yaml")})
+    values = OmegaConf.to_container(run.cost, resolve=True)  # Morti's reference sizes
     terms = {}
     for name, options in values["terms"].items():
         plugin = registry.get("cost_term", name)
@@ -267,7 +270,10 @@ def test_total_is_the_weighted_sum_of_the_terms():
 
 
 def test_every_registered_term_accepts_its_defaults_on_a_nominal_trace():
-    window = evaluated(make_trace())
+    trace = make_trace()
+    for name in FREE_COLUMNS:  # a free mount's columns, which its terms (roll, lateral) read
+        trace.columns[name] = np.zeros(len(trace))
+    window = evaluated(trace)
     for name in registry.names("cost_term"):
         plugin = registry.get("cost_term", name)
         options = plugin.schema()

@@ -374,3 +374,34 @@ def test_task_cpg_commands_through_the_robots_motors(tmp_path) -> None:
     np.testing.assert_allclose(geared[knee], default[knee] / 2.0, rtol=1e-4, atol=2e-5)
     rest = [c for c in default.columns if c not in knee]
     np.testing.assert_allclose(geared[rest], default[rest])
+
+
+def test_the_per_leg_parameters_are_written_once() -> None:
+    """PER_LEG is the one list: CpgParams' fields and overrides, the smoothed values of both
+    engines (in the kernels' row order) and the figures' labels follow it."""
+    from dataclasses import fields
+
+    from morti_lab.control.config import SMOOTHED_NAMES, InitialParams, SmoothingRates
+    from morti_lab.cpg.params import PER_LEG, PER_LEG_NAMES, symbol
+
+    assert PER_LEG_NAMES == tuple(p.name for p in PER_LEG)
+    names = {f.name for f in fields(CpgParams)}
+    for name in PER_LEG_NAMES:
+        assert {name, f"{name}_front", f"{name}_hind"} <= names
+        assert len(set(CpgParams().per_leg(name))) == 1
+    assert SMOOTHED_NAMES[:len(PER_LEG)] == PER_LEG_NAMES
+    for schema in (SmoothingRates, InitialParams):
+        assert set(PER_LEG_NAMES) <= {f.name for f in fields(schema)}
+    assert symbol("hip_offset") == "Θ_hipOffset"
+    assert symbol("duty_factor_front") == "D_front"
+    with pytest.raises(KeyError, match="known"):
+        symbol("hip_ofset")
+
+
+def test_per_leg_ranges_hold_for_every_leg_pair() -> None:
+    from morti_lab.cpg.params import PER_LEG
+
+    for parameter in PER_LEG:
+        for suffix in ("", "_front", "_hind"):
+            with pytest.raises(RangeError, match=parameter.name + suffix):
+                CpgParams(**{parameter.name + suffix: parameter.high + 1.0})

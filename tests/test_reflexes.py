@@ -439,3 +439,16 @@ def test_reflex_windows_include_their_first_phase() -> None:
         etd.update(legs_at([phase] * 4, [contact] * 4))
     etd.update(legs_at([opens, opens - 1e-9, opens, 2 * math.pi - 0.1], [True, True, False, True]))
     assert etd.active.tolist() == [True, False, False, True]
+
+
+def test_a_reflex_declares_its_kernel_in_its_own_class() -> None:
+    from morti_lab.reflexes.base import declared_kernel
+    from morti_lab.reflexes.ltd import LateTouchdown
+
+    class Slower(LateTouchdown):
+        """Another update: the built-in's kernel would not match it."""
+
+    options = registry.get("reflex", "ltd").schema(decay=0.9, margin=0.2)
+    assert declared_kernel(LateTouchdown(options)) == "late_touchdown"
+    assert LateTouchdown(options).kernel_constants() == (0.9, 0.2)
+    assert declared_kernel(Slower(options)) == ""

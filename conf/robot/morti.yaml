@@ -46,6 +46,8 @@ initial:
   knee: 5.0  # deg, knee flexion of every leg at reset
   drop: 0.002  # m, toes above the ground at reset
   perturbation: 0.0  # deg, std of a seeded random hip-angle perturbation at reset
+mount: rail  # Morti runs on its boom: the body held to the sagittal plane (x, z, pitch)
+mounts: [rail]  # its legs lie in one plane: no free mount
 reference:  # sizes the failure rules use (cost.failure.min_height_m)
   fall_height_m: 0.15  # m, a fall: body height z below this (~40% of the 0.37 m standing height)
 params:  # the default CPG parameters (params.* take these unless set): the paper's simulation optimum (Table S6)

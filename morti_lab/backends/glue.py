@@ -17,8 +17,8 @@ kernel_cache.install()  # before the first @njit: the cache keyed on every kerne
 # Entries of the float constants ``glue`` (entry 0 is the backend's own).
 MAX_SPEED_SQ, LAG_STEP, PRESSURE_GAIN, IDLE_PRESSURE, THRESHOLD = range(1, 6)
 # Entries of the observation's scalars ``scalars``.
-TIME, BODY_X, BODY_Z, BODY_PITCH, BODY_PITCH_RATE = range(5)
-SCALARS = 5
+TIME, BODY_X, BODY_Z, BODY_PITCH, BODY_PITCH_RATE, BODY_Y, BODY_ROLL = range(7)
+SCALARS = 7
 
 
 @njit(cache=True)
@@ -34,6 +34,12 @@ def foot_tile(glue, tick, contact_every, normal_force, force, pressure, contact)
         for leg in range(4):
             pressure[leg] = force[leg] * gain + idle
             contact[leg] = pressure[leg] > threshold
+
+
+def lateral_and_roll(backend: Any) -> tuple[int, int]:
+    """The indices of the body's lateral position and roll among the backend's generalised
+    positions (``qpos``, or PyBullet's joint positions): a free mount's, (-1, -1) on a rail."""
+    return getattr(backend, "_lateral_and_roll", (-1, -1))
 
 
 def glue_constants(first: float, backend: Any) -> np.ndarray:
@@ -67,11 +73,11 @@ class KernelGlue:
         obs = self.backend.observation
         self.counts[self._tick_index] = self.backend._tick
         self.scalars[:] = (obs.time, obs.body_x, obs.body_z, obs.body_pitch,
-                           obs.body_pitch_rate)
+                           obs.body_pitch_rate, obs.body_y, obs.body_roll)
 
     def finish(self, diverged: bool) -> None:
         obs = self.backend.observation
         self.backend._tick = int(self.counts[self._tick_index])
-        (obs.time, obs.body_x, obs.body_z, obs.body_pitch,
-         obs.body_pitch_rate) = self.scalars.tolist()
+        (obs.time, obs.body_x, obs.body_z, obs.body_pitch, obs.body_pitch_rate, obs.body_y,
+         obs.body_roll) = self.scalars.tolist()
         obs.diverged = obs.diverged or diverged

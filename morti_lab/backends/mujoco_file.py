@@ -61,6 +61,8 @@ class MujocoFileBackend(MujocoBackend):
             raise RuntimeError("unexpected sensor order in the file robot's model")
         self._touch_start = touch[0]
         self._free = robot.options.mount == "free"
+        self._lateral_and_roll = (3, 4) if self._free else (-1, -1)
+        """qpos of the lateral and roll joints (BODY_JOINTS), read by the compiled step."""
 
     def _make_buffers(self) -> None:
         d, n, base = self.data, self._per_leg, self._base

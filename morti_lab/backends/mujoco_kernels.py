@@ -20,13 +20,16 @@ from morti_lab import kernel_cache
 from morti_lab.backends.glue import (
     BODY_PITCH,
     BODY_PITCH_RATE,
+    BODY_ROLL,
     BODY_X,
+    BODY_Y,
     BODY_Z,
     MAX_SPEED_SQ,
     TIME,
     KernelGlue,
     foot_tile,
     glue_constants,
+    lateral_and_roll,
 )
 
 kernel_cache.install()  # before the first @njit: the cache keyed on every kernel module
@@ -34,8 +37,9 @@ kernel_cache.install()  # before the first @njit: the cache keyed on every kerne
 CONTROL_DT = 0
 """The entry of the float constants ``glue`` that is MuJoCo's own (the rest: glue.py)."""
 # Entries of the integer state ``counts``.
-STEP_ADDRESS, MODEL_ADDRESS, DATA_ADDRESS, SUBSTEPS, CONTACT_EVERY, PITCH_DOF, TICK = range(7)
-COUNTS = 7
+(STEP_ADDRESS, MODEL_ADDRESS, DATA_ADDRESS, SUBSTEPS, CONTACT_EVERY, PITCH_DOF, LATERAL_QPOS,
+ ROLL_QPOS, TICK) = range(9)
+COUNTS = 9
 
 
 @intrinsic
@@ -91,6 +95,10 @@ def step(glue, counts, ctrl, qpos, qvel, actuator_force, touch, time, torque_gai
     scalars[TIME] = now
     scalars[BODY_X], scalars[BODY_Z], scalars[BODY_PITCH] = qpos[0], qpos[1], qpos[2]
     scalars[BODY_PITCH_RATE] = qvel[counts[PITCH_DOF]]
+    if counts[LATERAL_QPOS] >= 0:
+        scalars[BODY_Y] = qpos[counts[LATERAL_QPOS]]
+    if counts[ROLL_QPOS] >= 0:
+        scalars[BODY_ROLL] = qpos[counts[ROLL_QPOS]]
     for j in range(8):
         torques[j] = actuator_force[j] * torque_gains[j]
     foot_tile(glue, tick, counts[CONTACT_EVERY], touch, force, pressure, contact)
@@ -143,7 +151,7 @@ class Glue(KernelGlue):
         self.glue = glue_constants(backend.control_dt, backend)
         self.counts[:TICK] = (_step_address(mujoco), backend.model._address, d._address,
                               backend.options.control_substeps, backend._contact_every,
-                              backend._pitch_dof)
+                              backend._pitch_dof, *lateral_and_roll(backend))
         obs = backend.observation
         self.arguments = (
             self.glue, self.counts, d.ctrl, d.qpos, d.qvel, d.actuator_force, backend._touch,

@@ -21,6 +21,7 @@ from morti_lab.backends.base import Command, Observation, SimulatedBackend
 from morti_lab.backends.foottile import ContactFaults, FootTile
 from morti_lab.config import RangeError, check_choice, check_range, defaults_from
 from morti_lab.extras import require
+from morti_lab.robots.from_file import FileRobotModel
 from morti_lab.robots.morti import RobotModel
 from morti_lab.robots.urdf import ROTOR_SUFFIX, morti_urdf, rotors_urdf
 
@@ -300,6 +301,8 @@ class PybulletBackend(SimulatedBackend):
         motors = robot.options.motors
         self._hip_limit = motors.hip_max_current
         self._knee_limit = motors.knee_max_current
+        self._knee_floor = 0.0
+        """The least knee current (A): the knee cable cannot push."""
         self._hip_gain = robot.hip_torque_gain
         self._knee_gain = robot.knee_torque_gain
 
@@ -308,8 +311,7 @@ class PybulletBackend(SimulatedBackend):
         ``seed`` draws the hip-angle perturbation (``robot.initial.perturbation``, std in deg)."""
         pb, client, body = self._pb, self.client, self.body
         pb.restoreState(self._initial_state, physicsClientId=client)
-        hips, knee, height = self.robot.initial_pose(seed)
-        pose = [0.0, height, 0.0, *hips.tolist(), *[knee] * 8]
+        pose = self._initial_positions(seed)
         for joint, angle in zip(self._all_joints, pose, strict=True):
             pb.resetJointState(body, joint, angle, 0.0, physicsClientId=client)
         self._states = pb.getJointStates(body, self._all_joints, physicsClientId=client)
@@ -328,6 +330,11 @@ class PybulletBackend(SimulatedBackend):
         self._foot_tile.sample(obs.foot_pressure, obs.contact)
         return obs
 
+    def _initial_positions(self, seed: int) -> list[float]:
+        """The joint positions at reset, in the order of ``_all_joints``."""
+        hips, knee, height = self.robot.initial_pose(seed)
+        return [0.0, height, 0.0, *hips.tolist(), *[knee] * 8]
+
     def set_body_force(self, force: float) -> None:
         """A horizontal force (N, +x forward) on the body from now on: a force on the rail's
         x joint every physics step (the torso's COM is on the rail; a reset clears it)."""
@@ -345,7 +352,7 @@ class PybulletBackend(SimulatedBackend):
         """A physics step with the body force of :meth:`set_body_force` on the rail."""
         self._pb.setJointMotorControl2(self.body, self._rail_joints[0], self._pb.TORQUE_CONTROL,
                                        force=self._body_force, physicsClientId=self.client)
-        PybulletBackend._physics_step(self)
+        type(self)._physics_step(self)
 
     def set_joints(self, positions: dict[str, float]) -> Observation:
         """Place the named joints (URDF names, m or rad) at rest, e.g. ``rail_z`` to lift the
@@ -368,7 +375,7 @@ class PybulletBackend(SimulatedBackend):
         np.maximum(hip, -self._hip_limit, out=hip)
         np.multiply(hip, command.hip_enabled, out=hip)
         np.minimum(command.knee_current, self._knee_limit, out=knee)
-        np.maximum(knee, 0.0, out=knee)
+        np.maximum(knee, self._knee_floor, out=knee)
         self._set_motor_torques()
         self.advance()
         self._tick += 1
@@ -457,8 +464,13 @@ class PybulletBackend(SimulatedBackend):
         self.client = None  # type: ignore[assignment]
 
 
-def make_pybullet(options: PybulletOptions, robot: RobotModel, seed: int = 0) -> Any:
-    """Backend factory: ``factory(options, robot_model, seed) -> Backend``."""
+def make_pybullet(options: PybulletOptions, robot: Any, seed: int = 0) -> Any:
+    """Backend factory: ``factory(options, robot_model, seed) -> Backend``: Morti's generated
+    model, or a robot from a file (:class:`FileRobotModel`)."""
+    if isinstance(robot, FileRobotModel):
+        from morti_lab.backends.pybullet_file import PybulletFileBackend
+
+        return PybulletFileBackend(options, robot, seed)
     return PybulletBackend(options, robot, seed)
 
 

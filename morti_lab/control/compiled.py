@@ -1,8 +1,9 @@
 """``control.engine=compiled``: the Controller's interface over the compiled tick of
 :mod:`morti_lab.control.kernels` (numba). Same construction, ``reset``, ``set_params``,
 ``set_gait``, ``__call__`` and per-tick attributes as the readable reference
-:class:`~morti_lab.control.controller.Controller`, whose numbers it reproduces; it runs the four
-built-in reflexes only (:func:`compiled_reflexes` says whether a reflex set qualifies).
+:class:`~morti_lab.control.controller.Controller`, whose numbers it reproduces (it does not
+import that module); it runs the reflexes that bring their kernel
+(:attr:`~morti_lab.reflexes.base.Reflex.kernel`; :func:`without_kernel` names the others).
 """
 
 from __future__ import annotations
@@ -16,31 +17,35 @@ import numpy as np
 from morti_lab.backends.base import Command, Observation
 from morti_lab.config import Section
 from morti_lab.control import kernels as k
-from morti_lab.control.controller import SMOOTHED_AS_CONFIGURED, ControlConfig, _internal
+from morti_lab.control.config import (
+    SMOOTHED_NAMES,
+    ControlConfig,
+    internal_values,
+    smoothing_rates,
+)
 from morti_lab.control.motor import MotorConstants
 from morti_lab.cpg.gaits import GaitConfig
 from morti_lab.cpg.params import CpgParams
 from morti_lab.cpg.smoothing import transition_ticks
 from morti_lab.cpg.trajectories import TWO_PI
-from morti_lab.reflexes.base import recorded_reflex_names
-from morti_lab.reflexes.etd import EarlyTouchdown
-from morti_lab.reflexes.eto import EarlyToeOff
-from morti_lab.reflexes.ltd import LateTouchdown
-from morti_lab.reflexes.lto import LateToeOff
+from morti_lab.reflexes.base import declared_kernel, recorded_reflex_names
 
-SMOOTHED_NAMES = (*SMOOTHED_AS_CONFIGURED, "omega", "phase_offset")
-"""The smoothed parameters in the row order of the kernels (HIP_OFFSET ... PHASE_OFFSET)."""
 TOLERANCE = 1e-6
 """Where a transition snaps to its target (as :class:`~morti_lab.cpg.smoothing.Smoother`)."""
-_ACTIVITY_ROWS = {LateTouchdown: k.LTD_ON, EarlyTouchdown: k.ETD_ON, EarlyToeOff: k.ETO_ON,
-                  LateToeOff: k.LTO_ON}
 
 
-def compiled_reflexes(reflexes: dict[str, Any]) -> bool:
-    """Whether every reflex of ``reflexes`` (name → instance) is a built-in one, each kind at
-    most once: the set the compiled tick runs."""
-    kinds = [type(reflex) for reflex in reflexes.values()]
-    return all(kind in _ACTIVITY_ROWS for kind in kinds) and len(set(kinds)) == len(kinds)
+def without_kernel(reflexes: dict[str, Any]) -> list[str]:
+    """The reflexes of ``reflexes`` (name → instance) that the compiled tick cannot run: those
+    whose class declares no kernel of :data:`~morti_lab.control.kernels.REFLEX_KERNELS`, and
+    every one after the first with the same kernel (the tick runs each kernel once)."""
+    seen: set[str] = set()
+    missing = []
+    for name, reflex in reflexes.items():
+        kernel = declared_kernel(reflex)
+        if kernel not in k.REFLEX_KERNELS or kernel in seen:
+            missing.append(name)
+        seen.add(kernel)
+    return missing
 
 
 class CompiledController:
@@ -63,9 +68,10 @@ class CompiledController:
             name: section.create() if isinstance(section, Section) else section
             for name, section in reflexes.items()
         }
-        if not compiled_reflexes(self.reflexes):
-            raise ValueError("the compiled controller runs the built-in reflexes only "
-                             f"(ltd, etd, eto, lto), got {sorted(self.reflexes)}")
+        missing = without_kernel(self.reflexes)
+        if missing:
+            raise ValueError(f"reflexes {', '.join(missing)} have no compiled kernel (or share "
+                             "one): the compiled controller cannot run them")
         self.legs = np.zeros((k.LEG_ROWS, 4))
         self.flags = np.zeros((k.FLAG_ROWS, 4), dtype=bool)
         self.counts = np.full(k.COUNT_ENTRIES, -1, dtype=np.int64)
@@ -85,7 +91,8 @@ class CompiledController:
         """Per-leg activity of every recorded reflex (:func:`recorded_reflex_names`: the
         built-ins and the enabled ones; all False for a built-in one left off)."""
         for name, reflex in self.reflexes.items():
-            self.reflex_active[name] = self.flags[_ACTIVITY_ROWS[type(reflex)]]
+            _, _, activity = k.REFLEX_KERNELS[declared_kernel(reflex)]
+            self.reflex_active[name] = self.flags[activity]
         self.command = Command()
         self.params = params
         self.gait = gait
@@ -108,11 +115,8 @@ class CompiledController:
     def _constants(self) -> np.ndarray:
         control, motor, dt = self.control, self.motor, self.dt
         c = np.zeros(k.CONSTANTS)
-        rates = {name: getattr(control.smoothing, name) for name in SMOOTHED_AS_CONFIGURED}
-        rates["omega"] = control.smoothing.frequency
-        rates["phase_offset"] = control.smoothing.phase_difference
-        for p, name in enumerate(SMOOTHED_NAMES):
-            c[p] = 1.0 - math.exp(-rates[name] * dt)
+        for p, rate in enumerate(smoothing_rates(control.smoothing).values()):
+            c[p] = 1.0 - math.exp(-rate * dt)
         c[k.DT], c[k.INV_DT] = dt, 1.0 / dt
         c[k.BETA], c[k.LEAD_SHARE] = control.knee_transition, control.knee_lead
         hip, knee = control.hip_pid, control.knee_pid
@@ -125,18 +129,15 @@ class CompiledController:
             knee.integral_limit, motor.knee_max_current,
             0.0 if control.knee_flex_only else -motor.knee_max_current,
             motor.knee_spring_current_per_rad)
-        for reflex in self.reflexes.values():
-            o = reflex.options
-            if isinstance(reflex, LateTouchdown):
-                c[k.USE_LTD], c[k.LTD_DECAY], c[k.LTD_MARGIN] = 1.0, o.decay, o.margin
-            elif isinstance(reflex, EarlyTouchdown):
-                c[k.USE_ETD:k.ETD_SHARE + 1] = (1.0, math.radians(o.extra_knee_flexion),
-                                                float(o.disable_hip), o.margin, o.window_start)
-            elif isinstance(reflex, EarlyToeOff):
-                c[k.USE_ETO:k.ETO_EARLIEST + 1] = (1.0, float(o.retime_knee), o.margin,
-                                                   o.earliest)
-            else:
-                c[k.USE_LTO:k.LTO_MARGIN + 1] = (1.0, float(o.decelerate), o.decay, o.margin)
+        for name, reflex in self.reflexes.items():
+            kernel = declared_kernel(reflex)
+            switch, count, _ = k.REFLEX_KERNELS[kernel]
+            values = tuple(float(value) for value in reflex.kernel_constants())
+            if len(values) != count:
+                raise ValueError(f"reflex {name!r}: its kernel {kernel} takes {count} constants, "
+                                 f"its kernel_constants() gives {len(values)}")
+            c[switch] = 1.0
+            c[switch + 1:switch + 1 + count] = values
         return c
 
     @staticmethod
@@ -175,7 +176,7 @@ class CompiledController:
     def set_params(self, params: CpgParams) -> None:
         """New desired CPG parameters; the running values follow with the rates of S13."""
         self.params = params
-        for name, values in _internal(params).items():
+        for name, values in internal_values(params).items():
             self._set_target(name, values)
 
     def set_gait(self, gait: GaitConfig) -> None:
@@ -192,7 +193,7 @@ class CompiledController:
 
     def reset(self, seed: int = 0, initial_phases: Sequence[float] | None = None) -> None:
         """Start a rollout from standing still (as the reference controller's ``reset``)."""
-        initial = _internal(self.params, self.control.initial)
+        initial = internal_values(self.params, self.control.initial)
         for name in SMOOTHED_NAMES:
             value, target = self._rows(name)
             value[:] = [float(v) for v in initial.get(name, target.tolist())]

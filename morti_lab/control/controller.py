@@ -5,6 +5,8 @@ trajectories (S3-S12), smooth parameter transitions (S13) and joint PID loops (S
 ``controller(obs) -> Command`` once per control period; ``set_params`` / ``set_gait`` move the
 targets of S13. After each tick ``phase``, ``warped_phase``, ``hip_des``, ``knee_des`` (rad) and
 ``reflex_active[name]`` (bool (4,)) hold the tick's values. A tick allocates no arrays.
+:func:`make_controller` picks the engine: this one or :mod:`morti_lab.control.compiled`, which
+shares :mod:`morti_lab.control.config` with it and never imports this module.
 """
 
 from __future__ import annotations
@@ -13,15 +15,22 @@ import importlib.util
 import logging
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, fields
 from typing import Any
 
 import numpy as np
 
 from morti_lab.backends.base import Command, Observation
-from morti_lab.config import RangeError, Section, check_choice, check_range, defaults_from
+from morti_lab.config import Section
+from morti_lab.control.config import (
+    PAIRED_NAMES,
+    ControlConfig,
+    InitialParams,
+    SmoothingRates,
+    internal_values,
+    smoothing_rates,
+)
 from morti_lab.control.motor import MotorConstants
-from morti_lab.control.pid import JointPid, PidGains
+from morti_lab.control.pid import JointPid
 from morti_lab.cpg.gaits import GaitConfig
 from morti_lab.cpg.network import PhaseNetwork
 from morti_lab.cpg.params import CpgParams
@@ -29,82 +38,11 @@ from morti_lab.cpg.smoothing import Smoother
 from morti_lab.cpg.trajectories import TWO_PI, KneeTiming, Warp, hip_angle, knee_angle, warp_phase
 from morti_lab.reflexes.base import LegState, Reflex, recorded_reflex_names
 
-ENGINES = ("compiled", "python")
-"""``control.engine``: the compiled tick (morti_lab.control.compiled) or this module's."""
+__all__ = ["ControlConfig", "Controller", "InitialParams", "MotorConstants", "SmoothingRates",
+           "make_controller"]
+
 PAIRS = (0, 2)
 """First leg of each pair (FL of FL, FR; HL of HL, HR) that shares its CPG parameters."""
-SMOOTHED_AS_CONFIGURED = (
-    "hip_offset", "hip_amplitude", "knee_amplitude", "knee_offset", "knee_phase_shift",
-    "overswing", "duty_factor",
-)
-"""Parameters smoothed under their own names (plus ``omega`` = 2πf and ``phase_offset`` ψ)."""
-ANGLES = ("hip_offset", "hip_amplitude", "knee_amplitude", "knee_offset", "overswing")
-"""Parameters configured in degrees (overswing in rad) that the controller keeps in rad."""
-
-
-@dataclass(frozen=True)
-@defaults_from("control/default.yaml", "smoothing")
-class SmoothingRates:
-    hip_offset: float  # α_hipOffset, 1/s (Table S5)
-    hip_amplitude: float  # α_hipAmplitude, 1/s (Table S5)
-    knee_amplitude: float  # α_kneeAmplitude, 1/s (Table S5)
-    knee_offset: float  # α_kneeOffset, 1/s (not in Table S5: as the other knee angles)
-    knee_phase_shift: float  # α_φ,knee, 1/s (Table S5)
-    overswing: float  # α_overSwing, 1/s (Table S5)
-    duty_factor: float  # α_DutyFactor, 1/s (Table S5)
-    frequency: float  # α_f, 1/s (Table S5)
-    phase_difference: float  # α_phaseDifference, 1/s (Table S5): gait changes
-
-    def __post_init__(self) -> None:
-        for f in fields(self):
-            check_range(self, f.name, 0.01, 1000.0)
-
-
-@dataclass(frozen=True)
-@defaults_from("control/default.yaml", "initial")
-class InitialParams:
-    hip_offset: float | None  # deg at reset; null: start at the target
-    hip_amplitude: float | None  # deg at reset: 0 starts from standing still
-    knee_amplitude: float | None  # deg at reset: 0 starts from standing still
-    knee_offset: float | None  # deg at reset; null: start at the target
-    knee_phase_shift: float | None  # δ_φ,knee at reset; null: start at the target
-    overswing: float | None  # rad at reset; null: start at the target
-    duty_factor: float | None  # D at reset; null: start at the target
-    frequency: float | None  # Hz at reset: 0 starts from standing still
-
-    def __post_init__(self) -> None:
-        check_range(self, "hip_amplitude", 0.0, 45.0)
-        check_range(self, "knee_amplitude", 0.0, 90.0)
-        check_range(self, "frequency", 0.0, 5.0)
-        check_range(self, "duty_factor", 0.05, 0.95)
-
-
-@dataclass(frozen=True)
-@defaults_from("control/default.yaml")
-class ControlConfig:
-    control_hz: float  # CPG and control loop rate, Hz
-    coupling_gain: float  # α_dyn (S2, Table S5): coupling strength of the network, 1/s
-    knee_transition: float  # β (S9-S12): knee sigmoids' time constant T = W/(2β)
-    knee_lead: float  # share of the knee window W from its ends to the sigmoids' centres
-    smoothing: SmoothingRates  # conversion rates α_m of S13 (Table S5)
-    initial: InitialParams  # parameter values at reset (standing still)
-    hip_pid: PidGains  # hip position loop (S14)
-    knee_pid: PidGains  # knee position loop (S15)
-    knee_flex_only: bool  # clip knee current to >= 0: the cable drive can only flex
-    engine: str  # the tick: compiled (numba) or python (the readable reference)
-
-    def __post_init__(self) -> None:
-        check_choice(self, "engine", ENGINES)
-        check_range(self, "control_hz", 50.0, 10000.0)
-        check_range(self, "coupling_gain", 0.0, 100.0)
-        if not 2.0 <= self.knee_transition <= 100.0:
-            raise RangeError("knee_transition", self.knee_transition, "must lie in [2, 100]")
-        check_range(self, "knee_lead", 0.05, 0.25)
-
-    @property
-    def dt(self) -> float:
-        """Control period, s."""
-        return 1.0 / self.control_hz
 
 
 class Controller:
@@ -145,10 +83,8 @@ class Controller:
         self.time = 0.0
         """Seconds since :meth:`reset`."""
         self._ticks = 0
-        rates = {name: getattr(control.smoothing, name) for name in SMOOTHED_AS_CONFIGURED}
-        rates["omega"] = control.smoothing.frequency
-        rates["phase_offset"] = control.smoothing.phase_difference
-        self._smoother = Smoother(rates, self.dt, paired=(*SMOOTHED_AS_CONFIGURED, "omega"))
+        self._smoother = Smoother(smoothing_rates(control.smoothing), self.dt,
+                                  paired=PAIRED_NAMES)
         self._value = self._smoother.value
         self._network = PhaseNetwork(gait.coupling_matrix(), control.coupling_gain)
         # CpgParams gives one value per leg pair (front, hind): the legs of a pair share these.
@@ -183,7 +119,7 @@ class Controller:
     def set_params(self, params: CpgParams) -> None:
         """New desired CPG parameters; the running values follow with the rates of S13."""
         self.params = params
-        for name, values in _internal(params).items():
+        for name, values in internal_values(params).items():
             self._smoother.set_target(name, values)
 
     def set_gait(self, gait: GaitConfig) -> None:
@@ -203,7 +139,7 @@ class Controller:
         """Start a rollout from standing still: parameters at ``control.initial`` (or their
         targets), phases ``initial_phases`` (rad) or uniformly random from ``seed``."""
         smoother = self._smoother
-        initial = _internal(self.params, self.control.initial)
+        initial = internal_values(self.params, self.control.initial)
         for name in smoother.value:
             smoother.jump(name, initial.get(name, smoother.target[name]))
         self._apply(tuple(smoother.value))
@@ -341,27 +277,6 @@ class Controller:
             reflex.new_cycle(leg)
 
 
-def _internal(params: CpgParams, initial: InitialParams | None = None) -> dict[str, list[float]]:
-    """Per-leg smoothed values in controller units (rad, rad/s) from ``params``, or from the
-    set fields of ``initial`` when given."""
-    values: dict[str, list[float]] = {}
-    for name in (*ANGLES, "knee_phase_shift", "duty_factor", "frequency"):
-        if initial is not None:
-            chosen = getattr(initial, name)
-            if chosen is None:
-                continue
-            legs = np.full(4, float(chosen))
-        else:
-            legs = params.per_leg(name).astype(float)
-        if name == "frequency":
-            values["omega"] = (TWO_PI * legs).tolist()
-        elif name in ANGLES and name != "overswing":
-            values[name] = np.radians(legs).tolist()
-        else:
-            values[name] = legs.tolist()
-    return values
-
-
 _log = logging.getLogger(__name__)
 _SAID: set[str] = set()
 
@@ -380,19 +295,19 @@ def make_controller(
     motor: MotorConstants,
 ) -> Controller | Any:
     """The controller of ``control.engine``: the compiled one where numba is installed and every
-    reflex is a built-in one, else this module's :class:`Controller` (said once in the log)."""
+    reflex brings its kernel (:attr:`~morti_lab.reflexes.base.Reflex.kernel`), else this
+    module's :class:`Controller` (said once in the log)."""
     if control.engine == "compiled":
         if importlib.util.find_spec("numba") is None:
             _say_once("control.engine=compiled needs numba (pip install 'morti-lab[compiled]'): "
                       "running the python engine")
         else:
-            from morti_lab.control.compiled import CompiledController, compiled_reflexes
+            from morti_lab.control.compiled import CompiledController, without_kernel
 
             made = {name: section.create() for name, section in reflexes.items()}
-            if compiled_reflexes(made):
+            missing = without_kernel(made)
+            if not missing:
                 return CompiledController(params, gait, made, control, motor)
-            others = sorted(name for name, reflex in made.items()
-                            if type(reflex).__module__.split(".")[:2] != ["morti_lab", "reflexes"])
-            _say_once(f"reflexes {', '.join(others) or sorted(made)} have no compiled tick: "
+            _say_once(f"reflexes {', '.join(missing)} have no compiled kernel: "
                       "running the python engine")
     return Controller(params, gait, reflexes, control, motor)

@@ -14,6 +14,7 @@ import math
 from numba import njit
 
 from morti_lab import kernel_cache
+from morti_lab.control.config import SMOOTHED_NAMES
 
 kernel_cache.install()  # before the first @njit: the cache keyed on every kernel module
 
@@ -49,12 +50,14 @@ EXTENSION_CENTRE = 24  # touchdown − λ·W
 LTD_RATE = 25  # δ_decay^b of the late touchdown
 LTO_RATE = 26  # δ_decay^b of the late toe-off
 SMOOTHED = 27  # first row of the smoothed values (one row per parameter), then the targets
-LEG_ROWS = SMOOTHED + 2 * 9
 
-# Smoothed parameters: rows SMOOTHED + p (value) and SMOOTHED + N_SMOOTHED + p (target).
+# Smoothed parameters: rows SMOOTHED + p (value) and SMOOTHED + N_SMOOTHED + p (target), p the
+# index in control.config.SMOOTHED_NAMES. Literals, as numba freezes them into the cached
+# kernels (whose cache sees this file only): _check_smoothed_rows() holds them to that list.
 HIP_OFFSET, HIP_AMPLITUDE, KNEE_AMPLITUDE, KNEE_OFFSET = 0, 1, 2, 3
 KNEE_PHASE_SHIFT, OVERSWING, DUTY_FACTOR, OMEGA, PHASE_OFFSET = 4, 5, 6, 7, 8
 N_SMOOTHED = 9
+LEG_ROWS = SMOOTHED + 2 * N_SMOOTHED
 
 # Rows of the per-leg flags ``flags`` (rows x 4).
 CONTACT = 0
@@ -88,8 +91,33 @@ USE_ETO, ETO_RETIME, ETO_MARGIN, ETO_EARLIEST = range(DT + 26, DT + 30)
 USE_LTO, LTO_DECELERATE, LTO_DECAY, LTO_MARGIN = range(DT + 30, DT + 34)
 CONSTANTS = DT + 34
 
+REFLEX_KERNELS = {
+    # kernel: (its switch in ``constants``, how many of its constants follow the switch, the
+    # row of its activity in ``flags``)
+    "late_touchdown": (USE_LTD, 2, LTD_ON),
+    "early_touchdown": (USE_ETD, 4, ETD_ON),
+    "early_toe_off": (USE_ETO, 3, ETO_ON),
+    "late_toe_off": (USE_LTO, 3, LTO_ON),
+}
+"""The reflex kernels that :func:`tick` runs, by function name. A reflex names its kernel
+(:attr:`morti_lab.reflexes.base.Reflex.kernel`) and gives its constants
+(:meth:`~morti_lab.reflexes.base.Reflex.kernel_constants`); the controller writes 1 into the
+switch and those constants after it."""
+
 # Columns of a network link (``links``, one row per coupled pair j < k).
 LINK_J, LINK_K, GAIN_J, GAIN_K, DIFFERENCE = 0, 1, 2, 3, 4
+
+
+def _check_smoothed_rows() -> None:
+    """Each smoothed parameter's row constant (its name in capitals) is its index in
+    SMOOTHED_NAMES, and N_SMOOTHED their number: a list and rows out of step fail at import."""
+    rows = {name: globals().get(name.upper()) for name in SMOOTHED_NAMES}
+    if list(rows.values()) != list(range(N_SMOOTHED)):
+        raise ImportError(f"morti_lab.control.kernels: the smoothed rows {rows} (N_SMOOTHED = "
+                          f"{N_SMOOTHED}) do not follow control.config.SMOOTHED_NAMES")
+
+
+_check_smoothed_rows()
 
 
 @njit(cache=True)

@@ -192,6 +192,52 @@ def pitch(options: PitchOptions, window: Trace, *, frequency: float) -> float:
     return float(np.mean([np.ptp(angle[rows]) for rows in strides]))
 
 
+@dataclass(frozen=True)
+@defaults_from("cost/paper.yaml", "mount_terms.free.roll")
+class RollOptions:
+    weight: float  # w_roll = w_pitch: rad weighted as degrees/5
+
+    def __post_init__(self) -> None:
+        check_range(self, "weight", 0.0)
+
+
+@registry.register("cost_term", "roll", schema=RollOptions)
+def roll(options: RollOptions, window: Trace, *, frequency: float) -> float:
+    """A free mount's roll, as the pitch term: mean over complete strides of (max − min) body
+    roll, in radians (a trot rocks about its diagonals; a rail holds it at 0)."""
+    angle = np.deg2rad(np.asarray(_free_column(window, "roll", term="roll"), dtype=float))
+    strides = stride_slices(window["t"], frequency) or [slice(0, len(angle))]
+    return float(np.mean([np.ptp(angle[rows]) for rows in strides]))
+
+
+@dataclass(frozen=True)
+@defaults_from("cost/paper.yaml", "mount_terms.free.lateral")
+class LateralOptions:
+    weight: float  # w_lateral: sideways drift per metre walked
+
+    def __post_init__(self) -> None:
+        check_range(self, "weight", 0.0)
+
+
+@registry.register("cost_term", "lateral", schema=LateralOptions)
+def lateral(options: LateralOptions, window: Trace, *, frequency: float) -> float:
+    """A free mount's sideways drift: |Δy| / |Δx| over the window (dimensionless; 0 for a
+    straight walk, 1 for a walk at 45° off its heading)."""
+    y = np.asarray(_free_column(window, "y", term="lateral"), dtype=float)
+    x = np.asarray(window["x"], dtype=float)
+    if len(y) < 2:
+        return 0.0
+    return float(abs(y[-1] - y[0]) / max(abs(x[-1] - x[0]), 1e-9))
+
+
+def _free_column(window: Trace, name: str, *, term: str) -> np.ndarray:
+    try:
+        return window[name]
+    except KeyError:
+        raise KeyError(f"cost term {term!r} reads the trace's {name!r} column, which only a "
+                       f"free mount records (robot.mount=free)") from None
+
+
 def body_position(window: Trace) -> float:
     """x_body of S19: body x at the last row of ``window`` minus the rollout's start x (m).
 

@@ -25,11 +25,13 @@ class FailureRules:
     """When a rollout fails (config section ``cost.failure``)."""
 
     max_pitch_deg: float  # a fall: |body pitch| beyond this, deg
-    min_height_m: float  # a fall: body height z below this, m
+    min_height_m: float | None  # a fall: body height z below this, m; null: the robot's
     min_distance_m: float  # backward motion: evaluated x at or below this, m
+    max_roll_deg: float  # a fall on a free mount: |body roll| beyond this, deg
 
     def __post_init__(self) -> None:
         check_range(self, "max_pitch_deg", 0.0, 180.0)
+        check_range(self, "max_roll_deg", 0.0, 180.0)
         check_range(self, "min_height_m", 0.0)
         check_range(self, "min_distance_m", 0.0)
 
@@ -97,6 +99,7 @@ def evaluate_cost(
         trace,
         max_pitch_deg=rules.max_pitch_deg,
         min_height_m=rules.min_height_m,
+        max_roll_deg=rules.max_roll_deg,
         before_row=None if nonfinite is None else nonfinite[0] + 1,
     )
     fell_at_s = None if fall is None else float(t[fall])

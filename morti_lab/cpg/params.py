@@ -18,14 +18,50 @@ from morti_lab.config import RangeError, check_range, defaults_from
 FRONT = np.array([True, True, False, False])
 """Which legs (FL, FR, HL, HR) are front legs."""
 
-PER_LEG_NAMES = (
-    "hip_offset",
-    "hip_amplitude",
-    "knee_amplitude",
-    "knee_offset",
-    "knee_phase_shift",
-    "overswing",
+
+@dataclass(frozen=True)
+class CpgParameter:
+    """A CPG parameter: its config name, the paper's symbol (figure labels), its config unit
+    and its allowed range."""
+
+    name: str  # config name (``params.<name>``)
+    symbol: str  # the paper's symbol, as figures and tables label it
+    unit: str  # config unit: "deg" (the controller works in rad), "rad", "Hz" or "" (a share)
+    low: float  # smallest allowed value
+    high: float  # largest allowed value
+
+
+PER_LEG = (
+    CpgParameter("hip_offset", "Θ_hipOffset", "deg", -45.0, 45.0),
+    CpgParameter("hip_amplitude", "Θ_hipAmplitude", "deg", 0.0, 45.0),
+    CpgParameter("knee_amplitude", "Θ_kneeAmplitude", "deg", 0.0, 90.0),
+    CpgParameter("knee_offset", "Θ_kneeOffset", "deg", -10.0, 60.0),
+    CpgParameter("knee_phase_shift", "δ_φ,knee", "", -0.8, 0.8),
+    CpgParameter("overswing", "δ_overSwing", "rad", -math.pi / 4, math.pi / 4),
 )
+"""The parameters with a value per leg: one for all legs, ``*_front`` / ``*_hind`` for a leg
+pair. The one list of them: the controllers' smoothed values and the compiled kernel's rows
+(:data:`morti_lab.control.config.SMOOTHED_NAMES`), their units and the figures' labels derive
+from it, in this order."""
+DUTY_FACTOR = CpgParameter("duty_factor", "D", "", 0.05, 0.95)
+"""The duty factor: always per leg pair (``duty_factor_front`` / ``duty_factor_hind``)."""
+FREQUENCY = CpgParameter("frequency", "f", "Hz", 0.05, 5.0)
+"""The stride frequency: one for all legs."""
+PARAMETERS = {p.name: p for p in (*PER_LEG, DUTY_FACTOR, FREQUENCY)}
+"""Every parameter that :meth:`CpgParams.per_leg` gives, by name."""
+PER_LEG_NAMES = tuple(p.name for p in PER_LEG)
+"""The names of :data:`PER_LEG`, in its order."""
+
+
+def symbol(name: str) -> str:
+    """The paper's symbol of the CPG parameter ``name`` for labels; a leg pair's value
+    (``duty_factor_front``) gets the pair as subscript (``D_front``)."""
+    for suffix in ("_front", "_hind"):
+        if name.endswith(suffix) and name.removesuffix(suffix) in PARAMETERS:
+            return PARAMETERS[name.removesuffix(suffix)].symbol + suffix
+    if name not in PARAMETERS:
+        raise KeyError(f"unknown CPG parameter {name!r}; known: {', '.join(PARAMETERS)}")
+    return PARAMETERS[name].symbol
 
 
 @dataclass(frozen=True)
@@ -54,19 +90,16 @@ class CpgParams:
     overswing_hind: float | None = None  # rad: hind-leg overswing
 
     def __post_init__(self) -> None:
-        for suffix in ("", "_front", "_hind"):
-            check_range(self, "hip_offset" + suffix, -45.0, 45.0)
-            check_range(self, "hip_amplitude" + suffix, 0.0, 45.0)
-            check_range(self, "knee_amplitude" + suffix, 0.0, 90.0)
-            check_range(self, "knee_offset" + suffix, -10.0, 60.0)
-            check_range(self, "knee_phase_shift" + suffix, -0.8, 0.8)
-            check_range(self, "overswing" + suffix, -math.pi / 4, math.pi / 4)
-        check_range(self, "frequency", 0.05, 5.0)
+        for parameter in PER_LEG:
+            for suffix in ("", "_front", "_hind"):
+                check_range(self, parameter.name + suffix, parameter.low, parameter.high)
+        check_range(self, FREQUENCY.name, FREQUENCY.low, FREQUENCY.high)
+        low, high = DUTY_FACTOR.low, DUTY_FACTOR.high
         for name in ("duty_factor_front", "duty_factor_hind"):
             value = getattr(self, name)
-            if not 0.05 <= value <= 0.95:
+            if not low <= value <= high:
                 raise RangeError(
-                    name, value, "must lie in [0.05, 0.95] (stance share of the cycle)"
+                    name, value, f"must lie in [{low:g}, {high:g}] (stance share of the cycle)"
                 )
         for suffix in ("_front", "_hind"):
             self._check_knee_window(suffix)
@@ -112,3 +145,18 @@ class CpgParams:
         return {
             f.name: getattr(self, f.name) for f in fields(self) if getattr(self, f.name) is not None
         }
+
+
+def _check_fields() -> None:
+    """CpgParams holds every parameter of :data:`PER_LEG` with its ``_front`` / ``_hind``
+    overrides (and the duty factors'), and no override that :data:`PER_LEG` lacks."""
+    names = {f.name for f in fields(CpgParams)}
+    overrides = {name for name in names if name.endswith(("_front", "_hind"))}
+    wanted = {n + s for n in (*PER_LEG_NAMES, DUTY_FACTOR.name) for s in ("_front", "_hind")}
+    if overrides != wanted or not set(PER_LEG_NAMES) <= names:
+        raise TypeError(f"CpgParams and PER_LEG disagree: CpgParams lacks "
+                        f"{sorted(wanted - overrides) or sorted(set(PER_LEG_NAMES) - names)}, "
+                        f"PER_LEG lacks {sorted(overrides - wanted)}")
+
+
+_check_fields()

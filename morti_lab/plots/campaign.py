@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from morti_lab.cpg.params import symbol
 from morti_lab.plots.figure import Plotted, pyplot, save_figure
 
 TERMS = ("feedback", "distance", "periodicity", "contact", "pitch")
@@ -22,14 +23,14 @@ PAPER_TERMS_AT_OPTIMUM = {
 """Weighted terms the paper reports for its simulated optimum (Results)."""
 
 TABLE_S6 = (
-    # (parameter, label, unit, paper simulation, paper hardware, paper range)
-    ("hip_offset", "Θ_hipOffset", "°", 0.0, -0.45, "[-5, 5]°"),
-    ("hip_amplitude", "Θ_hipAmplitude", "°", 16.0, 15.0, "[5, 20]°"),
-    ("knee_amplitude", "Θ_kneeAmplitude", "°", 30.0, 30.0, "[30]° (fixed)"),
-    ("knee_phase_shift", "δ_φ,knee", " rad", 0.1, 0.8, "[-0.2π, 0.2π]"),
-    ("overswing", "δ_overSwing", " rad", 0.13, 0.11, "[-0.2π, 0.2π]"),
-    ("duty_factor_front", "D_front", "", 0.56, 0.55, "[0.3, 0.6]"),
-    ("duty_factor_hind", "D_hind", "", 0.56, 0.55, "[0.3, 0.6]"),
+    # (parameter, unit, paper simulation, paper hardware, paper range); labelled by its symbol
+    ("hip_offset", "°", 0.0, -0.45, "[-5, 5]°"),
+    ("hip_amplitude", "°", 16.0, 15.0, "[5, 20]°"),
+    ("knee_amplitude", "°", 30.0, 30.0, "[30]° (fixed)"),
+    ("knee_phase_shift", " rad", 0.1, 0.8, "[-0.2π, 0.2π]"),
+    ("overswing", " rad", 0.13, 0.11, "[-0.2π, 0.2π]"),
+    ("duty_factor_front", "", 0.56, 0.55, "[0.3, 0.6]"),
+    ("duty_factor_hind", "", 0.56, 0.55, "[0.3, 0.6]"),
 )
 
 
@@ -213,8 +214,8 @@ def table_s6(best: dict[str, float], ranges: dict[str, tuple[float, float]] | No
     if ranges:
         header.append("This run's range")
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    for name, label, unit, sim, hardware, paper_range in TABLE_S6:
-        row = [f"{label} (`{name}`)", _value(best.get(name), unit), _value(sim, unit),
+    for name, unit, sim, hardware, paper_range in TABLE_S6:
+        row = [f"{symbol(name)} (`{name}`)", _value(best.get(name), unit), _value(sim, unit),
                _value(hardware, unit), paper_range]
         if ranges:
             low_high = ranges.get(name)

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from morti_lab import LEGS
-from morti_lab.cpg.params import CpgParams
+from morti_lab.cpg.params import CpgParams, symbol
 from morti_lab.plots.figure import LEG_COLORS, Plotted, pyplot, reflex_color, save_figure
 from morti_lab.reflexes.base import reflex_names as registered_reflexes
 from morti_lab.results.trace import Trace
@@ -183,26 +183,31 @@ def _levels(params: CpgParams, index: int) -> dict[str, float]:
     }
 
 
-_LEVEL_LABELS = {
-    "hip_offset": "Θ_hipOffset", "hip_min": "Θ_hipOffset − Θ_hipAmplitude",
-    "hip_max": "Θ_hipOffset + Θ_hipAmplitude", "knee_offset": "Θ_kneeOffset",
-    "knee_max": "Θ_kneeOffset + Θ_kneeAmplitude",
-}
+def _level_labels() -> dict[str, str]:
+    """The labels of :func:`_levels`' lines, from the parameters' symbols."""
+    hip_offset, hip_amplitude = symbol("hip_offset"), symbol("hip_amplitude")
+    knee_offset, knee_amplitude = symbol("knee_offset"), symbol("knee_amplitude")
+    return {
+        "hip_offset": hip_offset, "hip_min": f"{hip_offset} − {hip_amplitude}",
+        "hip_max": f"{hip_offset} + {hip_amplitude}", "knee_offset": knee_offset,
+        "knee_max": f"{knee_offset} + {knee_amplitude}",
+    }
 
 
 def _level_lines(ax: object, levels: dict[str, float], names: tuple[str, ...]) -> None:
+    labels = _level_labels()
     for name in names:
         style = "--" if name.endswith("offset") else ":"
         ax.axhline(levels[name], color="tab:blue", linestyle=style, linewidth=1)
-        ax.annotate(_LEVEL_LABELS[name], (1.0, levels[name]), xycoords=("axes fraction", "data"),
+        ax.annotate(labels[name], (1.0, levels[name]), xycoords=("axes fraction", "data"),
                     xytext=(4, 0), textcoords="offset points", va="center", fontsize="x-small",
                     color="tab:blue")
 
 
 def _parameter_text(params: CpgParams, index: int) -> str:
     return "\n".join((
-        f"D = {params.per_leg('duty_factor')[index]:.2f}",
-        f"δ_φ,knee = {params.per_leg('knee_phase_shift')[index]:.2f} rad",
-        f"δ_overSwing = {params.per_leg('overswing')[index]:.2f} rad",
-        f"f = {params.frequency:g} Hz",
+        *(f"{symbol(name)} = {params.per_leg(name)[index]:.2f}{unit}"
+          for name, unit in (("duty_factor", ""), ("knee_phase_shift", " rad"),
+                             ("overswing", " rad"))),
+        f"{symbol('frequency')} = {params.frequency:g} Hz",
     ))

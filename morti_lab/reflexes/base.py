@@ -39,6 +39,12 @@ def recorded_reflex_names(enabled: Iterable[str] = ()) -> tuple[str, ...]:
     return (*recorded, *[n for n in chosen if n not in ordered])
 
 
+def declared_kernel(reflex: Reflex) -> str:
+    """The kernel that the class of ``reflex`` itself declares (empty if none: a subclass of a
+    reflex with a kernel inherits none)."""
+    return vars(type(reflex)).get("kernel", "")
+
+
 class LegState:
     """What the reflexes see and command, as plain per-leg lists (FL, FR, HL, HR).
 
@@ -72,6 +78,11 @@ class Reflex(ABC):
     name = ""
     color = ""
     """The reflex's colour in figures and videos (a matplotlib colour; empty: grey)."""
+    kernel = ""
+    """The compiled tick's kernel that does what :meth:`update` does: its function's name in
+    :data:`morti_lab.control.kernels.REFLEX_KERNELS`, fed by :meth:`kernel_constants`. Empty:
+    none, and a controller with this reflex runs the python engine. Only the class that sets it
+    has a kernel (:func:`declared_kernel`): a subclass may update differently."""
 
     def __init__(self) -> None:
         self.active = np.zeros(4, dtype=bool)
@@ -87,6 +98,10 @@ class Reflex(ABC):
     @abstractmethod
     def update(self, legs: LegState) -> None:
         """Read ``legs.phase`` and ``legs.contact``; set activity; write the outputs it owns."""
+
+    def kernel_constants(self) -> tuple[float, ...]:
+        """The constants of :attr:`kernel`, from the options, in the kernel's order."""
+        return ()
 
     def new_cycle(self, leg: int) -> None:
         """Leg ``leg`` wrapped past 2π: its activity of the last cycle ends; subclasses also

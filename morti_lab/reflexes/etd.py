@@ -37,6 +37,7 @@ class EarlyTouchdown(Reflex):
 
     name = "etd"
     color = "tab:purple"  # early touchdown purple (Fig. 2d / 4b)
+    kernel = "early_touchdown"
 
     def __init__(self, options: EarlyTouchdownOptions) -> None:
         super().__init__()
@@ -47,6 +48,10 @@ class EarlyTouchdown(Reflex):
         self._share = options.window_start
         self._down = [False] * 4
         self._lifted = [False] * 4
+
+    def kernel_constants(self) -> tuple[float, ...]:
+        """The kernel's ETD_EXTRA (rad), ETD_DISABLE_HIP, ETD_MARGIN, ETD_SHARE."""
+        return self._extra, float(self._disable_hip), self._margin, self._share
 
     def new_cycle(self, leg: int) -> None:
         self._down[leg] = False

@@ -37,6 +37,7 @@ class EarlyToeOff(Reflex):
 
     name = "eto"
     color = "tab:green"  # early toe-off green (Fig. 2d / 4b)
+    kernel = "early_toe_off"
 
     def __init__(self, options: EarlyToeOffOptions) -> None:
         super().__init__()
@@ -46,6 +47,10 @@ class EarlyToeOff(Reflex):
         self._earliest = options.earliest
         self._down = [False] * 4
         self._retimed = [False] * 4
+
+    def kernel_constants(self) -> tuple[float, ...]:
+        """The kernel's ETO_RETIME, ETO_MARGIN, ETO_EARLIEST."""
+        return float(self._retime), self._margin, self._earliest
 
     def new_cycle(self, leg: int) -> None:
         self._down[leg] = False

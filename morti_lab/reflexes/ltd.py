@@ -30,12 +30,17 @@ class LateTouchdown(DeceleratingReflex):
 
     name = "ltd"
     color = "tab:red"  # late touchdown red (Fig. 2d / 4b)
+    kernel = "late_touchdown"
 
     def __init__(self, options: LateTouchdownOptions) -> None:
         super().__init__(options.decay)
         self.options = options
         self._margin = options.margin
         self._touched = [False] * 4
+
+    def kernel_constants(self) -> tuple[float, ...]:
+        """The kernel's LTD_DECAY, LTD_MARGIN."""
+        return self._decay, self._margin
 
     def new_cycle(self, leg: int) -> None:
         self._touched[leg] = False

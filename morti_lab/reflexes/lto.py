@@ -30,6 +30,7 @@ class LateToeOff(DeceleratingReflex):
 
     name = "lto"
     color = "gold"  # late toe-off yellow (Fig. 2d / 4b)
+    kernel = "late_toe_off"
 
     def __init__(self, options: LateToeOffOptions) -> None:
         super().__init__(options.decay)
@@ -37,6 +38,10 @@ class LateToeOff(DeceleratingReflex):
         self._slows = options.decelerate
         self._margin = options.margin
         self._lifted = [False] * 4
+
+    def kernel_constants(self) -> tuple[float, ...]:
+        """The kernel's LTO_DECELERATE, LTO_DECAY, LTO_MARGIN."""
+        return float(self._slows), self._decay, self._margin
 
     def new_cycle(self, leg: int) -> None:
         self._lifted[leg] = False

@@ -15,7 +15,8 @@ from morti_lab.reflexes.base import recorded_reflex_names
 from morti_lab.results.trace import Trace, trace_columns
 
 ANGLE_COLUMNS = ("pitch", "hip_des", "hip", "knee_des", "knee")
-"""Columns recorded in radians and written in degrees."""
+"""Columns recorded in radians and written in degrees (with a free mount's roll)."""
+BODY_ANGLES = ("pitch", "roll")
 
 
 class Recorder:
@@ -25,18 +26,23 @@ class Recorder:
     contiguous); a tick writes one entry of each and allocates no array.
     """
 
-    def __init__(self, capacity: int, reflexes: tuple[str, ...] | None = None) -> None:
+    def __init__(self, capacity: int, reflexes: tuple[str, ...] | None = None,
+                 body: tuple[str, ...] = ()) -> None:
         self.reflexes = recorded_reflex_names() if reflexes is None else reflexes
         """The reflexes recorded, in column order (None: the built-ins; a run's:
         ``recorded_reflex_names(spec.reflexes)``)."""
-        self.columns = trace_columns(self.reflexes)
+        self.body = tuple(body)
+        """A free mount's body columns (``FREE_COLUMNS``: y, roll), or none."""
+        self.columns = trace_columns(self.reflexes, self.body)
         self.data = np.zeros((len(self.columns), capacity))
         """Column-major storage: ``data[column, tick]``, angles in radians."""
         self.count = np.zeros(1, dtype=np.intp)
         """Ticks recorded (an array, so that compiled code can append)."""
         self._bound: tuple[Any, Any] = (None, None)
         self._sources: tuple[np.ndarray, ...] = ()
-        self._per_leg = self.data[4:]
+        per_leg = len(self.columns) - 4 - len(self.body)
+        self._per_leg = self.data[4:4 + per_leg]
+        self._body_rows = [self.columns.index(name) for name in self.body]
 
     def clear(self) -> None:
         self.count[0] = 0
@@ -64,7 +70,17 @@ class Recorder:
         data[2, tick] = obs.body_z
         data[3, tick] = obs.body_pitch
         np.concatenate(self._sources, out=self._per_leg[:, tick])
+        if self._body_rows:
+            data[self._body_rows[0], tick] = obs.body_y
+            data[self._body_rows[1], tick] = obs.body_roll
         count[0] = tick + 1
+
+    def body_rows(self) -> np.ndarray:
+        """The rows of the lateral position and the roll in :attr:`data` (-1: not recorded),
+        for the compiled loop."""
+        rows = [self.columns.index(name) if name in self.columns else -1
+                for name in ("y", "roll")]
+        return np.array(rows, dtype=np.intp)
 
     def sources(self, obs: Any, controller: Any) -> tuple[np.ndarray, ...]:
         """The per-leg arrays of a row, in the order of PER_LEG_COLUMNS in
@@ -88,7 +104,7 @@ class Recorder:
         columns = {name: data[i] for i, name in enumerate(self.columns)}
         degrees = 180.0 / math.pi
         for name in self.columns:
-            if name == "pitch" or name.rsplit("_", 1)[0] in ANGLE_COLUMNS:
+            if name in BODY_ANGLES or name.rsplit("_", 1)[0] in ANGLE_COLUMNS:
                 columns[name] *= degrees
         return Trace(columns, dict(meta or {}))
 

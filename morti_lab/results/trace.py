@@ -24,15 +24,21 @@ PER_LEG_COLUMNS = (
 )
 
 
-def trace_columns(reflexes: tuple[str, ...] | None = None) -> list[str]:
+FREE_COLUMNS = ("y", "roll")
+"""The body's lateral position (m, +y left) and roll (deg) of a free mount, after the reflexes."""
+
+
+def trace_columns(reflexes: tuple[str, ...] | None = None,
+                  body: tuple[str, ...] = ()) -> list[str]:
     """All column names of a trace, in file order; ``reflexes`` None: those of a run that
     enables no third-party reflex, the built-ins
-    (:func:`morti_lab.reflexes.base.recorded_reflex_names`)."""
+    (:func:`morti_lab.reflexes.base.recorded_reflex_names`); ``body``: a free mount's
+    :data:`FREE_COLUMNS` (none on a rail)."""
     reflexes = recorded_reflex_names() if reflexes is None else reflexes
     names = ["t", "x", "z", "pitch"]
     names += [f"{c}_{leg}" for c in PER_LEG_COLUMNS for leg in LEGS]
     names += [f"reflex_{r}_{leg}" for r in reflexes for leg in LEGS]
-    return names
+    return names + list(body)
 
 
 @dataclass

@@ -205,6 +205,8 @@ class Urdf:
     links: tuple[str, ...]
     sphere_radius: dict[str, float]
     """Radius of each link's first collision sphere (the feet)."""
+    masses: dict[str, float]
+    """Each link's mass (kg, its <inertial>; 0 without one)."""
 
     def joint_to(self, link: str) -> UrdfJoint | None:
         return next((j for j in self.joints.values() if j.child == link), None)
@@ -245,7 +247,9 @@ def read_urdf(path: str) -> Urdf:
         if sphere is not None:
             radius[link.get("name")] = float(sphere.get("radius"))
     links = tuple(link.get("name") for link in root.findall("link"))
-    return Urdf(path, joints, links, radius)
+    masses = {link.get("name"): float(mass.get("value", 0.0)) if mass is not None else 0.0
+              for link in root.findall("link") for mass in [link.find("inertial/mass")]}
+    return Urdf(path, joints, links, radius, masses)
 
 
 def leg_map(urdf: Urdf, legs: Any, path: str) -> tuple[LegJoints, ...]:
@@ -418,6 +422,16 @@ class FileRobotModel:
         """File-convention angles of CPG-convention ``hip`` and ``knee`` angles."""
         return self.hip_pose + self.hip_sign * hip, self.knee_pose + self.knee_sign * knee
 
+    def _masses(self) -> dict[str, float]:
+        """Total, per leg (every link below its first joint) and the rest (the body)."""
+        urdf = self.urdf
+        legs = {}
+        for leg, joints in zip(LEGS, self.legs_map, strict=True):
+            first = joints.abduction or joints.hip
+            legs[leg] = round(sum(urdf.masses[link] for link in _leg_links(urdf, first)), 4)
+        total = sum(urdf.masses.values())
+        return {"total": round(total, 4), "body": round(total - sum(legs.values()), 4), **legs}
+
     def description(self) -> dict[str, Any]:
         """What ``task=robot`` prints: the map, signs, pose, masses and sizes."""
         return {
@@ -428,11 +442,22 @@ class FileRobotModel:
             "standing_pose_rad": {"hip": self.hip_pose.round(4).tolist(),
                                   "knee": self.knee_pose.round(4).tolist(),
                                   "abduction": round(self.abduction_pose, 4)},
+            "mass_kg": self._masses(),
             "standing_height_m": round(self.standing_height, 4),
             "fall_height_m": round(self.fall_height, 4),
             "leg_length_m": round(self.leg_length, 4),
             "max_torque_nm": {"hip": self.hip_max_torque, "knee": self.knee_max_torque},
         }
+
+
+def _leg_links(urdf: Urdf, first_joint: str) -> list[str]:
+    """The links below ``first_joint`` (its child and every link beneath)."""
+    found, todo = [], [urdf.joints[first_joint].child]
+    while todo:
+        link = todo.pop()
+        found.append(link)
+        todo += [j.child for j in urdf.joints.values() if j.parent == link]
+    return found
 
 
 def _sign(given: int | None, axis: np.ndarray) -> float:

@@ -196,6 +196,14 @@ class MortiOptions:
     params: dict[str, float]  # the default CPG parameters (params.*)
     space: dict[str, list[float]]  # the campaign's search box (task.space)
     control: dict[str, Any]  # the joint loops' gains (control.*)
+    mount: str  # rail: Morti runs on its boom, its legs in one plane
+    mounts: tuple[str, ...]  # the mounts Morti supports: the rail only
+
+    def __post_init__(self) -> None:
+        if self.mount not in self.mounts:
+            raise RangeError("mount", self.mount,
+                             f"Morti supports {', '.join(self.mounts)} only: its legs lie in "
+                             f"one plane, on a boom (robot=a1 or mini_cheetah run free)")
 
 
 @dataclass(frozen=True)
@@ -268,6 +276,30 @@ class RobotModel:
         """m: hip height above the ground with all joints at zero (toe below the hip)."""
         reach = sum(-seg.length * seg.direction[1] for seg in self.segments)
         return reach + self.options.foot.dome_radius
+
+    def description(self) -> dict[str, Any]:
+        """What ``task=robot`` prints: the model, masses and sizes."""
+        o = self.options
+        return {
+            "model": "generated from robot.* (conf/robot/morti.yaml, docs/robot.md)",
+            "mount": o.mount,
+            "legs": {leg: {"hip": f"{leg}_hip", "knee": f"{leg}_knee", "foot": f"{leg}_foot"}
+                     for leg in LEGS},
+            "mass_kg": {"total": round(self.total_mass, 4), "body": o.body.mass,
+                        **{leg: round(o.leg.mass, 4) for leg in LEGS}},
+            "standing_height_m": round(self.standing_height, 4),
+            "fall_height_m": round(self.fall_height, 4),
+            "leg_length_m": round(sum(seg.length for seg in self.segments), 4),
+            "springs": {"knee_nm_per_rad": round(self.knee_spring_stiffness, 4),
+                        "biarticular_nm_per_rad": round(self.biarticular_stiffness, 4)},
+        }
+
+    @property
+    def fall_height(self) -> float:
+        """m: a fall below this body height (``reference.fall_height_m``; null: 40 % of the
+        standing height, as Morti's 0.15 m of 0.37 m)."""
+        given = self.options.reference.get("fall_height_m")
+        return 0.4 * self.standing_height if given is None else float(given)
 
     def initial_pose(self, seed: int) -> tuple[np.ndarray, float, float]:
         """The standing pose at reset: hip angles (4,), the knee and ankle angle (rad), and the

@@ -20,7 +20,7 @@ from numba import njit
 from morti_lab import kernel_cache
 from morti_lab.backends import mujoco_kernels as plant
 from morti_lab.backends import pybullet_kernels as bullet
-from morti_lab.backends.glue import BODY_PITCH, BODY_X, BODY_Z, TIME
+from morti_lab.backends.glue import BODY_PITCH, BODY_ROLL, BODY_X, BODY_Y, BODY_Z, TIME
 from morti_lab.control import kernels as control
 from morti_lab.results.trace import PER_LEG_COLUMNS
 
@@ -39,9 +39,9 @@ Runner = Callable[[int], tuple[Any, int, bool, bool]]
 def run_ticks(ticks, fall, legs, flags, counts, constants, links, glue, plant_counts, ctrl,
               qpos, qvel, actuator_force, touch, time, torque_gains, scalars, torques, force,
               pressure, contact, hip_angle, hip_velocity, knee_angle, knee_velocity, hip_current,
-              knee_current, hip_enabled, data, count, activity_rows):
+              knee_current, hip_enabled, data, count, activity_rows, body_rows):
     """Up to ``ticks`` ticks; returns (ticks run, RUNNING, DIVERGED or FELL). ``fall`` holds
-    (stop at a fall: 0/1, min body height m, max |pitch| rad)."""
+    (stop at a fall: 0/1, min body height m, max |pitch| rad, max |roll| rad)."""
     for ran in range(1, ticks + 1):
         control.tick(legs, flags, counts, constants, links, contact, hip_angle, hip_velocity,
                      knee_angle, knee_velocity, hip_current, knee_current, hip_enabled)
@@ -50,7 +50,7 @@ def run_ticks(ticks, fall, legs, flags, counts, constants, links, glue, plant_co
                       force, pressure, contact):
             return ran, DIVERGED
         record_row(data, count, scalars, legs, flags, contact, hip_angle, knee_angle, torques,
-                   activity_rows)
+                   activity_rows, body_rows)
         if fell(fall, scalars):
             return ran, FELL
     return ticks, RUNNING
@@ -58,8 +58,9 @@ def run_ticks(ticks, fall, legs, flags, counts, constants, links, glue, plant_co
 
 @njit(cache=True)
 def record_row(data, count, scalars, legs, flags, contact, hip_angle, knee_angle, torques,
-               activity_rows):
-    """The recorder's row of this tick (the columns of :mod:`morti_lab.results.recorder`)."""
+               activity_rows, body_rows):
+    """The recorder's row of this tick (the columns of :mod:`morti_lab.results.recorder`);
+    ``body_rows``: the rows of a free mount's lateral position and roll (-1: not recorded)."""
     row = count[0]
     data[0, row] = scalars[TIME]
     data[1, row] = scalars[BODY_X]
@@ -77,13 +78,19 @@ def record_row(data, count, scalars, legs, flags, contact, hip_angle, knee_angle
         for r in range(activity_rows.shape[0]):
             source = activity_rows[r]
             data[36 + 4 * r + leg, row] = flags[source, leg] if source >= 0 else 0.0
+    if body_rows[0] >= 0:
+        data[body_rows[0], row] = scalars[BODY_Y]
+    if body_rows[1] >= 0:
+        data[body_rows[1], row] = scalars[BODY_ROLL]
     count[0] = row + 1
 
 
 @njit(cache=True)
 def fell(fall, scalars):
-    """Whether the run stops at a fall (``fall``: stop at a fall 0/1, min height, max |pitch|)."""
-    return fall[0] != 0.0 and (scalars[BODY_Z] < fall[1] or abs(scalars[BODY_PITCH]) > fall[2])
+    """Whether the run stops at a fall (``fall``: stop at a fall 0/1, min height, max |pitch|,
+    max |roll|)."""
+    return fall[0] != 0.0 and (scalars[BODY_Z] < fall[1] or abs(scalars[BODY_PITCH]) > fall[2]
+                               or abs(scalars[BODY_ROLL]) > fall[3])
 
 
 @njit(cache=True)
@@ -100,14 +107,14 @@ def control_and_actuate(legs, flags, counts, constants, links, contact, hip_angl
 @njit(cache=True)
 def sense_and_record(fall, glue, plant_counts, positions, velocities, normal_force, scalars,
                      force, pressure, contact, legs, flags, hip_angle, knee_angle, torques, data,
-                     count, activity_rows):
+                     count, activity_rows, body_rows):
     """The second half, after the physics: the backend's sensing, the recorder's row and the
     fall check; returns RUNNING, DIVERGED (nothing recorded) or FELL."""
     if bullet.sense(glue, plant_counts, positions, velocities, normal_force, scalars, force,
                     pressure, contact):
         return DIVERGED
     record_row(data, count, scalars, legs, flags, contact, hip_angle, knee_angle, torques,
-               activity_rows)
+               activity_rows, body_rows)
     return FELL if fell(fall, scalars) else RUNNING
 
 
@@ -115,7 +122,7 @@ def compiled_runner(backend: Any, controller: Any, recorder: Any, observers: Any
                     fall: tuple[float, float] | None) -> Runner | None:
     """``run(ticks) -> (observation, ticks run, diverged, fell)`` over the compiled loop, or
     None where it does not apply (the Python loop runs instead). ``fall``: (min body height m,
-    max |pitch| rad) of a fall that ends the run, or None."""
+    max |pitch| rad[, max |roll| rad]) of a fall that ends the run, or None."""
     kernel_glue = getattr(backend, "kernel_glue", None)
     if (observers or getattr(controller, "engine", "python") != "compiled"
             or kernel_glue is None or "step" in vars(backend)):  # a step wrapped by its caller
@@ -132,14 +139,15 @@ def compiled_runner(backend: Any, controller: Any, recorder: Any, observers: Any
                               for name in recorder.reflexes], dtype=np.intp)
     if any(type(controller.reflexes[name]).name != name for name in enabled):
         return None
-    limits = np.zeros(3) if fall is None else np.array([1.0, fall[0], fall[1]])
+    limits = np.zeros(4) if fall is None else np.array([1.0, *fall[:2], _roll_limit(fall)])
+    body_rows = recorder.body_rows()
     state = controller.kernel_arguments()
     if glue.python_physics:
         before = (*state, obs.contact, obs.hip_angle, obs.hip_velocity, obs.knee_angle,
                   obs.knee_velocity, command.hip_current, command.knee_current,
                   command.hip_enabled, *glue.actuation)
         after = (limits, *glue.sensing, state[0], state[1], obs.hip_angle, obs.knee_angle,
-                 glue.torques, recorder.data, recorder.count, activity_rows)
+                 glue.torques, recorder.data, recorder.count, activity_rows, body_rows)
         advance = glue.advance
 
         def chunk(ticks: int) -> tuple[int, int]:
@@ -151,7 +159,7 @@ def compiled_runner(backend: Any, controller: Any, recorder: Any, observers: Any
         arguments = (
             limits, *state, *glue.arguments, *glue.outputs, obs.hip_angle, obs.hip_velocity,
             obs.knee_angle, obs.knee_velocity, command.hip_current, command.knee_current,
-            command.hip_enabled, recorder.data, recorder.count, activity_rows)
+            command.hip_enabled, recorder.data, recorder.count, activity_rows, body_rows)
 
         def chunk(ticks: int) -> tuple[int, int]:
             """Up to CHUNK ticks in one compiled call."""
@@ -174,3 +182,8 @@ def compiled_runner(backend: Any, controller: Any, recorder: Any, observers: Any
         return obs, done, status == DIVERGED, status == FELL
 
     return run
+
+
+def _roll_limit(fall: tuple[float, ...]) -> float:
+    """The |roll| (rad) of a fall: a free mount's third limit, none on a rail."""
+    return fall[2] if len(fall) > 2 else np.inf

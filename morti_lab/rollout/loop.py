@@ -25,13 +25,15 @@ Wrap = Callable[[str, Callable[..., Any]], Callable[..., Any]]
 
 def run_ticks(controller: Callable[[Any], Any], step: Callable[[Any], Any], obs: Any, ticks: int,
               record: Callable[[Any, Any], None], observers: Iterable[Callable[[], None]] = (),
-              fall: tuple[float, float] | None = None, state: Any = None
+              fall: tuple[float, ...] | None = None, state: Any = None
               ) -> tuple[Any, int, bool, bool]:
     """Up to ``ticks`` control ticks from observation ``obs``: ``step(controller(obs))``, then
     ``record(obs, state)`` (``state``: the controller, unless given) and each observer. Ends
     early at a diverged observation (not recorded) or, with ``fall`` = (min body height m,
-    max |pitch| rad), at a fall. Returns (the last observation, ticks run, diverged, fell)."""
+    max |pitch| rad[, max |roll| rad of a free mount]), at a fall. Returns (the last
+    observation, ticks run, diverged, fell)."""
     state = controller if state is None else state
+    max_roll = fall[2] if fall is not None and len(fall) > 2 else None
     observers = tuple(observers)
     for ran in range(1, ticks + 1):
         obs = step(controller(obs))
@@ -40,7 +42,8 @@ def run_ticks(controller: Callable[[Any], Any], step: Callable[[Any], Any], obs:
         record(obs, state)
         for observe in observers:
             observe()
-        if fall is not None and (obs.body_z < fall[0] or abs(obs.body_pitch) > fall[1]):
+        if fall is not None and (obs.body_z < fall[0] or abs(obs.body_pitch) > fall[1] or (
+                max_roll is not None and abs(obs.body_roll) > max_roll)):
             return obs, ran, False, True
     return obs, ticks, False, False
 

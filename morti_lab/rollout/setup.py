@@ -17,6 +17,7 @@ from morti_lab.config import ConfigError
 from morti_lab.cpg.params import CpgParams
 from morti_lab.reflexes.base import recorded_reflex_names
 from morti_lab.results.recorder import Recorder
+from morti_lab.results.trace import FREE_COLUMNS
 from morti_lab.robots.world import build_world
 from morti_lab.spec import RolloutConfig, RunSpec, validate_run
 
@@ -112,7 +113,8 @@ def _build_setup(spec: RunSpec, seed: int | None = None) -> RolloutSetup:
                          perturbations=perturbations)
     if any(p.seeded_terrain for p in perturbations):
         setup.world_seed = seed
-    setup.recorder = Recorder(setup.ticks + 1, recorded_reflex_names(spec.reflexes))
+    setup.recorder = Recorder(setup.ticks + 1, recorded_reflex_names(spec.reflexes),
+                              body=FREE_COLUMNS if free_mount(spec) else ())
     return setup
 
 
@@ -138,10 +140,19 @@ def initial_phases(setup: RolloutSetup) -> list[float]:
     return [2.0 * math.pi * offset for offset in setup.spec.gait.phase_offsets]
 
 
-def fall_limits(setup: RolloutSetup) -> tuple[float, float] | None:
+def fall_limits(setup: RolloutSetup) -> tuple[float, ...] | None:
     """The limits of a fall that ends the rollout, body height (m) and |pitch| (rad) of the
-    failure rules (S4); None where ``rollout.stop_at_fall`` is off."""
+    failure rules (S4), and |roll| (rad) on a free mount; None where ``rollout.stop_at_fall``
+    is off."""
     if not setup.timing.stop_at_fall:
         return None
     rules = setup.spec.cost.failure
-    return rules.min_height_m, math.radians(rules.max_pitch_deg)
+    limits = (rules.min_height_m, math.radians(rules.max_pitch_deg))
+    if free_mount(setup.spec):
+        return (*limits, math.radians(rules.max_roll_deg))
+    return limits
+
+
+def free_mount(spec: Any) -> bool:
+    """Whether the run's robot is on a free mount (a floating base in 3D)."""
+    return getattr(spec.robot.options, "mount", "rail") == "free"

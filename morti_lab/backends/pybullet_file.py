@@ -1,0 +1,221 @@
+"""The PyBullet backend for a robot from a file (:mod:`morti_lab.robots.from_file`): the URDF of
+:func:`morti_lab.robots.file_urdf.bullet_urdf` on its mount, stepped as Morti's
+(:class:`~morti_lab.backends.pybullet.PybulletBackend`: 1 kHz physics, velocity motors off, the
+motor torques applied every physics step, the compiled step of
+:mod:`morti_lab.backends.pybullet_kernels` around :meth:`advance`). It observes what
+:class:`~morti_lab.backends.mujoco_file.MujocoFileBackend` does: the CPG's hip and knee angles
+(sign·(file angle - pose)), motor commands as joint torques (N m, ±the robot's limits, a disabled
+hip 0), the joint damping, the abduction joints held at the standing pose by a PD servo (MuJoCo's
+position actuator) and each foot's normal force against the robot's threshold. ``mount: free``
+also reads the lateral position and the roll.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from morti_lab.backends.base import Observation
+from morti_lab.backends.foottile import FootTile
+from morti_lab.backends.pybullet import UNLIMITED_JOINT_SPEED, PybulletBackend, PybulletOptions
+from morti_lab.config import ConfigError
+from morti_lab.extras import require
+from morti_lab.robots.file_mjcf import BODY_JOINTS
+from morti_lab.robots.file_urdf import bullet_urdf, leg_joint_names, rotors_urdf
+from morti_lab.robots.from_file import FileRobotModel
+from morti_lab.robots.urdf import ROTOR_SUFFIX
+
+
+class PybulletFileBackend(PybulletBackend):
+    """:class:`PybulletBackend` over a file robot's URDF (rail or free mount).
+
+    Joint arrays (``_positions``, ``_velocities``, ``_all_joints``): the body joints of the mount
+    (x, z, pitch first, as the compiled step reads them), then the hips, the knees and the
+    abductions, each in LEGS order; hips and knees in the CPG's convention."""
+
+    def __init__(self, options: PybulletOptions, robot: FileRobotModel, seed: int = 0) -> None:
+        pybullet = require("pybullet", "backend=pybullet")
+        if not robot.world.flat:
+            raise ConfigError("perturbations", "terrain",
+                              f"robot={robot.name}: only a flat floor is built for file robots")
+        abductions = {leg.abduction is None for leg in robot.legs_map}
+        if len(abductions) != 1:
+            raise ConfigError("robot.legs", "abduction",
+                              "give an abduction joint for every leg or for none")
+        self._pb = pybullet
+        self.options = options
+        self.robot = robot
+        armature = robot.options.motors.armature
+        self.urdf = bullet_urdf(robot, fold_armature=options.armature == "link")
+        self.rotors_urdf = (rotors_urdf(robot) if options.armature == "rotor" and armature > 0
+                            else None)
+        """The armature rotors' URDF (a body of their own), or None (``armature: link``, or no
+        armature)."""
+        self.control_dt = options.timestep * options.control_substeps
+        self._substeps = options.control_substeps
+        self._contact_every = options.contact_substeps // options.control_substeps
+        self.contact_dt = options.timestep * options.contact_substeps
+        """Seconds between two contact samples."""
+        self._max_speed_sq = options.max_speed**2
+        self.client = pybullet.connect(pybullet.DIRECT)
+        try:
+            self._build_world()
+        except pybullet.error as error:
+            pybullet.disconnect(self.client)
+            raise ConfigError("robot.file", robot.urdf.path,
+                              f"PyBullet cannot load it: {error}") from None
+        except Exception:
+            pybullet.disconnect(self.client)
+            raise
+        self._make_buffers()
+        self.seed = seed
+        self.reset(seed)
+
+    def _index_joints(self) -> None:
+        pb, client, robot = self._pb, self.client, self.robot
+        by_name, by_link = {}, {}
+        for index in range(pb.getNumJoints(self.body, physicsClientId=client)):
+            info = pb.getJointInfo(self.body, index, physicsClientId=client)
+            by_name[info[1].decode()] = index
+            by_link[info[12].decode()] = index
+        self.joints = by_name
+        """Bullet joint index by URDF joint name (a joint's child link has the same index)."""
+        self._body_joints = [by_name[name] for name, _, _ in BODY_JOINTS[robot.options.mount]]
+        self._rail_joints = self._body_joints[:3]
+        self._leg_joints = [by_name[name] for name in leg_joint_names(robot)]
+        """Hips, knees, then abductions, each in LEGS order (file names)."""
+        self._all_joints = self._body_joints + self._leg_joints
+        self._foot_leg = {by_link[leg.foot]: i for i, leg in enumerate(robot.legs_map)}
+        """Foot link index -> leg index."""
+        self.rotor_joints: dict[str, int] = {}
+        """Joint index in the rotors' body by rotor name (empty without rotors)."""
+        if self.rotor_body is not None:
+            for index in range(pb.getNumJoints(self.rotor_body, physicsClientId=client)):
+                info = pb.getJointInfo(self.rotor_body, index, physicsClientId=client)
+                self.rotor_joints[info[1].decode()] = index
+        self._rotors = [(rotor, by_name[name.removesuffix(ROTOR_SUFFIX)])
+                        for name, rotor in self.rotor_joints.items()]
+        """(rotor joint, motor joint) pairs: the armature rotors and the joints they follow."""
+
+    def _set_dynamics(self) -> None:
+        """As Morti's: no Bullet damping or speed clamps, the feet's friction on every collider,
+        the compliant contact on the feet, the default velocity motors off (force 0)."""
+        pb, client, body = self._pb, self.client, self.body
+        friction = self.robot.foot.friction
+        joints = self._all_joints
+        pb.changeDynamics(body, -1, linearDamping=0.0, angularDamping=0.0,
+                          physicsClientId=client)
+        for link in range(-1, pb.getNumJoints(body, physicsClientId=client)):
+            pb.changeDynamics(body, link, lateralFriction=friction, spinningFriction=0.0,
+                              rollingFriction=0.0, restitution=0.0, jointDamping=0.0,
+                              physicsClientId=client)
+        for joint in joints:
+            pb.changeDynamics(body, joint, maxJointVelocity=UNLIMITED_JOINT_SPEED,
+                              physicsClientId=client)
+        if self.rotor_body is not None:
+            rotors = [rotor for rotor, _ in self._rotors]
+            for link in [-1, *rotors]:
+                pb.changeDynamics(self.rotor_body, link, linearDamping=0.0, angularDamping=0.0,
+                                  jointDamping=0.0, physicsClientId=client)
+            for rotor in rotors:
+                pb.changeDynamics(self.rotor_body, rotor, maxJointVelocity=UNLIMITED_JOINT_SPEED,
+                                  physicsClientId=client)
+            pb.setJointMotorControlArray(self.rotor_body, rotors, pb.VELOCITY_CONTROL,
+                                         forces=[0.0] * len(rotors), physicsClientId=client)
+        if self.options.contact_stiffness > 0:
+            for foot in self._foot_leg:
+                pb.changeDynamics(body, foot, contactStiffness=self.options.contact_stiffness,
+                                  contactDamping=self.options.contact_damping,
+                                  physicsClientId=client)
+        pb.setJointMotorControlArray(body, joints, pb.VELOCITY_CONTROL,
+                                     forces=[0.0] * len(joints), physicsClientId=client)
+
+    def _make_buffers(self) -> None:
+        robot = self.robot
+        base = self._base = len(self._body_joints)
+        hips, knees = slice(base, base + 4), slice(base + 4, base + 8)
+        count = len(self._all_joints)
+        self._positions = np.zeros(count)
+        self._velocities = np.zeros(count)
+        q, v = self._positions, self._velocities
+        self._scale = np.ones(count)
+        """File joint -> observed: sign on the hips and knees, 1 elsewhere."""
+        self._scale[hips], self._scale[knees] = robot.hip_sign, robot.knee_sign
+        self._offset = np.zeros(count)
+        self._offset[hips] = -robot.hip_sign * robot.hip_pose
+        self._offset[knees] = -robot.knee_sign * robot.knee_pose
+        self._currents = np.zeros(8)
+        """Applied motor torques (N m, the controller's "current"): hips then knees."""
+        self._motor_torque = np.zeros(8)
+        """The same torques as the observation's (k_t·gear = 1), CPG convention."""
+        self._torque_sign = np.concatenate([robot.hip_sign, robot.knee_sign])
+        self._motor_list = [0.0] * 8
+        self.observation = Observation(
+            hip_angle=q[hips], knee_angle=q[knees], hip_velocity=v[hips], knee_velocity=v[knees],
+            hip_torque=self._motor_torque[0:4], knee_torque=self._motor_torque[4:8],
+        )
+        self._normal_force = np.zeros(4)
+        self._foot_tile = FootTile(robot.foot, self.control_dt)
+        self._hip_limit = robot.hip_max_torque
+        self._knee_limit = robot.knee_max_torque
+        self._knee_floor = -robot.knee_max_torque
+        self._hip_gain = self._knee_gain = 1.0
+        motors = robot.options.motors
+        self._damping = motors.damping
+        self._abduction_kp = motors.abduction_kp
+        self._abduction_kd = motors.abduction_kd + motors.damping
+        self._abductions = range(base + 8, count)
+        self._free = robot.options.mount == "free"
+        self._lateral_and_roll = (3, 4) if self._free else (-1, -1)
+        """Positions of the lateral and roll joints (BODY_JOINTS), read by the compiled step."""
+
+    def _initial_positions(self, seed: int) -> list[float]:
+        """Standing still at the robot's pose, feet ``initial.drop`` above the floor."""
+        robot = self.robot
+        hips, knees, height = robot.initial_pose(seed)
+        hip, knee = robot.file_angles(hips, knees)
+        body = [0.0, height] + [0.0] * (self._base - 2)
+        abductions = [robot.abduction_pose] * (len(self._all_joints) - self._base - 8)
+        return [*body, *hip.tolist(), *knee.tolist(), *abductions]
+
+    def _physics(self) -> None:
+        """``control_substeps`` physics steps with the motor torques turned to the file's
+        joint directions."""
+        self._motor_list = (self._motor_torque * self._torque_sign).tolist()
+        for _ in range(self._substeps):
+            self._physics_step()
+
+    def _physics_step(self) -> None:
+        """One 1 kHz step: the motor torques less the joint damping on the hips and knees, the
+        abduction servos' τ = kp·(pose - q) - (kd + damping)·q̇, for this step only."""
+        pb, body, client = self._pb, self.body, self.client
+        states, base, damping = self._states, self._base, self._damping
+        torques = [torque - damping * states[base + i][1]
+                   for i, torque in enumerate(self._motor_list)]
+        pose, kp, kd = self.robot.abduction_pose, self._abduction_kp, self._abduction_kd
+        for i in self._abductions:
+            angle, speed = states[i][0], states[i][1]
+            torques.append(kp * (pose - angle) - kd * speed)
+        pb.setJointMotorControlArray(body, self._leg_joints, pb.TORQUE_CONTROL, forces=torques,
+                                     physicsClientId=client)
+        pb.stepSimulation(physicsClientId=client)
+        self._physics_steps += 1
+        self._states = pb.getJointStates(body, self._all_joints, physicsClientId=client)
+
+    def _read_joints(self) -> None:
+        """Joint states into the observation's arrays, hips and knees in the CPG's convention."""
+        positions, velocities, _, _ = zip(*self._states, strict=True)
+        np.multiply(positions, self._scale, out=self._positions)
+        self._positions += self._offset
+        np.multiply(velocities, self._scale, out=self._velocities)
+
+    def _read_state(self) -> None:
+        super()._read_state()
+        obs = self.observation
+        if self._free and not obs.diverged:
+            obs.body_y = float(self._positions[3])
+            obs.body_roll = float(self._positions[4])
+
+    def foot_force(self) -> np.ndarray:
+        """N: the normal force on each foot after the last step (getContactPoints); a view,
+        valid until the next step."""
+        return self._normal_force
