@@ -19,7 +19,7 @@ from omegaconf import OmegaConf
 
 import morti_lab.app  # noqa: F401  (registers every built-in plugin)
 from morti_lab import registry
-from morti_lab.config import Section, defaults_from, load_yaml, read_yaml, to_container
+from morti_lab.config import Section, defaults_from, read_yaml, to_container
 from morti_lab.control.motor import MotorConstants
 from morti_lab.spec import CostSpec, RunSpec
 
@@ -64,7 +64,7 @@ def source_keys(schema: type) -> set[str]:
     if "defaults_file" not in schema.__dict__:
         return set()
     path, _, key = schema.defaults_file.partition(":")
-    values = load_yaml(files("morti_lab.conf") / path)
+    values = read_yaml((files("morti_lab.conf") / path).read_text())  # keys: no interpolation
     for part in key.split(".") if key else ():
         values = values[part]
     return set(values)

@@ -299,7 +299,9 @@ def test_a_20_s_trot_without_a_fall(overrides):
 
 
 @pytest.mark.slow
-def test_a1_agrees_between_mujoco_and_pybullet():
+@pytest.mark.parametrize("mount", ["rail", "free"])
+@pytest.mark.parametrize("name", ["a1", "mini_cheetah"])
+def test_each_robot_agrees_between_mujoco_and_pybullet(name, mount):
     """As Morti's parity (tests/test_pybullet.py): distance within 25 %, each reflex's activity
     within 3 points."""
     from morti_lab.rollout import clear_cache, evaluate
@@ -307,7 +309,8 @@ def test_a1_agrees_between_mujoco_and_pybullet():
     results = {}
     for backend in ("mujoco", "pybullet"):
         try:
-            results[backend] = evaluate(config("robot=a1", f"backend={backend}"), {}, 0)
+            results[backend] = evaluate(
+                config(f"robot={name}", f"robot.mount={mount}", f"backend={backend}"), {}, 0)
         finally:
             clear_cache()
     mujoco, bullet = results["mujoco"], results["pybullet"]

@@ -123,6 +123,19 @@ def test_the_robots_params_search_box_and_fall_height_are_its_own():
     assert morti.params.frequency != 2.0 and morti.cost.failure.min_height_m == 0.15
 
 
+@pytest.mark.parametrize("name", SHIPPED)
+def test_the_urdfs_meshes_are_kept_for_the_video_and_never_collide_or_weigh(name):
+    """task.render shows the robot's own meshes: the URDF's visuals are compiled (group 1),
+    without contacts or mass of their own, so the physics is that of the colliders alone."""
+    m = rollout.setup_for(plain(f"robot={name}", *SHORT)).backend.model
+    meshes = [g for g in range(m.ngeom) if m.geom_type[g] == 7]  # mjGEOM_MESH
+    assert m.nmesh > 0 and meshes
+    for g in meshes:
+        assert m.geom_group[g] == 1 and m.geom_contype[g] == 0 and m.geom_conaffinity[g] == 0
+    urdf = model(f"robot={name}").urdf
+    assert float(np.sum(m.body_mass)) == pytest.approx(sum(urdf.masses.values()), rel=1e-6)
+
+
 def test_a_free_mount_records_y_and_roll_and_costs_them():
     free = rollout.evaluate_with_trace(plain("robot=a1", "robot.mount=free", *SHORT), {}, 0)
     rail = rollout.evaluate_with_trace(plain("robot=a1", *SHORT), {}, 0)
@@ -171,17 +184,23 @@ def test_each_robot_trots_20_s_without_a_fall_on_mujoco(name, mount):
 
 
 @pytest.mark.slow
-def test_a_short_campaign_on_a1(tmp_path):
+@pytest.mark.parametrize(("name", "mount"), [("a1", "rail"), ("mini_cheetah", "free")])
+def test_a_short_campaign_on_each_robot(name, mount, tmp_path):
     cost = run_task(composed(
-        "robot=a1", "executor=serial", "task.rollouts=4", "task.initial_random=3",
+        f"robot={name}", f"robot.mount={mount}", "executor=serial", "task.rollouts=4", "task.initial_random=3",
         "rollout.entrainment_s=1", "rollout.evaluation_s=2", "optimizer.acq_optimizer=sampling",
         "optimizer.n_points=300", "optimizer.gp_restarts=0"), tmp_path)
     rows = read_rows(tmp_path / "rollouts.csv")
     assert len(rows) == 4 and math.isfinite(cost)
-    space = validate_run(composed("robot=a1")).task.options.space
+    space = validate_run(composed(f"robot={name}")).task.options.space
     for row in rows:
         assert space["hip_amplitude"][0] <= float(row["hip_amplitude"]) <= space[
             "hip_amplitude"][1]
+    # the paper's figures of the campaign, its best rollout re-run on the campaign's robot
+    run_task(composed("task=report", f"task.run={tmp_path}"), tmp_path / "report")
+    report = (tmp_path / "report.md").read_text()
+    assert "Weighted feedback, median of the first 30" in report
+    assert len(list(tmp_path.glob("*.png"))) >= 4
 
 
 def test_task_robot_prints_the_map_masses_and_standing_height(tmp_path, capsys):

@@ -55,6 +55,16 @@ def ordered_urdf(robot: FileRobotModel) -> str:
             if link.get("name") not in feet:
                 for collision in link.findall("collision"):
                     link.remove(collision)
+    # The URDF's visual meshes, for the video: MuJoCo reads this while parsing (not from the
+    # spec after it); the visuals (group 1) neither collide nor add mass (inertia from group 0).
+    extension = root.find("mujoco")
+    if extension is None:
+        extension = ET.SubElement(root, "mujoco")
+    compiler = extension.find("compiler")
+    if compiler is None:
+        compiler = ET.SubElement(extension, "compiler")
+    compiler.set("discardvisual", "false")
+    compiler.set("inertiagrouprange", "0 0")
     return ET.tostring(root, encoding="unicode")
 
 

@@ -22,6 +22,7 @@ from morti_lab.backends import mujoco_kernels as plant
 from morti_lab.backends import pybullet_kernels as bullet
 from morti_lab.backends.glue import BODY_PITCH, BODY_ROLL, BODY_X, BODY_Y, BODY_Z, TIME
 from morti_lab.control import kernels as control
+from morti_lab.reflexes.base import declared_kernel
 from morti_lab.results.trace import PER_LEG_COLUMNS
 
 kernel_cache.install()  # before the first @njit: the cache keyed on every kernel module
@@ -29,8 +30,6 @@ kernel_cache.install()  # before the first @njit: the cache keyed on every kerne
 CHUNK = 1000
 """Ticks per compiled call: a time-out's signal is handled between two calls (2 s simulated)."""
 RUNNING, DIVERGED, FELL = 0, 1, 2
-_ACTIVITY_ROWS = {"ltd": control.LTD_ON, "etd": control.ETD_ON, "eto": control.ETO_ON,
-                  "lto": control.LTO_ON}
 Runner = Callable[[int], tuple[Any, int, bool, bool]]
 """``run(ticks) -> (observation, ticks run, diverged, fell)``."""
 
@@ -134,11 +133,12 @@ def compiled_runner(backend: Any, controller: Any, recorder: Any, observers: Any
     names = [f"{c}_{leg}" for c in PER_LEG_COLUMNS for leg in ("FL", "FR", "HL", "HR")]
     if recorder.columns[4:4 + len(names)] != names:
         return None
-    enabled = {name for name in controller.reflexes}
-    activity_rows = np.array([_ACTIVITY_ROWS[name] if name in enabled else -1
-                              for name in recorder.reflexes], dtype=np.intp)
-    if any(type(controller.reflexes[name]).name != name for name in enabled):
+    enabled = controller.reflexes
+    if any(declared_kernel(reflex) not in control.REFLEX_KERNELS for reflex in enabled.values()):
         return None
+    activity_rows = np.array([  # each reflex's activity row in the kernel's flags
+        control.REFLEX_KERNELS[declared_kernel(enabled[name])][2] if name in enabled else -1
+        for name in recorder.reflexes], dtype=np.intp)
     limits = np.zeros(4) if fall is None else np.array([1.0, *fall[:2], _roll_limit(fall)])
     body_rows = recorder.body_rows()
     state = controller.kernel_arguments()
