@@ -169,7 +169,8 @@ ROBOT_REFERENCE = "${robot."
 def _default_robot(package: str) -> str:
     """The robot config.yaml's defaults list chooses."""
     defaults = _raw_file(package, "config.yaml")["defaults"]
-    return next(entry["robot"] for entry in defaults if isinstance(entry, dict) and "robot" in entry)
+    return next(entry["robot"] for entry in defaults
+                if isinstance(entry, dict) and "robot" in entry)
 
 
 def read_yaml(text: str) -> Any:

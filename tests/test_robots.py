@@ -187,7 +187,8 @@ def test_each_robot_trots_20_s_without_a_fall_on_mujoco(name, mount):
 @pytest.mark.parametrize(("name", "mount"), [("a1", "rail"), ("mini_cheetah", "free")])
 def test_a_short_campaign_on_each_robot(name, mount, tmp_path):
     cost = run_task(composed(
-        f"robot={name}", f"robot.mount={mount}", "executor=serial", "task.rollouts=4", "task.initial_random=3",
+        f"robot={name}", f"robot.mount={mount}", "executor=serial", "task.rollouts=4",
+        "task.initial_random=3",
         "rollout.entrainment_s=1", "rollout.evaluation_s=2", "optimizer.acq_optimizer=sampling",
         "optimizer.n_points=300", "optimizer.gp_restarts=0"), tmp_path)
     rows = read_rows(tmp_path / "rollouts.csv")

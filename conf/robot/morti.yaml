@@ -46,6 +46,19 @@ initial:
   knee: 5.0  # deg, knee flexion of every leg at reset
   drop: 0.002  # m, toes above the ground at reset
   perturbation: 0.0  # deg, std of a seeded random hip-angle perturbation at reset
+rig:  # the rig's non-idealities (docs/robot.md, "Non-idealities"): every one 0 (off) by default
+  backlash_deg: 0.0  # deg, free play of each hip and knee gearbox at the joint (the rotor crosses it on the motor's armature)
+  joint_coulomb_nm: 0.0  # N m, Coulomb (dry) friction of every leg joint
+  joint_viscous_nms: 0.0  # N m s/rad, viscous friction of every leg joint beyond the motors' damping
+  rail_friction_n: 0.0  # N, Coulomb friction of the carriage along the rail (rail mount only)
+  carriage_mass_kg: 0.0  # kg, a carriage that slides in x and z with the body but does not pitch (Morti's boom only)
+  foot_stiffness_n_per_m: 0.0  # N/m, normal stiffness of each foot's contact (a soft dome); 0: the backend's contact
+  foot_damping_ns_per_m: 0.0  # N s/m, normal damping of each foot's contact (with foot_stiffness_n_per_m)
+  contact_loss_rate_hz: 0.0  # 1/s per foot: how often a foot in contact starts reading no contact
+  contact_loss_s: 0.0  # s, how long each contact loss lasts (whole contact samples, at least one)
+  actuation_latency_ticks: 0  # control ticks (2 ms at 500 Hz) between a command and its arrival at the drivers
+  current_bandwidth_hz: 0.0  # Hz, -3 dB bandwidth of the motor drivers' current loop (first order); 0: ideal
+  sensor_latency_ticks: 0  # control ticks between a joint or contact reading and the controller seeing it
 mount: rail  # Morti runs on its boom: the body held to the sagittal plane (x, z, pitch)
 mounts: [rail]  # its legs lie in one plane: no free mount
 reference:  # sizes the failure rules use (cost.failure.min_height_m)

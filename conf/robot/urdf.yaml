@@ -20,6 +20,19 @@ motors:  # where the file's <limit effort> and <dynamics> do not say
   abduction_kd: 2.0  # N m s/rad
   armature: 0.0  # kg m^2, reflected rotor inertia of every leg joint
   damping: 0.1  # N m s/rad, viscous friction of every leg joint
+rig:  # the rig's non-idealities (docs/robot.md, "Non-idealities"): every one 0 (off) by default
+  backlash_deg: 0.0  # deg, free play of each hip and knee gearbox at the joint (the rotor crosses it on the motor's armature)
+  joint_coulomb_nm: 0.0  # N m, Coulomb (dry) friction of every leg joint
+  joint_viscous_nms: 0.0  # N m s/rad, viscous friction of every leg joint beyond the motors' damping
+  rail_friction_n: 0.0  # N, Coulomb friction of the carriage along the rail (rail mount only)
+  carriage_mass_kg: 0.0  # kg, a carriage that slides in x and z with the body but does not pitch (Morti's boom only)
+  foot_stiffness_n_per_m: 0.0  # N/m, normal stiffness of each foot's contact (a soft dome); 0: the backend's contact
+  foot_damping_ns_per_m: 0.0  # N s/m, normal damping of each foot's contact (with foot_stiffness_n_per_m)
+  contact_loss_rate_hz: 0.0  # 1/s per foot: how often a foot in contact starts reading no contact
+  contact_loss_s: 0.0  # s, how long each contact loss lasts (whole contact samples, at least one)
+  actuation_latency_ticks: 0  # control ticks (2 ms at 500 Hz) between a command and its arrival at the drivers
+  current_bandwidth_hz: 0.0  # Hz, -3 dB bandwidth of the motor drivers' current loop (first order); 0: ideal
+  sensor_latency_ticks: 0  # control ticks between a joint or contact reading and the controller seeing it
 contact:  # a contact-force threshold per foot (the plain sensor of A1-class robots)
   threshold_n: 5.0  # N, contact while the foot's normal force is above this
   friction: 0.8  # sliding friction coefficient of the feet on the floor

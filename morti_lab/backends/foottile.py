@@ -17,25 +17,35 @@ NOISE_STREAM = 1
 """Child stream of the rollout seed for the pressure noise (streams keep inputs independent)."""
 FAULT_STREAM = 2
 """Child stream of the rollout seed for the contact faults."""
+RIG_STREAM = 3
+"""Child stream of the rollout seed for the rig's contact loss (``robot.rig``)."""
 FAULT_MODES = ("missed", "stuck", "both")
 
 
 class ContactFaults:
     """Each contact sample of each foot is faulty with ``probability`` between ``start_s`` and
-    ``end_s``: missed (reads no contact) or stuck (repeats the foot's previous reading)."""
+    ``end_s``: missed (reads no contact) or stuck (repeats the foot's previous reading). A fault
+    lasts ``hold`` samples (the rig's contact loss, :mod:`morti_lab.backends.rig`); a foot draws
+    no new fault while one lasts. ``stream``: the child stream of the rollout seed it draws from."""
 
     def __init__(self, probability: float, mode: str, start_s: float, end_s: float,
-                 sample_dt: float) -> None:
+                 sample_dt: float, hold: int = 1, stream: int = FAULT_STREAM) -> None:
         self.probability, self.mode = probability, mode
         self.start_s, self.end_s, self.sample_dt = start_s, end_s, sample_dt
+        self.hold, self.stream = hold, stream
         self.log: list[tuple[int, int]] = []
         """(sample index, faulty feet) of every sample with a fault, since the last reset."""
+        self.started = 0
+        """Faults started since the last reset (a fault of ``hold`` samples counts once)."""
         self._rng = np.random.default_rng(0)
         self._index = 0
+        self._left = np.zeros(4, dtype=int)
 
     def reset(self, seed: int) -> None:
-        self._rng = np.random.default_rng((seed, FAULT_STREAM))
+        self._rng = np.random.default_rng((seed, self.stream))
         self._index = 0
+        self._left[:] = 0
+        self.started = 0
         self.log.clear()
 
     def apply(self, contact: np.ndarray, previous: np.ndarray) -> None:
@@ -46,6 +56,14 @@ class ContactFaults:
         if not self.start_s <= time < self.end_s:
             return
         faulty = self._rng.random(4) < self.probability
+        if self.hold > 1:
+            faulty &= self._left == 0
+            self._left[faulty] = self.hold
+            self.started += int(faulty.sum())
+            faulty = self._left > 0
+            self._left[faulty] -= 1
+        else:
+            self.started += int(faulty.sum())
         if not faulty.any():
             return
         stuck = {"missed": False, "stuck": True}.get(self.mode)

@@ -16,7 +16,7 @@ from morti_lab.backends.foottile import ContactFaults, FootTile
 from morti_lab.config import RangeError, check_choice, check_range, defaults_from
 from morti_lab.extras import require
 from morti_lab.robots.from_file import FileRobotModel
-from morti_lab.robots.mjcf import PhysicsSettings, morti_mjcf
+from morti_lab.robots.mjcf import CONTACT_SOLIMP, PhysicsSettings, morti_mjcf
 from morti_lab.robots.morti import RobotModel
 
 
@@ -97,7 +97,39 @@ class MujocoBackend(SimulatedBackend):
         self._glue: Any = None
         self._index_model()
         self._make_buffers()
+        if robot.options.rig.soft_feet:
+            self.soften_feet()
         self.reset(seed)
+
+    def soften_feet(self) -> None:
+        """``robot.rig``'s soft domes: each foot's contact a spring-damper of k (N/m) and c
+        (N s/m) in MuJoCo's direct solref. MuJoCo's soft contact holds a static load F at a
+        penetration F·(1 - d)/(m·k') for a solref stiffness k' (d: the solimp impedance, m: the
+        effective mass at the foot, 1 / (J M⁻¹ Jᵀ) along the normal at the standing pose), so
+        solref = (-k·(1 - d)/m, -c·(1 - d)/m) gives k and c at the foot."""
+        mj, m, d = self._mujoco, self.model, self.data
+        rig = self.robot.options.rig
+        self.reset(0)
+        impedance = 1.0 - CONTACT_SOLIMP[1]
+        jacobian, solved = np.zeros((3, m.nv)), np.zeros(m.nv)
+        for leg, name in enumerate(self.robot.legs):
+            site = mj.mj_name2id(m, mj.mjtObj.mjOBJ_SITE, f"{name}_foot_site")
+            mj.mj_jacSite(m, d, jacobian, None, site)
+            normal = jacobian[2].copy()
+            mj.mj_solveM(m, d, solved.reshape(1, -1), normal.reshape(1, -1))
+            mass = 1.0 / float(normal @ solved)
+            solref = (-rig.foot_stiffness_n_per_m * impedance / mass,
+                      -rig.foot_damping_ns_per_m * impedance / mass)
+            for array, index in self._foot_solrefs(leg, int(m.site_bodyid[site])):
+                array[index] = solref
+
+    def _foot_solrefs(self, leg: int, foot: int) -> list[tuple[np.ndarray, int]]:
+        """(model array, row) of every solref that sets leg ``leg``'s foot contacts: the
+        dome's ``<pair>`` with each floor geom."""
+        m = self.model
+        dome = self._mujoco.mj_name2id(m, self._mujoco.mjtObj.mjOBJ_GEOM,
+                                       f"{self.robot.legs[leg]}_dome")
+        return [(m.pair_solref, p) for p in range(m.npair) if m.pair_geom2[p] == dome]
 
     def _compile(self, physics: PhysicsSettings) -> Any:
         """The model of the robot (``self.xml``: its MJCF)."""

@@ -64,6 +64,11 @@ class MujocoFileBackend(MujocoBackend):
         self._lateral_and_roll = (3, 4) if self._free else (-1, -1)
         """qpos of the lateral and roll joints (BODY_JOINTS), read by the compiled step."""
 
+    def _foot_solrefs(self, leg: int, foot: int) -> list[tuple[np.ndarray, int]]:
+        """The foot's geoms (they take precedence over the floor's: ``file_mjcf``)."""
+        m = self.model
+        return [(m.geom_solref, g) for g in range(m.ngeom) if m.geom_bodyid[g] == foot]
+
     def _make_buffers(self) -> None:
         d, n, base = self.data, self._per_leg, self._base
         self._torques = np.zeros(8)

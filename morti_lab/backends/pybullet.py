@@ -95,7 +95,7 @@ class PassiveTorques:
             biarticular_stiffness=robot.biarticular_stiffness,
             stop=math.radians(robot.options.leg.ankle_stop),
             stop_stiffness=options.stop_stiffness, stop_damping=options.stop_damping,
-            damping=robot.options.motors.joint_damping,
+            damping=robot.options.motors.joint_damping + robot.options.rig.joint_viscous_nms,
         )
 
     def torques(self, states: Sequence[Sequence[float]], motor: list[float]) -> list[float]:
@@ -261,13 +261,31 @@ class PybulletBackend(SimulatedBackend):
                                   physicsClientId=client)
             pb.setJointMotorControlArray(self.rotor_body, rotors, pb.VELOCITY_CONTROL,
                                          forces=[0.0] * len(rotors), physicsClientId=client)
-        if self.options.contact_stiffness > 0:
+        stiffness, damping = self._foot_contact()
+        if stiffness > 0:
             for foot in self._foot_leg:
-                pb.changeDynamics(body, foot, contactStiffness=self.options.contact_stiffness,
-                                  contactDamping=self.options.contact_damping,
+                pb.changeDynamics(body, foot, contactStiffness=stiffness, contactDamping=damping,
                                   physicsClientId=client)
         pb.setJointMotorControlArray(body, joints, pb.VELOCITY_CONTROL,
-                                     forces=[0.0] * len(joints), physicsClientId=client)
+                                     forces=self._friction_forces(joints, self._leg_joints),
+                                     physicsClientId=client)
+
+    def _foot_contact(self) -> tuple[float, float]:
+        """(N/m, N s/m) of the feet's compliant contact: ``robot.rig``'s soft dome where set,
+        else the backend's ``contact_stiffness`` and ``contact_damping`` (0: rigid)."""
+        rig = self.robot.options.rig
+        if rig.soft_feet:
+            return rig.foot_stiffness_n_per_m, rig.foot_damping_ns_per_m
+        return self.options.contact_stiffness, self.options.contact_damping
+
+    def _friction_forces(self, joints: list[int], legs: list[int]) -> list[float]:
+        """The default velocity motors' force bounds (N m or N) of ``joints``, which hold each
+        joint at zero speed with at most that force: Coulomb friction, ``rig.joint_coulomb_nm``
+        on the leg joints ``legs`` and ``rig.rail_friction_n`` on the rail's x slide; 0: off."""
+        rig = self.robot.options.rig
+        bounds = dict.fromkeys(legs, rig.joint_coulomb_nm)
+        bounds[self._rail_joints[0]] = rig.rail_friction_n
+        return [float(bounds.get(joint, 0.0)) for joint in joints]
 
     def _gear_rotors(self) -> None:
         """Each rotor turns with its joint's speed (Bullet's gear constraint:

@@ -121,13 +121,15 @@ class PybulletFileBackend(PybulletBackend):
                                   physicsClientId=client)
             pb.setJointMotorControlArray(self.rotor_body, rotors, pb.VELOCITY_CONTROL,
                                          forces=[0.0] * len(rotors), physicsClientId=client)
-        if self.options.contact_stiffness > 0:
+        stiffness, damping = self._foot_contact()
+        if stiffness > 0:
             for foot in self._foot_leg:
-                pb.changeDynamics(body, foot, contactStiffness=self.options.contact_stiffness,
-                                  contactDamping=self.options.contact_damping,
+                pb.changeDynamics(body, foot, contactStiffness=stiffness, contactDamping=damping,
                                   physicsClientId=client)
+        base = len(self._body_joints)
         pb.setJointMotorControlArray(body, joints, pb.VELOCITY_CONTROL,
-                                     forces=[0.0] * len(joints), physicsClientId=client)
+                                     forces=self._friction_forces(joints, joints[base:base + 8]),
+                                     physicsClientId=client)
 
     def _make_buffers(self) -> None:
         robot = self.robot
@@ -160,7 +162,7 @@ class PybulletFileBackend(PybulletBackend):
         self._knee_floor = -robot.knee_max_torque
         self._hip_gain = self._knee_gain = 1.0
         motors = robot.options.motors
-        self._damping = motors.damping
+        self._damping = motors.damping + robot.options.rig.joint_viscous_nms
         self._abduction_kp = motors.abduction_kp
         self._abduction_kd = motors.abduction_kd + motors.damping
         self._abductions = range(base + 8, count)

@@ -89,20 +89,27 @@ def file_spec(robot: FileRobotModel, physics: PhysicsSettings) -> Any:
             compiler.boundinertia = 1e-6
     _options(spec, physics)
     trunk = spec.worldbody.first_body()
+    rig = robot.options.rig
     for name, kind, axis in BODY_JOINTS[robot.options.mount]:
-        trunk.add_joint(name=name, axis=list(axis), type=(
+        joint = trunk.add_joint(name=name, axis=list(axis), type=(
             mujoco.mjtJoint.mjJNT_SLIDE if kind == "slide" else mujoco.mjtJoint.mjJNT_HINGE))
+        if name == "rail_x" and rig.rail_friction_n > 0:
+            joint.frictionloss = rig.rail_friction_n
     motors = robot.options.motors
+    damping = motors.damping + rig.joint_viscous_nms
     for leg, joints in enumerate(robot.legs_map):
         for name, sign, pose in ((joints.hip, robot.hip_sign[leg], robot.hip_pose[leg]),
                                  (joints.knee, robot.knee_sign[leg], robot.knee_pose[leg])):
             joint = spec.joint(name)
             joint.axis = [sign * a for a in joint.axis]
             joint.ref = -sign * pose
-            if joint.limited != mujoco.mjtLimited.mjLIMITED_FALSE and joint.range[1] > joint.range[0]:
+            limited = joint.limited != mujoco.mjtLimited.mjLIMITED_FALSE
+            if limited and joint.range[1] > joint.range[0]:
                 low, high = sorted(sign * (r - pose) for r in joint.range)
                 joint.range = [low, high]
-            joint.damping, joint.armature = [motors.damping, 0.0, 0.0], motors.armature
+            joint.damping, joint.armature = [damping, 0.0, 0.0], motors.armature
+            if rig.joint_coulomb_nm > 0:
+                joint.frictionloss = rig.joint_coulomb_nm
             joint.solref_limit = list(LIMIT_SOLREF)
         if joints.abduction is not None:
             joint = spec.joint(joints.abduction)
@@ -134,7 +141,18 @@ def file_spec(robot: FileRobotModel, physics: PhysicsSettings) -> Any:
     spec.worldbody.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 1],
                             friction=[friction, 0.005, 0.0001],
                             solref=list(physics.contact_solref), solimp=[*CONTACT_SOLIMP, 0.5, 2.0])
+    if rig.soft_feet:
+        _soften_feet(spec, robot)
     return spec
+
+
+def _soften_feet(spec: Any, robot: FileRobotModel) -> None:
+    """The feet's geoms take precedence over the floor's in a contact (``priority``), so that
+    the solref the backend gives them for ``rig.foot_stiffness_n_per_m`` is the contact's
+    (:meth:`morti_lab.backends.mujoco.MujocoBackend.soften_feet`)."""
+    for joints in robot.legs_map:
+        for geom in spec.body(joints.foot).geoms:
+            geom.priority = 1
 
 
 def _options(spec: Any, physics: PhysicsSettings) -> None:

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import math
 import os
-import re
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from functools import cache
@@ -24,6 +23,7 @@ from morti_lab import LEGS, registry
 from morti_lab.config import RangeError, check_choice, check_range, defaults_from
 from morti_lab.registry import did_you_mean
 from morti_lab.robots.morti import FootConfig
+from morti_lab.robots.rig import RigConfig
 from morti_lab.robots.world import FLAT, World
 
 MOUNTS = ("rail", "free")
@@ -140,6 +140,7 @@ class FileRobotOptions:
     stand: Stand
     motors: FileMotors
     contact: ForceContact
+    rig: RigConfig  # the rig's non-idealities (all off by default)
     initial: FileInitial
     reference: Reference
     params: dict[str, float]  # the robot's default CPG parameters
@@ -157,6 +158,7 @@ class FileRobotOptions:
             raise RangeError("mount", self.mount,
                              f"this robot supports {', '.join(self.mounts)} only")
         check_choice(self, "collision", COLLISIONS)
+        self.rig.check_mount(self.mount, carriage=False)
         for repair in self.repair:
             if repair not in REPAIRS:
                 raise RangeError("repair", repair, f"each one of {', '.join(REPAIRS)}"

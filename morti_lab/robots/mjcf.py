@@ -63,6 +63,9 @@ CONTACT_SOLIMP = (0.9, 0.95, 0.001)
 """solimp of every contact (MuJoCo's default impedance curve)."""
 LIMIT_SOLREF = (0.005, 1.0)
 """solreflimit of the joints' and tendons' limits (the hard stops)."""
+CARRIAGE_INERTIA = 1e-6
+"""kg m^2 of the boom's carriage (it only slides: any small positive inertia)."""
+
 
 
 def morti_mjcf(robot: RobotModel, physics: PhysicsSettings) -> str:
@@ -71,6 +74,7 @@ def morti_mjcf(robot: RobotModel, physics: PhysicsSettings) -> str:
     legs = "\n".join(_leg_xml(robot, i) for i in range(4))
     tendons = "\n".join(_tendon_xml(robot, leg) for leg in robot.legs)
     actuators = _actuators_xml(robot)
+    pitch = f'      <joint name="pitch" type="hinge" axis="{PITCH_AXIS}" damping="0"/>'
     sensors = "\n".join(
         f'    <touch name="{leg}_foot_touch" site="{leg}_foot_site"/>' for leg in robot.legs
     )
@@ -92,17 +96,15 @@ def morti_mjcf(robot: RobotModel, physics: PhysicsSettings) -> str:
   </default>
   <worldbody>
 {_floor_xml(robot)}
-    <body name="torso" pos="0 0 0">
-      <joint name="rail_x" type="slide" axis="1 0 0" damping="0"/>
-      <joint name="rail_z" type="slide" axis="0 0 1" damping="0"/>
-      <joint name="pitch" type="hinge" axis="{PITCH_AXIS}" damping="0"/>
+{_carriage_open(robot)}    <body name="torso" pos="0 0 0">
+{_rail_joints_xml(robot, carriage=False)}{pitch}
       <inertial pos="0 0 0" mass="{body.mass}" diaginertia="{_body_inertia(robot)}"/>
       <geom name="torso_box" type="box" size="{_join((body.length / 2 + 0.02,
                                                         body.width / 2, body.thickness / 2))}"
             pos="0 0 {body.hip_height}" mass="0" {COLLIDER_BITS}/>
 {legs}
     </body>
-  </worldbody>
+{_carriage_close(robot)}  </worldbody>
   <contact>
 {_contact_pairs_xml(robot, physics)}
   </contact>
@@ -117,6 +119,32 @@ def morti_mjcf(robot: RobotModel, physics: PhysicsSettings) -> str:
   </sensor>
 </mujoco>
 """
+
+
+def _rail_joints_xml(robot: RobotModel, carriage: bool) -> str:
+    """The rail's slide joints, in the carriage's body where it has mass (``rig.carriage_mass_kg``
+    > 0), else in the torso's; ``rig.rail_friction_n`` is the x slide's ``frictionloss``."""
+    if carriage != (robot.options.rig.carriage_mass_kg > 0):
+        return ""
+    friction = robot.options.rig.rail_friction_n
+    loss = f' frictionloss="{friction}"' if friction > 0 else ""
+    return (f'      <joint name="rail_x" type="slide" axis="1 0 0" damping="0"{loss}/>\n'
+            f'      <joint name="rail_z" type="slide" axis="0 0 1" damping="0"/>\n')
+
+
+def _carriage_open(robot: RobotModel) -> str:
+    """The boom's carriage (``rig.carriage_mass_kg`` > 0): a body on the rail's slides that
+    carries the torso on its pitch hinge, so that its mass moves in x and z but never pitches."""
+    mass = robot.options.rig.carriage_mass_kg
+    if mass <= 0:
+        return ""
+    inertia = _join((CARRIAGE_INERTIA,) * 3)
+    return (f'    <body name="carriage" pos="0 0 0">\n{_rail_joints_xml(robot, carriage=True)}'
+            f'      <inertial pos="0 0 0" mass="{mass}" diaginertia="{inertia}"/>\n')
+
+
+def _carriage_close(robot: RobotModel) -> str:
+    return "    </body>\n" if robot.options.rig.carriage_mass_kg > 0 else ""
 
 
 def colliders(robot: RobotModel) -> list[str]:
@@ -173,23 +201,25 @@ def _leg_xml(robot: RobotModel, index: int) -> str:
     options = robot.options
     motors = options.motors
     hip = robot.hip_positions[index]
-    damping = motors.joint_damping
+    rig = options.rig
+    damping = motors.joint_damping + rig.joint_viscous_nms
+    loss = f' frictionloss="{rig.joint_coulomb_nm}"' if rig.joint_coulomb_nm > 0 else ""
     knee_max = math.radians(options.leg.knee_max)
     ankle_max = math.radians(options.leg.ankle_max)
     radius = options.foot.dome_radius
     tip = _point(foot, foot.length)
     return f"""      <body name="{leg}_femur" pos="{_join(hip)}">
         <joint name="{leg}_hip" type="hinge" axis="{HIP_AXIS}" damping="{damping}"
-               armature="{motors.hip_armature}"/>
+               armature="{motors.hip_armature}"{loss}/>
 {_segment_xml(leg, femur)}
         <body name="{leg}_shank" pos="{_join(_point(femur, femur.length))}">
           <joint name="{leg}_knee" type="hinge" axis="{KNEE_AXIS}" range="0 {knee_max}"
-                 damping="{damping}" armature="{motors.knee_armature}"
+                 damping="{damping}" armature="{motors.knee_armature}"{loss}
                  stiffness="{robot.knee_spring_stiffness}" springref="{robot.knee_spring_rest}"/>
 {_segment_xml(leg, shank)}
           <body name="{leg}_foot" pos="{_join(_point(shank, shank.length))}">
             <joint name="{leg}_ankle" type="hinge" axis="{ANKLE_AXIS}"
-                   range="{-ankle_max} {ankle_max}" damping="{damping}"/>
+                   range="{-ankle_max} {ankle_max}" damping="{damping}"{loss}/>
 {_segment_xml(leg, foot)}
             <geom name="{leg}_dome" type="sphere" size="{radius}" pos="{_join(tip)}" mass="0"
                   {COLLIDER_BITS}/>

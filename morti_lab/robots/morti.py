@@ -14,6 +14,7 @@ import numpy as np
 
 from morti_lab import LEGS, registry
 from morti_lab.config import RangeError, check_range, defaults_from
+from morti_lab.robots.rig import RigConfig
 from morti_lab.robots.world import FLAT, World
 
 
@@ -192,6 +193,7 @@ class MortiOptions:
     motors: MotorConfig  # hip and knee drives
     foot: FootConfig  # FootTile domes and contact sensing
     initial: InitialPose  # standing pose at reset
+    rig: RigConfig  # the rig's non-idealities (all off by default)
     reference: dict[str, float]  # sizes the failure rules use (fall_height_m)
     params: dict[str, float]  # the default CPG parameters (params.*)
     space: dict[str, list[float]]  # the campaign's search box (task.space)
@@ -204,6 +206,7 @@ class MortiOptions:
             raise RangeError("mount", self.mount,
                              f"Morti supports {', '.join(self.mounts)} only: its legs lie in "
                              f"one plane, on a boom (robot=a1 or mini_cheetah run free)")
+        self.rig.check_mount(self.mount, carriage=True)
 
 
 @dataclass(frozen=True)

@@ -13,6 +13,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any
 
+from morti_lab.backends.rig import with_rig
 from morti_lab.config import ConfigError
 from morti_lab.cpg.params import CpgParams
 from morti_lab.reflexes.base import recorded_reflex_names
@@ -101,7 +102,7 @@ def _build_setup(spec: RunSpec, seed: int | None = None) -> RolloutSetup:
     features = [feature for p in perturbations for feature in p.terrain(seed)]
     if features:
         robot = dataclasses.replace(robot, world=build_world(features))
-    backend = spec.backend.create(robot, spec.seed)
+    backend = with_rig(spec.backend.create(robot, spec.seed), robot, spec.control.engine)
     try:
         check_control_period(spec, backend)
     except ConfigError:
