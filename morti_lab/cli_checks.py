@@ -98,7 +98,8 @@ def identical_seeds_warning(overrides: list[str], parsed: list[Any]) -> str | No
     else:
         return None
     return (f"{varied} but no random input is on (robot.initial.perturbation, "
-            "robot.foot.pressure_noise, a random perturbation): the rollouts will be identical")
+            "robot.foot.pressure_noise, robot.rig.contact_loss_rate_hz, a random perturbation): "
+            "the rollouts will be identical")
 
 
 def check_sweeper(overrides: list[str]) -> None:

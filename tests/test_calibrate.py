@@ -15,13 +15,17 @@ from hydra import compose, initialize_config_module
 from hydra.core.global_hydra import GlobalHydra
 
 from morti_lab.calibration.spec import CalibrationConfig, apply_free, check_against
-from morti_lab.calibration.target import PAPER_TERMS, load_target
+from morti_lab.calibration.target import load_target
 from morti_lab.cli_checks import preflight
 from morti_lab.config import ConfigError, to_container
 from morti_lab.results.rollout_result import RolloutResult
 from morti_lab.tasks.calibrate import calibration_report
 
 SHORT = ["rollout.entrainment_s=3", "rollout.evaluation_s=2"]
+PAPER_TERMS = {
+    "distance": 1.67, "pitch": 0.80, "feedback": 0.13, "contact": 0.03, "periodicity": 0.0
+}
+"""Weighted terms of the paper's simulated optimum (Results)."""
 
 
 def composed(*overrides: str) -> dict:
@@ -200,7 +204,7 @@ def test_the_report_says_which_features_are_met(tmp_path):
 @pytest.mark.parametrize(
     ("make", "message"),
     [
-        (lambda d: d / "missing", "no such run directory (or 'paper')"),
+        (lambda d: d / "missing", "no such run directory (or a declared target: 'paper'"),
         (lambda d: d, "not a rollout run directory (no result.json)"),
         (lambda d: (d / "result.json").write_text("{not json") and d, "not readable JSON"),
         (

@@ -27,6 +27,7 @@ class FreeKey:
 
     range: tuple[float, float]  # [low, high] in the key's own units
     why: str | None = None  # why the paper leaves it open and the range is plausible (needed)
+    integer: bool | None = None  # true: a whole number (ticks), the point's value is rounded
 
     def __post_init__(self) -> None:
         low, high = (float(v) for v in self.range)
@@ -97,7 +98,8 @@ def apply_free(
     _, totals = _robot_facts(run)
     before = {name: totals[name](run["robot"]) for name in calibration.totals}
     for key, value in point.items():
-        _set(updated, key, float(value))
+        free = calibration.free.get(key)
+        _set(updated, key, round(value) if free is not None and free.integer else float(value))
     for name, key in calibration.totals.items():
         change = before[name] - totals[name](updated["robot"])
         _set(updated, key, value_at(updated, key) + change)
@@ -142,7 +144,7 @@ def value_at(run: dict[str, Any], key: str) -> Any:
     return node
 
 
-def _set(run: dict[str, Any], key: str, value: float) -> None:
+def _set(run: dict[str, Any], key: str, value: float | int) -> None:
     *parents, last = key.split(".")
     node = run
     for part in parents:

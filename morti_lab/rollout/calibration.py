@@ -12,7 +12,12 @@ from typing import Any
 
 from morti_lab import registry
 from morti_lab.calibration.spec import CalibrationConfig, apply_free
-from morti_lab.calibration.target import Target, achieved_features, load_target
+from morti_lab.calibration.target import (
+    Target,
+    achieved_features,
+    declared_targets,
+    load_target,
+)
 from morti_lab.executors.timeout import times_stepping_only
 from morti_lab.results.rollout_result import RolloutResult
 from morti_lab.results.trace import Trace
@@ -32,8 +37,10 @@ def evaluate(
 def calibration_rollout(
     cfg: dict[str, Any], params: dict[str, float], seed: int
 ) -> tuple[RolloutResult, Trace | None, dict[str, Any]]:
-    """The result (``cost`` = the target error, or the failure penalty when the rollout fails
-    or lacks a feature), its trace and the run config with the free values applied."""
+    """The result (``cost`` = the target error, or the failure penalty when a rollout fails
+    or lacks a feature), its trace and the run config with the free values applied. A target of
+    ``seeds`` > 1 is scored by the mean features of that many rollouts (seeds ``seed``,
+    ``seed + 1``, ...; ``extra["features"]``); the result and trace are the first one's."""
     calibration = CalibrationConfig.from_config(cfg.get("calibration"))
     penalty = float(cfg["cost"].get("failure_penalty", 100.0))
     try:
@@ -41,12 +48,18 @@ def calibration_rollout(
     except ValueError as error:
         result = failed_result(setup_for(cfg), dict(cfg["params"]), str(error))
         return replace(result, params=dict(params)), None, cfg
-    result, trace = evaluate_with_trace(run, {}, seed)
-    result = replace(result, params=dict(params))
-    if result.failed:
-        return replace(result, cost=penalty), trace, run
-    achieved = achieved_features(result, trace, entrainment_of(cfg))
     target = target_of(cfg)
+    first: tuple[RolloutResult, Trace | None] | None = None
+    runs = []
+    for offset in range(target.seeds):
+        result, trace = evaluate_with_trace(run, {}, seed + offset)
+        result = replace(result, params=dict(params))
+        first = first or (result, trace)
+        if result.failed:
+            return replace(result, cost=penalty), trace, run
+        runs.append(achieved_features(result, trace, entrainment_of(cfg)))
+    result, trace = first
+    achieved = mean_features(runs)
     errors = target.errors(achieved)
     error = target.error(achieved)
     if not math.isfinite(error):
@@ -61,7 +74,16 @@ def calibration_rollout(
             trace,
             run,
         )
-    return replace(result, cost=error, extra={**result.extra, "target_errors": errors}), trace, run
+    extra = {**result.extra, "target_errors": errors}
+    if target.seeds > 1:
+        extra["features"] = achieved
+    return replace(result, cost=error, extra=extra), trace, run
+
+
+def mean_features(runs: list[dict[str, float]]) -> dict[str, float]:
+    """Each feature's mean over rollouts (features some rollout lacks are left out)."""
+    shared = set(runs[0]).intersection(*runs[1:])
+    return {f: float(sum(r[f] for r in runs) / len(runs)) for f in runs[0] if f in shared}
 
 
 _TARGETS: dict[str, Target] = {}
@@ -78,7 +100,9 @@ def target_of(cfg: dict[str, Any]) -> Target:
     task = cfg["task"]
     weights = dict(task.get("weights") or {})
     entrainment = entrainment_of(cfg)
-    key = json.dumps([task["target"], weights, entrainment], sort_keys=True)
+    targets = task.get("targets")
+    key = json.dumps([task["target"], weights, entrainment, targets], sort_keys=True)
     if key not in _TARGETS:
-        _TARGETS[key] = load_target(str(task["target"]), weights, entrainment)
+        declared = declared_targets(targets) if targets is not None else None
+        _TARGETS[key] = load_target(str(task["target"]), weights, entrainment, declared)
     return _TARGETS[key]

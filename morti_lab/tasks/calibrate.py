@@ -3,7 +3,9 @@
 The free ``robot.*`` keys of the ``calibration`` group are searched like a campaign searches
 the CPG (optimiser, executor, journal, resume, progress), at fixed CPG parameters (``params``,
 or ``task.params_file``), each rollout scored by its distance to the target
-(:mod:`morti_lab.calibration.target`). Writes calibration.json and a complete robot config,
+(:mod:`morti_lab.calibration.target`). A declared target (``task.targets``) may name the CPG
+parameters it was measured at and the ``calibration`` option whose free keys fit it; they
+replace the run's (:func:`with_target`). Writes calibration.json and a complete robot config,
 ``<run dir>/conf/robot/calibrated.yaml``, selected by
 ``morti-lab hydra.searchpath=[file://<run dir>/conf] robot=calibrated``.
 """
@@ -19,8 +21,13 @@ import yaml
 
 from morti_lab import registry
 from morti_lab.calibration.spec import CalibrationConfig, check_against, value_at
-from morti_lab.calibration.target import Target, achieved_features, load_target
-from morti_lab.config import ConfigError, check_range, defaults_from, to_container
+from morti_lab.calibration.target import (
+    Target,
+    achieved_features,
+    declared_targets,
+    load_target,
+)
+from morti_lab.config import ConfigError, check_range, compose_option, defaults_from, to_container
 from morti_lab.executors.base import check_evaluator
 from morti_lab.optimizers.space import SearchSpace
 from morti_lab.results.rollout_result import RolloutResult, json_safe
@@ -28,7 +35,7 @@ from morti_lab.results.trace import Trace
 from morti_lab.rollout import check_params_file, load_params_file
 from morti_lab.rollout.calibration import calibration_rollout, entrainment_of, target_of
 from morti_lab.search import Campaign, check_campaign, run_search
-from morti_lab.spec import RunSpec
+from morti_lab.spec import RunSpec, validate_run
 
 RESULT_FILE = "calibration.json"
 ROBOT_FILE = Path("conf") / "robot" / "calibrated.yaml"
@@ -37,16 +44,21 @@ ROBOT_FILE = Path("conf") / "robot" / "calibrated.yaml"
 @dataclass(frozen=True)
 @defaults_from("task/calibrate.yaml")
 class CalibrateOptions:
-    target: str  # "paper" (the paper's simulated optimum) or a rollout's run directory
-    weights: dict[str, float]  # feature -> weight in the error
+    target: str  # a declared target (``targets``) or a rollout's run directory
+    weights: dict[str, float]  # feature -> weight in the error (over the target's own)
     params_file: str | None  # a best_params.yaml for the fixed CPG parameters
     rollouts: int  # budget: rollouts in all, the random ones included
     initial_random: int  # random rollouts before the optimiser's model is used
     evaluator: str  # the registered evaluator run for each rollout
     rollout_timeout_s: float | None  # wall-clock limit of one rollout, s
     resume: str | None  # run directory of a stopped calibration to continue
+    targets: dict[str, Any]  # name -> a declared target (DeclaredTarget's keys)
 
     def __post_init__(self) -> None:
+        try:
+            declared_targets(self.targets)
+        except ValueError as error:
+            raise ConfigError("task.targets", "...", str(error)) from None
         check_range(self, "rollouts", 1)
         check_range(self, "initial_random", 1, self.rollouts)
         check_evaluator(self.evaluator)
@@ -57,9 +69,11 @@ class CalibrateOptions:
         """Cross-checks with the rest of the run: the target can be read at the run's
         entrainment, the free keys exist and may be free."""
         try:
-            load_target(self.target, self.weights, entrainment_of(run))
+            load_target(self.target, self.weights, entrainment_of(run),
+                        declared_targets(self.targets))
         except ValueError as error:
             raise ConfigError("task.target", self.target, str(error)) from None
+        run = with_target(run)
         check_against(CalibrationConfig.from_config(run.get("calibration")), run)
 
     def search_space(self, spec: RunSpec) -> SearchSpace:
@@ -72,12 +86,32 @@ class CalibrateOptions:
 def run_calibrate(spec: RunSpec, cfg: Any, run_dir: Path) -> float:
     """Fit the free keys of ``calibration`` to ``task.target``; returns the best error."""
     options: CalibrateOptions = spec.task.options
-    if options.params_file and not options.resume:
-        plain = to_container(cfg)
-        plain["params"] = {**plain["params"], **load_params_file(options.params_file)}
-        plain["task"]["params_file"] = None
-        cfg = plain
+    if not options.resume:
+        plain = with_target(to_container(cfg))
+        if options.params_file:
+            plain["params"] = {**plain["params"], **load_params_file(options.params_file)}
+            plain["task"]["params_file"] = None
+        if plain != to_container(cfg):
+            cfg, spec = plain, validate_run(plain)
     return run_search(Calibration, spec, cfg, run_dir)
+
+
+def with_target(run: dict[str, Any]) -> dict[str, Any]:
+    """``run`` with its declared target's CPG parameters (over ``params.*``) and its
+    ``calibration`` option (over the run's), as that target was measured and is fitted; ``run``
+    itself for a target without them or a run directory."""
+    task = run["task"]
+    entry = declared_targets(task.get("targets")).get(str(task["target"]))
+    if entry is None or (not entry.params and entry.calibration is None):
+        return run
+    run = {**run, "params": {**run["params"], **entry.params}}
+    if entry.calibration is not None:
+        calibration = compose_option("calibration", entry.calibration)
+        if calibration is None:
+            raise ConfigError(f"task.targets.{task['target']}.calibration", entry.calibration,
+                              "no such option of the calibration group (conf/calibration/)")
+        run["calibration"] = calibration
+    return run
 
 
 class Calibration(Campaign):
@@ -119,7 +153,9 @@ def calibration_report(
     point: dict[str, float],
 ) -> dict[str, Any]:
     """calibration.json's content: each target feature, the fitted and absorbing values."""
-    achieved = achieved_features(result, trace, entrainment_of(start))
+    achieved = result.extra.get("features") or achieved_features(
+        result, trace, entrainment_of(start)
+    )
     errors = target.errors(achieved)
     calibration = CalibrationConfig.from_config(start.get("calibration"))
     changed = [*point, *calibration.totals.values()]

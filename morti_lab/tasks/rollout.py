@@ -10,6 +10,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from morti_lab import registry
 from morti_lab.config import RangeError, check_range, defaults_from
 from morti_lab.results.rollout_result import RolloutResult
@@ -64,14 +66,31 @@ def summary_lines(result: RolloutResult) -> list[str]:
 def run_seeds(spec: RunSpec, plain: dict[str, Any], params: dict[str, float],
               seeds: tuple[int, ...], run_dir: Path) -> float:
     """One rollout per seed into ``run_dir/seed_<s>/`` (summary.csv reads them as one row per
-    seed), the backend built once; returns the mean cost."""
-    costs = []
+    seed), the backend built once; prints each weighted term's mean ± sd over the seeds and
+    returns the mean cost."""
+    results = []
     for seed in seeds:
         result = evaluate(plain, params, seed, run_dir / f"{SEED_PREFIX}{seed}", spec)
-        costs.append(result.cost)
+        results.append(result)
         fell = "" if result.fell_at_s is None else f", fell at {result.fell_at_s:.2f} s"
         print(f"seed {seed}: cost {result.cost:.4g}, {result.distance_m:.3f} m{fell}")
-    return float(sum(costs) / len(costs))
+    for line in seed_summary_lines(results):
+        print(line)
+    return float(sum(r.cost for r in results) / len(results))
+
+
+def seed_summary_lines(results: list[RolloutResult]) -> list[str]:
+    """How many rollouts walked, and each weighted term's mean ± sample sd over those (the mean
+    alone for one)."""
+    walked = [r for r in results if not r.failed]
+    lines = [f"{len(walked)} of {len(results)} seeds walked; weighted terms, mean ± sd:"]
+    if not walked:
+        return lines
+    for name in walked[0].terms:
+        values = np.array([r.terms[name] for r in walked], dtype=float)
+        sd = f" ± {values.std(ddof=1):.3g}" if len(values) > 1 else ""
+        lines.append(f"  {name} {values.mean():.4g}{sd}")
+    return lines
 
 
 @registry.register("task", "rollout", schema=RolloutOptions)
