@@ -240,11 +240,11 @@ class PybulletBackend(SimulatedBackend):
         """No Bullet damping or speed clamps, the robot's friction on its colliders, and the
         default velocity motors off (force 0) so that only the applied torques drive joints."""
         pb, client, body = self._pb, self.client, self.body
-        friction = self.robot.options.foot.friction
+        friction = self._foot_friction()
         joints = self._all_joints
         pb.changeDynamics(body, -1, linearDamping=0.0, angularDamping=0.0,
                           physicsClientId=client)
-        for link in [-1, *joints]:
+        for link in self._collider_links():
             pb.changeDynamics(body, link, lateralFriction=friction, spinningFriction=0.0,
                               rollingFriction=0.0, restitution=0.0, jointDamping=0.0,
                               physicsClientId=client)
@@ -267,8 +267,20 @@ class PybulletBackend(SimulatedBackend):
                 pb.changeDynamics(body, foot, contactStiffness=stiffness, contactDamping=damping,
                                   physicsClientId=client)
         pb.setJointMotorControlArray(body, joints, pb.VELOCITY_CONTROL,
-                                     forces=self._friction_forces(joints, self._leg_joints),
+                                     forces=self._friction_forces(joints, self._friction_joints()),
                                      physicsClientId=client)
+
+    def _friction_joints(self) -> list[int]:
+        """The joints of the rig's joint friction (``robot.rig.joint_coulomb_nm``)."""
+        return self._leg_joints
+
+    def _foot_friction(self) -> float:
+        """The sliding friction of the robot's colliders (:meth:`_set_dynamics`)."""
+        return self.robot.options.foot.friction
+
+    def _collider_links(self) -> list[int]:
+        """The base (-1) and the links whose friction :meth:`_set_dynamics` sets."""
+        return [-1, *self._all_joints]
 
     def _foot_contact(self) -> tuple[float, float]:
         """(N/m, N s/m) of the feet's compliant contact: ``robot.rig``'s soft dome where set,

@@ -16,7 +16,7 @@ import numpy as np
 
 from morti_lab.backends.base import Observation
 from morti_lab.backends.foottile import FootTile
-from morti_lab.backends.pybullet import UNLIMITED_JOINT_SPEED, PybulletBackend, PybulletOptions
+from morti_lab.backends.pybullet import PybulletBackend, PybulletOptions
 from morti_lab.config import ConfigError
 from morti_lab.extras import require
 from morti_lab.robots.file_mjcf import BODY_JOINTS
@@ -96,40 +96,15 @@ class PybulletFileBackend(PybulletBackend):
                         for name, rotor in self.rotor_joints.items()]
         """(rotor joint, motor joint) pairs: the armature rotors and the joints they follow."""
 
-    def _set_dynamics(self) -> None:
-        """As Morti's: no Bullet damping or speed clamps, the feet's friction on every collider,
-        the compliant contact on the feet, the default velocity motors off (force 0)."""
-        pb, client, body = self._pb, self.client, self.body
-        friction = self.robot.foot.friction
-        joints = self._all_joints
-        pb.changeDynamics(body, -1, linearDamping=0.0, angularDamping=0.0,
-                          physicsClientId=client)
-        for link in range(-1, pb.getNumJoints(body, physicsClientId=client)):
-            pb.changeDynamics(body, link, lateralFriction=friction, spinningFriction=0.0,
-                              rollingFriction=0.0, restitution=0.0, jointDamping=0.0,
-                              physicsClientId=client)
-        for joint in joints:
-            pb.changeDynamics(body, joint, maxJointVelocity=UNLIMITED_JOINT_SPEED,
-                              physicsClientId=client)
-        if self.rotor_body is not None:
-            rotors = [rotor for rotor, _ in self._rotors]
-            for link in [-1, *rotors]:
-                pb.changeDynamics(self.rotor_body, link, linearDamping=0.0, angularDamping=0.0,
-                                  jointDamping=0.0, physicsClientId=client)
-            for rotor in rotors:
-                pb.changeDynamics(self.rotor_body, rotor, maxJointVelocity=UNLIMITED_JOINT_SPEED,
-                                  physicsClientId=client)
-            pb.setJointMotorControlArray(self.rotor_body, rotors, pb.VELOCITY_CONTROL,
-                                         forces=[0.0] * len(rotors), physicsClientId=client)
-        stiffness, damping = self._foot_contact()
-        if stiffness > 0:
-            for foot in self._foot_leg:
-                pb.changeDynamics(body, foot, contactStiffness=stiffness, contactDamping=damping,
-                                  physicsClientId=client)
-        base = len(self._body_joints)
-        pb.setJointMotorControlArray(body, joints, pb.VELOCITY_CONTROL,
-                                     forces=self._friction_forces(joints, joints[base:base + 8]),
-                                     physicsClientId=client)
+    def _foot_friction(self) -> float:
+        """The feet's friction, on every collider (``_set_dynamics`` as Morti's)."""
+        return self.robot.foot.friction
+
+    def _collider_links(self) -> list[int]:
+        return list(range(-1, self._pb.getNumJoints(self.body, physicsClientId=self.client)))
+
+    def _friction_joints(self) -> list[int]:
+        return self._leg_joints[:8]  # hips and knees; the abduction servos keep their own
 
     def _make_buffers(self) -> None:
         robot = self.robot
