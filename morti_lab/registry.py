@@ -45,6 +45,7 @@ BUILTINS: dict[str, dict[str, str]] = {
     },
     "optimizer": {
         "skopt_gp": "morti_lab.optimizers.skopt_gp:make_skopt_gp",
+        "skopt_gp_safe": "morti_lab.optimizers.safe_gp:make_skopt_gp_safe",
         "tpe": "morti_lab.optimizers.optuna_samplers:make_tpe",
         "nsga2": "morti_lab.optimizers.optuna_samplers:make_nsga2",
         "cmaes": "morti_lab.optimizers.optuna_samplers:make_cmaes",
@@ -63,6 +64,7 @@ BUILTINS: dict[str, dict[str, str]] = {
         "compare": "morti_lab.tasks.compare:run_compare",
         "cpg": "morti_lab.tasks.cpg:run_cpg",
         "doctor": "morti_lab.tasks.doctor:run_doctor",
+        "gap": "morti_lab.tasks.gap:run_gap",
         "parity": "morti_lab.tasks.parity:run_parity",
         "pendulum": "morti_lab.tasks.pendulum:run_pendulum",
         "plugins": "morti_lab.tasks.plugins:run_plugins",

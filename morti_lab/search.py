@@ -3,7 +3,8 @@
 rollouts.csv before the optimiser is told; ``task.resume=<run dir>`` continues a stopped search
 there. ``task=campaign`` (the CPG) and ``task=calibrate`` (robot keys) each run one. At the end:
 campaign.json and best_params.yaml. A damaged or unwritable run directory stops the search before
-its first rollout with one line naming the file.
+its first rollout with one line naming the file. The operator's gate (``task.gate``) and, on a
+real machine (``backend=hardware``), the fall envelope are :mod:`morti_lab.campaign_safety`'s.
 """
 
 from __future__ import annotations
@@ -28,6 +29,15 @@ import yaml
 from omegaconf import DictConfig, OmegaConf
 
 from morti_lab import registry
+from morti_lab.campaign_safety import (
+    ENVELOPE_REASON,
+    SAFETY_FILE,
+    FallEnvelope,
+    OperatorGate,
+    SafetyRecord,
+    loop_summary,
+    read_safety,
+)
 from morti_lab.config import (
     ConfigError,
     FileError,
@@ -66,13 +76,16 @@ SUMMARY_FILE = "campaign.json"
 BEST_PARAMS_FILE = "best_params.yaml"
 LOG_FILE = "campaign.log"
 REJECTED_FILE = "rejected.csv"
-"""Points the CPG rejected before a rollout was spent on them (not rollouts: not journalled)."""
+"""Points rejected before a rollout was spent on them (not rollouts: not journalled): by the CPG,
+or on a real machine by the fall envelope."""
 OUTPUT_FILES = (
-    JOURNAL_FILE, CONFIG_FILE, LOG_FILE, SUMMARY_FILE, BEST_PARAMS_FILE, REJECTED_FILE
+    JOURNAL_FILE, CONFIG_FILE, LOG_FILE, SUMMARY_FILE, BEST_PARAMS_FILE, REJECTED_FILE,
+    SAFETY_FILE,
 )
 """Every file a campaign writes in its run directory."""
 MAX_REJECTED_IN_A_ROW = 500
-"""Proposals the CPG rejects one after another before the campaign gives up on its space."""
+"""Proposals rejected one after another (by the CPG or the fall envelope) before the campaign
+gives up on its space."""
 
 
 def check_campaign(spec: RunSpec) -> None:
@@ -88,9 +101,10 @@ def check_campaign(spec: RunSpec) -> None:
     check_writable(run_dir, OUTPUT_FILES)
 
 
-TAKEN_ON_RESUME = ("task.rollouts", "task.storage", "task.study_name")
+TAKEN_ON_RESUME = ("task.rollouts", "task.storage", "task.study_name", "task.gate")
 """Keys a resume takes from its command line where given: the budget may grow, the journal
-may be mirrored to another Optuna storage (the study is filled from the journal)."""
+may be mirrored to another Optuna storage (the study is filled from the journal), the operator
+may confirm rollouts otherwise."""
 MAY_CHANGE_ON_RESUME = ("task.resume", "executor", *TAKEN_ON_RESUME)
 """Keys (and sections) a resume's command line may set to other values than the stored ones
 (``executor``: the rollouts may run elsewhere). ``hydra.*`` is never compared."""
@@ -128,7 +142,7 @@ def resumed_config(current: dict[str, Any], overrides: Sequence[str]) -> dict[st
                 _shown(new_value),
                 f"the campaign in {run_dir} ran with {where}={_shown(old_value)} "
                 f"({CONFIG_FILE}); a resume may change only task.rollouts, task.storage, "
-                "task.study_name and executor.*",
+                "task.study_name, task.gate and executor.*",
             )
     resumed = copy.deepcopy(stored)
     resumed["executor"] = copy.deepcopy(current["executor"])
@@ -335,6 +349,13 @@ class Campaign:
         self.journal = Journal(journal, _columns(spec))
         self.rejected = RejectedPoints(run_dir / REJECTED_FILE, self.space.names)
         self.mirror: StudyMirror | None = None
+        real_machine = bool(spec.backend.plugin.extra.get("exclusive_realtime"))
+        self.gate = OperatorGate(getattr(self.options, "gate", "none"))
+        self.envelope = FallEnvelope(
+            getattr(self.options, "max_fall_probability", None) if real_machine else None,
+            after=getattr(self.options, "initial_random", 0),
+        )
+        self.safety = SafetyRecord(run_dir / SAFETY_FILE)
 
     def run(self) -> float:
         started = time.perf_counter()
@@ -366,6 +387,7 @@ class Campaign:
                     executor.close()
                 self.journal.close()
                 self.rejected.close()
+                self.safety.close()
             return self._finish(optimizer, executor, resumed, time.perf_counter() - started)
 
     def _optimizer(self, resumed: int) -> Optimizer:
@@ -440,14 +462,17 @@ class Campaign:
         return None
 
     def _ask(self, optimizer: Optimizer, n: int) -> list[dict[str, float]]:
-        """``n`` points the CPG accepts; each rejected proposal is recorded and told to the
-        optimiser at the failure penalty, and it is asked again (at most
-        :data:`MAX_REJECTED_IN_A_ROW` times in a row)."""
+        """``n`` points the CPG accepts and, on a real machine, inside the fall envelope; each
+        rejected proposal is recorded with its reason and told to the optimiser at the failure
+        penalty, and it is asked again (at most :data:`MAX_REJECTED_IN_A_ROW` times in a
+        row)."""
         points: list[dict[str, float]] = []
         in_a_row = 0
         while len(points) < n:
             for point in optimizer.ask(n - len(points)):
-                reason = self.rejection(point)
+                reason = self.rejection(point) or self.envelope.rejection(
+                    optimizer, point, len(self.journal)
+                )
                 if reason is None:
                     points.append(point)
                     in_a_row = 0
@@ -461,11 +486,14 @@ class Campaign:
                 log.info("proposal rejected before its rollout: %s", reason)
                 self._tell_rejected(optimizer, [point])
             if in_a_row >= MAX_REJECTED_IN_A_ROW:
+                envelope = reason.startswith(ENVELOPE_REASON)
                 raise ConfigError(
-                    "task.space",
-                    _shown(self.options.space),
-                    f"the optimiser proposed {in_a_row} points in a row that the CPG rejects "
-                    f"(the last: {reason}); narrow the space",
+                    "task.max_fall_probability" if envelope else "task.space",
+                    self.envelope.limit if envelope else _shown(self.options.space),
+                    f"the optimiser proposed {in_a_row} points in a row that "
+                    f"{'lie outside the fall envelope' if envelope else 'the CPG rejects'} "
+                    f"(the last: {reason}); "
+                    f"{'raise the limit or narrow the space' if envelope else 'narrow the space'}",
                 )
         return points
 
@@ -486,7 +514,8 @@ class Campaign:
         of workers a campaign is reproducible."""
         budget = self.options.rollouts
         progress = Progress(budget, len(self.journal), label=self.spec.task.name)
-        in_flight = executor.workers + executor.queued_ahead
+        # the operator's gate confirms a rollout just before it starts: one at a time
+        in_flight = 1 if self.gate.active else executor.workers + executor.queued_ahead
         finished: dict[int, Outcome] = {}
         asked = told = 0  # job keys of this invocation, in proposal order
 
@@ -494,6 +523,7 @@ class Campaign:
             nonlocal asked
             while asked - told < in_flight and len(self.journal) + asked - told < budget:
                 for point in self._ask(optimizer, 1):
+                    self.gate.before(len(self.journal) + asked - told, budget, self._last_failure())
                     executor.submit(Job(asked, point, self.spec.seed))
                     asked += 1
 
@@ -518,12 +548,20 @@ class Campaign:
                 outcome.started_at,
             )
         )
+        self.safety.append(row["index"], outcome.result)
         if self.mirror is not None:
             self.mirror.add_quietly(row, optimizer.sampler_attrs(outcome.job.params))
         if outcome.result.failed:
             reason = outcome.result.failure_reason
             log.info("rollout %d (job %d) failed: %s", row["index"], outcome.job.key, reason)
         self._tell(optimizer, [outcome.job.params], [row])
+
+    def _last_failure(self) -> str | None:
+        """Why the journal's last rollout failed (None: it walked, or the journal is empty)."""
+        rows = self.journal.rows
+        if not rows or not rows[-1]["failed"]:
+            return None
+        return str(rows[-1]["failure_reason"] or "failed")
 
     def _best_and_failed(self) -> tuple[float | None, int]:
         rows = self.journal.rows
@@ -563,6 +601,14 @@ class Campaign:
                 rows[resumed:], executor.workers if executor is not None else None
             ).idle_share,
         }
+        if self.envelope.limit is not None:
+            summary["max_fall_probability"] = self.envelope.limit
+            summary["fall_envelope_kept"] = not self.envelope.unmodelled
+            summary["n_outside_envelope"] = self.rejected.envelope_rejections()
+            summary["n_unchecked"] = self.envelope.unchecked
+        loop = loop_summary(read_safety(self.run_dir / SAFETY_FILE))
+        if loop is not None:
+            summary["loop"] = loop
         if _multi(self.options):
             summary["objectives"] = list(self.options.objectives)
             summary["maximize"] = list(self.options.maximize)
@@ -597,13 +643,15 @@ def _multi(options: Any) -> bool:
 
 
 class RejectedPoints:
-    """``rejected.csv``: the proposals the CPG rejected, one row each (the search space's
-    parameters and the reason), appended and fsynced as they come. A resume tells them to the
-    optimiser again at the failure penalty; a torn last row (a kill) is left out."""
+    """``rejected.csv``: the proposals rejected before their rollout, one row each (the search
+    space's parameters and the reason: the CPG's, or the fall envelope's, which starts with
+    ``safety envelope``), appended and fsynced as they come. A resume tells them to the optimiser
+    again at the failure penalty; a torn last row (a kill) is left out."""
 
     def __init__(self, path: Path, names: Sequence[str]) -> None:
         self.path = path
         self.names = list(names)
+        self._reasons: list[str] = []
         self._rows = self._read()
         self._file: Any = None
 
@@ -612,6 +660,10 @@ class RejectedPoints:
 
     def points(self) -> list[dict[str, float]]:
         return [dict(point) for point in self._rows]
+
+    def envelope_rejections(self) -> int:
+        """How many rows the fall envelope rejected."""
+        return sum(reason.startswith(ENVELOPE_REASON) for reason in self._reasons)
 
     def append(self, point: dict[str, float], reason: str) -> None:
         if self._file is None:
@@ -624,6 +676,7 @@ class RejectedPoints:
         self._file.flush()
         os.fsync(self._file.fileno())
         self._rows.append({n: float(point[n]) for n in self.names})
+        self._reasons.append(reason)
 
     def close(self) -> None:
         if self._file is not None:
@@ -639,6 +692,7 @@ class RejectedPoints:
         for line_number, row in enumerate(csv.DictReader(io.StringIO(complete)), start=2):
             try:
                 rows.append({n: float(row[n]) for n in self.names})
+                self._reasons.append(str(row.get("reason") or ""))
             except (KeyError, TypeError, ValueError):
                 raise FileError(
                     self.path, f"line {line_number} is not a point of {', '.join(self.names)}"

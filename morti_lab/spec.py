@@ -227,13 +227,19 @@ def _check_failure_cost(spec: RunSpec) -> None:
     """An optimiser that tells failures apart by their cost needs the cost's failure penalty."""
     options = spec.optimizer.options
     failure_cost = getattr(options, "failure_cost", None)
-    if getattr(options, "failures", "penalty") == "penalty" or failure_cost is None:
+    if hasattr(options, "failures"):
+        uses, setting = options.failures != "penalty", f"optimizer.failures={options.failures}"
+    elif hasattr(options, "constraints"):
+        uses, setting = "fall" in options.constraints, "optimizer.constraints=[fall]"
+    else:
+        uses, setting = True, f"optimizer={spec.optimizer.name}"
+    if not uses or failure_cost is None:
         return
     if failure_cost != spec.cost.failure_penalty:
         raise ConfigError(
             "optimizer.failure_cost", failure_cost,
             f"must equal cost.failure_penalty ({spec.cost.failure_penalty:g}) with "
-            f"optimizer.failures={options.failures}: it is how the optimiser tells a failure",
+            f"{setting}: it is how the optimiser tells a failure",
         )
 
 
@@ -343,13 +349,16 @@ def _cost(node: Any, mount: str = "rail") -> CostSpec:
 
 def random_inputs(spec: RunSpec) -> list[str]:
     """The config keys of the rollout's random inputs that are switched on (the seed drives
-    them): the initial hip perturbation, FootTile pressure noise, random perturbations."""
+    them): the initial hip perturbation, FootTile pressure noise, the rig's contact loss,
+    random perturbations."""
     found = []
     robot = spec.robot.options
     if getattr(getattr(robot, "initial", None), "perturbation", 0.0) > 0:
         found.append("robot.initial.perturbation")
     if getattr(getattr(robot, "foot", None), "pressure_noise", 0.0) > 0:
         found.append("robot.foot.pressure_noise")
+    if getattr(getattr(robot, "rig", None), "contact_loss_rate_hz", 0.0) > 0:
+        found.append("robot.rig.contact_loss_rate_hz")
     found += [f"perturbations.{name}" for name, section in spec.perturbations.items()
               if section.create().random]
     return found

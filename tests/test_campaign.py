@@ -696,6 +696,7 @@ def test_a_changed_key_on_the_resume_command_line_is_one_line_and_exit_2(finishe
     assert process.returncode == 2
     assert err == (
         f"morti-lab: error: seed=3: the campaign in {run_dir} ran with seed=0 ({CONFIG_FILE}); "
-        "a resume may change only task.rollouts, task.storage, task.study_name and executor.*\n"
+        "a resume may change only task.rollouts, task.storage, task.study_name, task.gate and "
+        "executor.*\n"
     )
     assert snapshot(run_dir) == before and not (tmp_path / "other").exists()

@@ -43,6 +43,16 @@ COMPOSED = [
         ["optimizer.failures=worst", "cost.failure_penalty=50"],
         "optimizer.failure_cost=100.0: must equal cost.failure_penalty (50)",
     ),
+    (
+        ["optimizer=skopt_gp_safe", "cost.failure_penalty=50"],
+        "optimizer.failure_cost=100.0: must equal cost.failure_penalty (50) with "
+        "optimizer=skopt_gp_safe",
+    ),
+    (
+        ["optimizer=tpe_constrained", "cost.failure_penalty=50"],
+        "optimizer.failure_cost=100.0: must equal cost.failure_penalty (50) with "
+        "optimizer.constraints=[fall]",
+    ),
 ]
 
 # (command-line overrides, text the message must contain): Hydra cannot compose these.

@@ -135,3 +135,25 @@ def test_callback_writes_summary_even_when_a_job_fails(tmp_path: Path) -> None:
     ]
     assert [r["cost"] for r in rows] == ["1.0", "", "1.0"]
     assert "RuntimeError" in json.loads((sweep / "1" / summary.JOB_FILE).read_text())["error"]
+
+
+def test_a_campaign_outcome_counts_falls_and_the_feedback_change(tmp_path):
+    from morti_lab.results.outcomes import campaign_outcome, spread
+
+    costs = [100.0, 5.0, 100.0, 4.0, 2.5, 100.0, 2.8, 2.9]
+    feedback = ["", "0.6", "", "0.5", "0.1", "", "0.2", "0.3"]
+    lines = ["index,cost,term_feedback,failed"] + [
+        f"{i},{c},{f},{str(c >= 100).lower()}"
+        for i, (c, f) in enumerate(zip(costs, feedback, strict=True))
+    ]
+    path = tmp_path / "rollouts.csv"
+    path.write_text("\n".join([lines[0], *reversed(lines[1:])]))  # read in index order
+    outcome = campaign_outcome(path, initial_random=3, penalty=100.0, target_cost=3.0, block=4)
+    assert (outcome.falls, outcome.falls_after_random, outcome.falls_in_first_block) == (3, 1, 2)
+    assert outcome.best_cost == 2.5 and outcome.feedback_at_best == 0.1
+    assert outcome.feedback_first == 0.55 and outcome.feedback_last == 0.2
+    assert outcome.feedback_change == pytest.approx(0.2 / 0.55 - 1) and outcome.feedback_falls
+    assert outcome.rollouts_to_target == 5
+    assert outcome.goals(3.0) == {"best_at_target": True, "matched_at_best": True,
+                                  "feedback_falls": True}
+    assert spread([3, 1, 2, float("nan")]) == "2 [1–3]" and spread([]) == "–"

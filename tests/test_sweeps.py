@@ -193,6 +193,12 @@ def test_optimizer_comparison_and_compare(tmp_path: Path) -> None:
         f"optimizer={o}" for o in ("skopt_gp", "tpe", "cmaes", "random")
     ]
     assert all(row["jobs"] == "2" for row in table)
+    assert "campaign outcomes per choice" in compared.stdout
+    with (sweep / "outcomes.csv").open() as stream:
+        reached = list(csv.DictReader(stream))
+    assert [row["choice"] for row in reached] == [row["choice"] for row in table]
+    assert all(row["campaigns"] == "2" and row["best_le_3"].endswith("/2") for row in reached)
+    assert {"falls", "falls_after_random", "feedback_change", "rollouts_to_3"} <= set(reached[0])
 
 
 @pytest.mark.slow

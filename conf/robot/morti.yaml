@@ -59,6 +59,9 @@ rig:  # the rig's non-idealities (docs/robot.md, "Non-idealities"): every one 0 
   actuation_latency_ticks: 0  # control ticks (2 ms at 500 Hz) between a command and its arrival at the drivers
   current_bandwidth_hz: 0.0  # Hz, -3 dB bandwidth of the motor drivers' current loop (first order); 0: ideal
   sensor_latency_ticks: 0  # control ticks between a joint or contact reading and the controller seeing it
+randomize:  # draw robot.rig per rollout around its values (docs/sim2real.md, "A campaign over the rig's draws")
+  spread: 0.0  # each rig key that is on drawn uniformly within ±spread of its value (0.2: ±20 %); 0: off
+  draws: 1  # draws per rollout (seeds (seed, draw): the same draws for every proposal); its cost is their mean
 mount: rail  # Morti runs on its boom: the body held to the sagittal plane (x, z, pitch)
 mounts: [rail]  # its legs lie in one plane: no free mount
 reference:  # sizes the failure rules use (cost.failure.min_height_m)

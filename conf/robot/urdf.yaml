@@ -33,6 +33,9 @@ rig:  # the rig's non-idealities (docs/robot.md, "Non-idealities"): every one 0 
   actuation_latency_ticks: 0  # control ticks (2 ms at 500 Hz) between a command and its arrival at the drivers
   current_bandwidth_hz: 0.0  # Hz, -3 dB bandwidth of the motor drivers' current loop (first order); 0: ideal
   sensor_latency_ticks: 0  # control ticks between a joint or contact reading and the controller seeing it
+randomize:  # draw robot.rig per rollout around its values (docs/sim2real.md, "A campaign over the rig's draws")
+  spread: 0.0  # each rig key that is on drawn uniformly within ±spread of its value (0.2: ±20 %); 0: off
+  draws: 1  # draws per rollout (seeds (seed, draw): the same draws for every proposal); its cost is their mean
 contact:  # a contact-force threshold per foot (the plain sensor of A1-class robots)
   threshold_n: 5.0  # N, contact while the foot's normal force is above this
   friction: 0.8  # sliding friction coefficient of the feet on the floor

@@ -17,3 +17,5 @@ objectives: [cost]  # journal columns optimised, each minimised (more than one: 
 maximize: []  # objectives maximised instead (e.g. [distance_m]); each must be in objectives
 storage: null  # Optuna storage mirroring every journal row (sqlite:///<file>, or a journal file path)
 study_name: null  # the study in task.storage (null: the run directory's name)
+gate: none  # the operator confirms rollouts with Enter (q stops): each, failures (the one after a failed rollout), none (never asks: simulation, the emulator)
+max_fall_probability: 0.5  # backend=hardware: a proposal whose fall probability (the optimiser's fall model) is above this is not run but written to rejected.csv (null: no envelope; ignored in simulation)

@@ -90,7 +90,9 @@ class RigBackend:
     kernel_glue = None
     """No compiled kernels: :func:`morti_lab.rollout.compiled.compiled_runner` falls back."""
 
-    def __init__(self, backend: Any, robot: Any) -> None:
+    def __init__(self, backend: Any, robot: Any, contact_loss: bool = True) -> None:
+        """``contact_loss`` False: the contact loss is left to the caller, which emulates it in
+        its own contact sensors (the hardware emulator's FootTiles)."""
         rig: RigConfig = robot.options.rig
         self.backend = backend
         self.rig = rig
@@ -104,7 +106,7 @@ class RigBackend:
         self.loss: ContactFaults | None = None
         """The contact loss (``contact_loss_*``), None when off; its ``log`` and ``started``
         tell what it did."""
-        if rig.contact_loss_rate_hz > 0:
+        if rig.contact_loss_rate_hz > 0 and contact_loss:
             sample = backend.contact_dt
             self.loss = ContactFaults(
                 min(1.0, rig.contact_loss_rate_hz * sample), "missed", 0.0, math.inf, sample,
@@ -121,6 +123,12 @@ class RigBackend:
 
     def __getattr__(self, name: str) -> Any:
         return getattr(self.backend, name)
+
+    @property
+    def backlash_gap(self) -> np.ndarray:
+        """rad at the joint, hips then knees: each rotor's angle minus its joint's inside the
+        gearbox's play (0 without backlash)."""
+        return self._backlash.gap
 
     def __enter__(self) -> RigBackend:
         self.backend.__enter__()
@@ -190,16 +198,18 @@ class RigBackend:
             getattr(obs, name)[:] = oldest[row]
 
 
-def with_rig(backend: Any, robot: Any, engine: str) -> Any:
+def with_rig(backend: Any, robot: Any, engine: str, contact_loss: bool = True) -> Any:
     """``backend`` inside a :class:`RigBackend` where ``robot.rig`` has a command- or
     observation-path non-ideality on, else ``backend`` itself. The compiled engine then runs
-    the python loop (said once per process)."""
+    the python loop (said once per process). A backend whose ``models_rig`` is true has them
+    itself (a real robot's are its own; its emulator runs them behind the buses) and is returned
+    as it is. ``contact_loss``: as :class:`RigBackend`'s."""
     rig = getattr(getattr(robot, "options", None), "rig", None)
-    if rig is None or not rig.in_loop:
+    if rig is None or not rig.in_loop or getattr(backend, "models_rig", False):
         return backend
     global _logged
     if engine == "compiled" and not _logged:
         _logged = True
         log.info("robot.rig: backlash, contact loss, latency or the current loop is on; "
                  "the python control loop runs them (the compiled loop has no kernels for them)")
-    return RigBackend(backend, robot)
+    return RigBackend(backend, robot, contact_loss)

@@ -64,9 +64,11 @@ class ProcessOptions:
 def _worker_main(connection: Connection, evaluation: Evaluation, nice: int = 0) -> None:
     """Worker loop: receive a job, send its outcome; stop on ``None`` or a closed pipe.
 
-    Ctrl-C is left to the campaign, which terminates the workers itself. ``nice`` is added to
-    the process's niceness first, so that on a machine with as many workers as cores the
-    campaign's proposals, which the workers wait for, are not slowed by the rollouts.
+    Ctrl-C is left to the campaign, which terminates the workers itself (a backend that turns
+    it into an e-stop while armed, the robot's, ends its rollout and the worker quietly).
+    ``nice`` is added to the process's niceness first, so that on a machine with as many workers
+    as cores the campaign's proposals, which the workers wait for, are not slowed by the
+    rollouts.
     """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     if nice and hasattr(os, "nice"):
@@ -79,7 +81,11 @@ def _worker_main(connection: Connection, evaluation: Evaluation, nice: int = 0) 
             break
         if job is None:
             break
-        connection.send(run_job(evaluation, job))
+        try:
+            outcome = run_job(evaluation, job)
+        except KeyboardInterrupt:  # an e-stop of the robot's backend: the campaign stops too
+            break
+        connection.send(outcome)
     exit_now()  # the worker holds nothing to save, and its outcomes have been sent
 
 

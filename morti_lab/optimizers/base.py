@@ -57,6 +57,11 @@ class Optimizer(ABC):
         anything is told; optimisers with :attr:`reads_study` implement it."""
         raise NotImplementedError(f"{type(self).__name__} is rebuilt from the journal")
 
+    def fall_probability(self, points: Sequence[Mapping[str, float]]) -> list[float] | None:
+        """The predicted probability that each of ``points`` falls, or None when this
+        optimiser has no model of falls (then no safety envelope can be kept)."""
+        return None
+
     def use_objectives(self, n: int) -> None:
         """Optimise ``n`` objectives, told by :meth:`tell_vectors`; before any ask or tell."""
         if not self.multi_objective:

@@ -6,6 +6,11 @@ finished trial. The first ``initial_random`` trials are sampled independently at
 ``gp`` (Optuna's GPSampler) needs torch, an optional extra: ``pip install 'morti-lab[gp]'``.
 ``tpe`` and ``nsga2`` (Optuna's NSGA-II) are multi-objective too (``task.objectives``): the
 study then has one minimised value per objective and a failed rollout is a failed trial.
+``tpe``, ``nsga2`` and ``gp`` take ``constraints: [fall]``: a trial told at or above
+``failure_cost`` (a fall, or a proposal the CPG rejected; a failed trial too) carries the
+constraint ``fall`` = 1 (infeasible), any other −1 (Optuna's ``Trial.set_constraint``, which
+replaces the samplers' ``constraints_func`` since Optuna 5), so the sampler models the falls
+apart from the cost instead of reading the penalty as a cost.
 """
 
 from __future__ import annotations
@@ -17,7 +22,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from morti_lab import registry
-from morti_lab.config import RangeError, check_range, defaults_from
+from morti_lab.config import RangeError, check_range, defaults_from, did_you_mean
 from morti_lab.extras import require
 from morti_lab.optimizers.base import Optimizer
 from morti_lab.optimizers.space import SearchSpace
@@ -26,6 +31,26 @@ TORCH_HINT = (
     "Optuna's GPSampler needs torch: install the extra with pip install 'morti-lab[gp]' "
     "(a CPU-only wheel is enough), or choose optimizer=skopt_gp"
 )
+CONSTRAINTS = ("fall",)
+"""The constraints a sampler can be given (``optimizer.constraints``)."""
+
+
+def fall_cost(constraints: Sequence[str], failure_cost: float) -> float | None:
+    """The told cost at or above which a trial falls when ``constraints`` holds ``fall``
+    (None: no constraint)."""
+    return failure_cost if "fall" in constraints else None
+
+
+def check_constraints(options: Any) -> None:
+    """Each of ``options.constraints`` is known; ``failure_cost`` is not negative."""
+    unknown = [name for name in options.constraints if name not in CONSTRAINTS]
+    if unknown:
+        raise RangeError(
+            "constraints", list(options.constraints),
+            f"{unknown[0]!r} is not a constraint; each must be one of {', '.join(CONSTRAINTS)}"
+            f"{did_you_mean(unknown[0], CONSTRAINTS)}",
+        )
+    check_range(options, "failure_cost", 0.0)
 
 
 class OptunaOptimizer(Optimizer):
@@ -38,12 +63,14 @@ class OptunaOptimizer(Optimizer):
         seed: int,
         initial_random: int,
         multi_objective: bool = False,
+        fall_cost: float | None = None,
     ) -> None:
         optuna = require("optuna", "an Optuna optimiser")
 
         super().__init__(space, seed, initial_random)
         self.multi_objective = multi_objective
         self._make_sampler = make_sampler
+        self._fall_cost = fall_cost
         optuna.logging.set_verbosity(optuna.logging.WARNING)
         self._optuna = optuna
         self._distributions = {
@@ -66,6 +93,7 @@ class OptunaOptimizer(Optimizer):
         for value, cost in zip(values, costs, strict=True):
             trials = self._running.get(tuple(value))
             if trials:
+                self._mark_fall(trials[0], [cost])
                 self._study.tell(trials.pop(0), cost)
                 if not trials:
                     del self._running[tuple(value)]
@@ -75,6 +103,7 @@ class OptunaOptimizer(Optimizer):
                     params=dict(zip(self.space.names, value, strict=True)),
                     distributions=self._distributions,
                     value=cost,
+                    constraints=self._constraints([cost]),
                 )
             )
 
@@ -102,6 +131,7 @@ class OptunaOptimizer(Optimizer):
                     values=trial.values,
                     state=TrialState.FAIL if trial.values is None else TrialState.COMPLETE,
                     system_attrs=trial.system_attrs or self._replayed_attrs(trial.values is None),
+                    constraints=self._constraints(trial.values),
                 )
                 for trial in told
             ]
@@ -122,6 +152,7 @@ class OptunaOptimizer(Optimizer):
                 trial = trials.pop(0)
                 if not trials:
                     del self._running[tuple(value)]
+                self._mark_fall(trial, vector)
                 if vector is None:
                     self._study.tell(trial, state=fail)
                 else:
@@ -134,8 +165,23 @@ class OptunaOptimizer(Optimizer):
                     values=vector,
                     state=fail if vector is None else self._optuna.trial.TrialState.COMPLETE,
                     system_attrs=self._replayed_attrs(vector is None),
+                    constraints=self._constraints(vector),
                 )
             )
+
+    def _constraints(self, values: Sequence[float] | None) -> dict[str, float] | None:
+        """The constraint values of a trial with objective ``values`` (None: failed), or None
+        without ``constraints: [fall]``: ``fall`` is 1 (infeasible) where the trial failed or
+        its single value is at or above the failure cost, else −1."""
+        if self._fall_cost is None:
+            return None
+        fell = values is None or (len(values) == 1 and values[0] >= self._fall_cost)
+        return {"fall": 1.0 if fell else -1.0}
+
+    def _mark_fall(self, trial: Any, values: Sequence[float] | None) -> None:
+        """Set a running trial's constraints before it is told."""
+        for key, value in (self._constraints(values) or {}).items():
+            trial.set_constraint(key, value)
 
     def _replayed_attrs(self, failed: bool) -> dict[str, Any]:
         """System attributes of a trial rebuilt from a journal row. NSGA-II: its generation,
@@ -162,9 +208,12 @@ class TpeOptions:
     n_ei_candidates: int  # candidates scored by expected improvement per proposal
     multivariate: bool  # model the parameters jointly instead of one by one
     constant_liar: bool  # treat running trials as bad so parallel workers spread out
+    constraints: tuple[str, ...]  # fall: a trial told at or above failure_cost is infeasible
+    failure_cost: float  # a told cost at or above this is a fall (the cost's failure_penalty)
 
     def __post_init__(self) -> None:
         check_range(self, "n_ei_candidates", 1)
+        check_constraints(self)
 
 
 @dataclass(frozen=True)
@@ -185,8 +234,11 @@ class Nsga2Options:
     mutation_prob: float | None  # per-parameter mutation probability (None: 1/dimensions)
     crossover_prob: float  # probability that a child is a crossover of two parents
     swapping_prob: float  # uniform crossover: probability of taking each gene from a parent
+    constraints: tuple[str, ...]  # fall: a trial told at or above failure_cost is infeasible
+    failure_cost: float  # a told cost at or above this is a fall (the cost's failure_penalty)
 
     def __post_init__(self) -> None:
+        check_constraints(self)
         check_range(self, "population_size", 2)
         check_range(self, "mutation_prob", 0.0, 1.0)
         check_range(self, "crossover_prob", 0.0, 1.0)
@@ -197,8 +249,11 @@ class Nsga2Options:
 @defaults_from("optimizer/gp.yaml")
 class GpOptions:
     deterministic_objective: bool  # true: no noise term in the GP (repeatable rollouts)
+    constraints: tuple[str, ...]  # fall: a trial told at or above failure_cost is infeasible
+    failure_cost: float  # a told cost at or above this is a fall (the cost's failure_penalty)
 
     def __post_init__(self) -> None:
+        check_constraints(self)
         if importlib.util.find_spec("torch") is None:
             raise RangeError("name", "gp", TORCH_HINT)
 
@@ -219,7 +274,8 @@ def make_tpe(
             seed=seed,
         )
 
-    return OptunaOptimizer(sampler, space, seed, initial_random, multi_objective=True)
+    return OptunaOptimizer(sampler, space, seed, initial_random, multi_objective=True,
+                           fall_cost=fall_cost(options.constraints, options.failure_cost))
 
 
 @registry.register("optimizer", "nsga2", schema=Nsga2Options, multi_objective=True)
@@ -230,7 +286,6 @@ def make_nsga2(
     import optuna
 
     population = options.population_size or max(initial_random, 2)
-
     def sampler() -> Any:
         return optuna.samplers.NSGAIISampler(
             population_size=population,
@@ -240,7 +295,8 @@ def make_nsga2(
             seed=seed,
         )
 
-    return OptunaOptimizer(sampler, space, seed, initial_random, multi_objective=True)
+    return OptunaOptimizer(sampler, space, seed, initial_random, multi_objective=True,
+                           fall_cost=fall_cost(options.constraints, options.failure_cost))
 
 
 @registry.register("optimizer", "cmaes", schema=CmaesOptions)
@@ -277,4 +333,5 @@ def make_gp(
             warn_independent_sampling=False,
         )
 
-    return OptunaOptimizer(sampler, space, seed, initial_random)
+    return OptunaOptimizer(sampler, space, seed, initial_random,
+                           fall_cost=fall_cost(options.constraints, options.failure_cost))

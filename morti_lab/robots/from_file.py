@@ -23,7 +23,7 @@ from morti_lab import LEGS, registry
 from morti_lab.config import RangeError, check_choice, check_range, defaults_from
 from morti_lab.registry import did_you_mean
 from morti_lab.robots.morti import FootConfig
-from morti_lab.robots.rig import RigConfig
+from morti_lab.robots.rig import RandomizeConfig, RigConfig
 from morti_lab.robots.world import FLAT, World
 
 MOUNTS = ("rail", "free")
@@ -141,6 +141,7 @@ class FileRobotOptions:
     motors: FileMotors
     contact: ForceContact
     rig: RigConfig  # the rig's non-idealities (all off by default)
+    randomize: RandomizeConfig  # rig draws per rollout (off by default)
     initial: FileInitial
     reference: Reference
     params: dict[str, float]  # the robot's default CPG parameters

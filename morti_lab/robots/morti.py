@@ -14,7 +14,7 @@ import numpy as np
 
 from morti_lab import LEGS, registry
 from morti_lab.config import RangeError, check_range, defaults_from
-from morti_lab.robots.rig import RigConfig
+from morti_lab.robots.rig import RandomizeConfig, RigConfig
 from morti_lab.robots.world import FLAT, World
 
 
@@ -194,6 +194,7 @@ class MortiOptions:
     foot: FootConfig  # FootTile domes and contact sensing
     initial: InitialPose  # standing pose at reset
     rig: RigConfig  # the rig's non-idealities (all off by default)
+    randomize: RandomizeConfig  # rig draws per rollout (off by default)
     reference: dict[str, float]  # sizes the failure rules use (fall_height_m)
     params: dict[str, float]  # the default CPG parameters (params.*)
     space: dict[str, list[float]]  # the campaign's search box (task.space)

@@ -1,7 +1,8 @@
 """The rig's non-idealities, the ``robot.rig`` section of every robot (docs/robot.md,
 "Non-idealities"): gearbox backlash, joint and rail friction, the boom's carriage, a soft foot
 contact, contact loss, actuation and sensor latency and the current loop's bandwidth. Each is a
-plain number, 0 (off) by default, so that a calibration can free it and a randomisation draw it.
+plain number, 0 (off) by default, so that a calibration can free it and a randomisation draw it
+(``robot.randomize``: :class:`RandomizeConfig`, :func:`drawn_rig`).
 
 The physical ones go into the simulators' models (:meth:`RigConfig.physical`); the ones on the
 command and observation paths run in :mod:`morti_lab.backends.rig` (:meth:`RigConfig.in_loop`).
@@ -9,9 +10,47 @@ command and observation paths run in :mod:`morti_lab.backends.rig` (:meth:`RigCo
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
+from typing import Any
+
+import numpy as np
 
 from morti_lab.config import RangeError, check_range, defaults_from
+
+RANDOMIZE_STREAM = 6
+"""Child stream of the rollout seed for the draws of ``robot.randomize`` (then draw, key)."""
+
+NON_IDEALITIES: dict[str, tuple[str, ...]] = {
+    "backlash": ("backlash_deg",),
+    "joint_friction": ("joint_coulomb_nm",),
+    "joint_viscous": ("joint_viscous_nms",),
+    "rail_friction": ("rail_friction_n",),
+    "carriage": ("carriage_mass_kg",),
+    "soft_feet": ("foot_stiffness_n_per_m", "foot_damping_ns_per_m"),
+    "contact_loss": ("contact_loss_rate_hz", "contact_loss_s"),
+    "actuation_latency": ("actuation_latency_ticks",),
+    "current_loop": ("current_bandwidth_hz",),
+    "sensor_latency": ("sensor_latency_ticks",),
+}
+"""Each non-ideality by name and the ``rig`` keys that make it (switched on and off together:
+a contact loss is its rate and its duration, a soft foot its stiffness and damping)."""
+
+
+def non_idealities_on(rig: dict[str, Any]) -> list[str]:
+    """The non-idealities of the ``rig`` section ``rig`` that are on (a key above 0), in the
+    order of :data:`NON_IDEALITIES`."""
+    return [name for name, keys in NON_IDEALITIES.items() if any(rig.get(k, 0) for k in keys)]
+
+
+def with_only(rig: dict[str, Any], names: list[str] | tuple[str, ...]) -> dict[str, Any]:
+    """``rig`` with the non-idealities ``names`` as they are and every other one off (its keys
+    0)."""
+    unknown = sorted(set(names) - set(NON_IDEALITIES))
+    if unknown:
+        raise ValueError(f"unknown non-ideality {unknown[0]!r}; known: "
+                         f"{', '.join(NON_IDEALITIES)}")
+    kept = {key for name in names for key in NON_IDEALITIES[name]}
+    return {key: (value if key in kept else type(value)(0)) for key, value in rig.items()}
 
 
 @dataclass(frozen=True)
@@ -73,3 +112,30 @@ class RigConfig:
         if not carriage and self.carriage_mass_kg > 0:
             raise RangeError("rig.carriage_mass_kg", self.carriage_mass_kg,
                              "Morti's boom only: a file robot's mount has no carriage")
+
+
+@dataclass(frozen=True)
+@defaults_from("robot/morti.yaml", "randomize")
+class RandomizeConfig:
+    spread: float  # each rig key that is on, drawn uniformly within ±spread of its value (0: off)
+    draws: int  # draws of the rig per rollout; its cost is their mean
+
+    def __post_init__(self) -> None:
+        check_range(self, "spread", 0.0, 1.0)
+        check_range(self, "draws", 1, 100)
+
+
+def drawn_rig(rig: dict[str, Any], spread: float, seed: int, draw: int) -> dict[str, Any]:
+    """The ``rig`` section with every key that is on drawn uniformly within ±``spread`` of its
+    value, each key from its own child stream of the seed (``(seed, RANDOMIZE_STREAM, draw,
+    key)``), so one key's draw does not move when another is switched off; whole ticks are
+    rounded. Keys that are off stay off."""
+    drawn = dict(rig)
+    for index, field in enumerate(fields(RigConfig)):
+        value = rig.get(field.name, 0)
+        if not value:
+            continue
+        rng = np.random.default_rng((seed, RANDOMIZE_STREAM, draw, index))
+        scaled = float(value) * (1.0 + spread * rng.uniform(-1.0, 1.0))
+        drawn[field.name] = int(round(scaled)) if field.type in (int, "int") else scaled
+    return drawn

@@ -5,12 +5,16 @@ failure rules of S4. It never raises for a failed rollout (a failed result says 
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from morti_lab import registry
+from morti_lab.backends.base import Observation
 from morti_lab.config import build
 from morti_lab.costs import evaluate_cost, rollout_metrics
 from morti_lab.costs.recovery import recovery_metrics
@@ -19,6 +23,7 @@ from morti_lab.executors.base import prepares_with
 from morti_lab.executors.timeout import times_stepping_only
 from morti_lab.results.rollout_result import RolloutResult
 from morti_lab.results.trace import Trace
+from morti_lab.robots.rig import drawn_rig
 from morti_lab.rollout.loop import simulate
 from morti_lab.rollout.setup import RolloutSetup, initial_phases, make_controller, setup_for
 from morti_lab.spec import RunSpec
@@ -29,12 +34,14 @@ TRACE_FILE = "trace.csv"
 
 def prepare(cfg: dict[str, Any]) -> None:
     """A worker's warm-up: build and cache the setup :func:`evaluate` will use for ``cfg``, and
-    build and reset a controller once, which loads the compiled control tick. The backend is
-    not stepped."""
+    build, reset and call a controller once (on a neutral observation), which loads the
+    compiled control tick: its first call takes about 10 to 25 ms, past a real-time backend's
+    first deadline. The backend is not stepped."""
     seed = cfg.get("seed")
     setup = setup_for(cfg, seed)
     controller = make_controller(setup, build(CpgParams, dict(cfg.get("params") or {}), "params"))
     controller.reset(seed, initial_phases(setup))
+    controller(Observation())
 
 
 @registry.register("evaluator", "rollout")
@@ -50,8 +57,46 @@ def evaluate(cfg: dict[str, Any], params: dict[str, float], seed: int,
     ``write_trace: false``) go there. A campaign's rollout time-out covers the stepping loop only
     (not the cached setup).
     """
+    randomize = (cfg.get("robot") or {}).get("randomize") or {}
+    if randomize.get("spread", 0) > 0:
+        return evaluate_draws(cfg, params, seed, run_dir)
     setup = setup_for(cfg, seed, spec)
     result, trace = evaluate_with_trace(cfg, params, seed, setup)
+    if run_dir is not None:
+        write_run(run_dir, result, trace if _writes_trace(setup.spec) else None)
+    return result
+
+
+def evaluate_draws(cfg: dict[str, Any], params: dict[str, float], seed: int,
+                   run_dir: Path | None = None) -> RolloutResult:
+    """``robot.randomize``: one rollout at each of its ``draws`` draws of ``robot.rig``
+    (:func:`~morti_lab.robots.rig.drawn_rig`, seeded by the rollout seed: a campaign's proposals
+    all meet the same draws). The result is the first draw's with the mean cost and weighted
+    terms over the draws, each draw's cost and rig in ``extra``; the first draw that fails is
+    the result (a gait that falls at one draw fails). The trace written is the first draw's."""
+    robot = cfg["robot"]
+    options = robot["randomize"]
+    results, rigs, first = [], [], None
+    for draw in range(int(options["draws"])):
+        rig = drawn_rig(robot["rig"], float(options["spread"]), seed, draw)
+        run = {**cfg, "robot": {**robot, "rig": rig, "randomize": {**options, "spread": 0.0}}}
+        setup = setup_for(run, seed)
+        result, trace = evaluate_with_trace(run, params, seed, setup)
+        first = first or (result, trace, setup)
+        results.append(result)
+        rigs.append(rig)
+        if result.failed:
+            result.extra["draw"] = draw
+            first = (result, trace, setup)
+            break
+    result, trace, setup = first
+    if not result.failed:
+        result = dataclasses.replace(
+            result, cost=float(np.mean([r.cost for r in results])),
+            terms={k: float(np.mean([r.terms[k] for r in results])) for k in result.terms})
+    result.extra["draw_costs"] = [r.cost for r in results]
+    result.extra["draw_rigs"] = rigs
+    result.wall_time_s = sum(r.wall_time_s for r in results)
     if run_dir is not None:
         write_run(run_dir, result, trace if _writes_trace(setup.spec) else None)
     return result

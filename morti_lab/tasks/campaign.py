@@ -2,7 +2,9 @@
 
 ``initial_random`` random rollouts, then optimiser proposals up to ``rollouts``, run by the
 executor with ``workers`` rollouts in flight; each rollout is ``rollout.*`` long. The search
-itself (journal, resume, results) is :mod:`morti_lab.search`.
+itself (journal, resume, results) is :mod:`morti_lab.search`; on a real machine
+(``backend=hardware``) ``gate`` and ``max_fall_probability`` apply
+(:mod:`morti_lab.campaign_safety`).
 """
 
 from __future__ import annotations
@@ -12,7 +14,14 @@ from pathlib import Path
 from typing import Any
 
 from morti_lab import registry
-from morti_lab.config import ConfigError, RangeError, check_range, defaults_from
+from morti_lab.campaign_safety import GATES
+from morti_lab.config import (
+    ConfigError,
+    RangeError,
+    check_choice,
+    check_range,
+    defaults_from,
+)
 from morti_lab.executors.base import check_evaluator
 from morti_lab.optimizers.space import SearchSpace
 from morti_lab.reflexes.base import recorded_reflex_names
@@ -37,9 +46,13 @@ class CampaignOptions:
     maximize: tuple[str, ...]  # objectives maximised instead of minimised
     storage: str | None  # Optuna storage mirroring the journal: sqlite:///<file>, a path
     study_name: str | None  # the study in task.storage (None: the run directory's name)
+    gate: str  # the operator confirms each rollout, those after a failed one, or none
+    max_fall_probability: float | None  # a real machine: no proposal more likely to fall runs
 
     def __post_init__(self) -> None:
         SearchSpace.from_config(self.space)
+        check_choice(self, "gate", GATES)
+        check_range(self, "max_fall_probability", 0.0, 1.0)
         _check_objectives(self)
         check_storage(self.storage)
         check_range(self, "rollouts", 1)

@@ -7,6 +7,11 @@ Multi-objective campaigns (``task.objectives``) add the hypervolume of each camp
 so far against rollouts (hypervolume_vs_rollouts.png/.pdf) and its median final value per
 choice, all against one reference point (``task.reference_point``, or one derived from the
 sweep: :func:`default_reference`).
+
+Campaigns of the plain cost add their outcomes per choice (outcomes.csv; spread over seeds as
+median [min–max]): best cost, falls in all and after the initial random rollouts, the feedback
+term's median in the first and last ``block`` rollouts and its change, rollouts until a cost of
+``target_cost``, and how many seeds meet each campaign goal (:mod:`morti_lab.results.outcomes`).
 """
 
 from __future__ import annotations
@@ -23,11 +28,12 @@ import pandas as pd
 
 from morti_lab import registry
 from morti_lab.config import ConfigError, RangeError, check_choice, check_range, defaults_from
-from morti_lab.results import ablation, summary
+from morti_lab.results import ablation, outcomes, summary
 from morti_lab.results.pareto import hypervolume_curve, objective_vector
 
 ROLLOUTS_FILE = "rollouts.csv"
 COMPARISON_FILE = "comparison.csv"
+OUTCOMES_FILE = "outcomes.csv"
 FIGURE_STEM = "best_cost_vs_rollouts"
 HYPERVOLUME_STEM = "hypervolume_vs_rollouts"
 CONFIG_FILE = "campaign_config.yaml"
@@ -52,9 +58,12 @@ class CompareOptions:
     repeat_keys: tuple[str, ...]  # overrides that repeat a choice (drawn as its band)
     push_trace: bool  # ablation sweeps: re-run a push with and without reflexes, draw it
     reference_point: tuple[float, ...] | None  # hypervolume reference, one per objective
+    target_cost: float  # campaigns: rollouts until a cost at or below this (a campaign goal)
+    block: int  # campaigns: the feedback median of the first and of the last this many rollouts
 
     def __post_init__(self) -> None:
         check_range(self, "tolerance", 0.0, 1.0)
+        check_range(self, "block", 1)
         check_choice(self, "band", BANDS)
         if self.sweep in ("", "???"):
             raise RangeError("sweep", self.sweep, "missing: set it to a multirun's sweep directory")
@@ -152,6 +161,54 @@ def verdict(table: pd.DataFrame) -> list[str]:
         tied = table.loc[np.isclose(table[column], extreme), "choice"]
         lines.append(f"{what}: {', '.join(tied)} ({extreme:.4g})")
     return lines
+
+
+def campaign_outcomes(choices: list[Choice], penalty: float, target_cost: float,
+                      block: int) -> pd.DataFrame:
+    """One row per choice with campaigns of the plain cost: each outcome's spread over its
+    seeds (:func:`outcomes.spread`) and how many seeds meet each campaign goal."""
+    records = []
+    for choice in choices:
+        found = [_outcome(row, penalty, target_cost, block) for row in choice.rows]
+        found = [o for o in found if o is not None]
+        if not found:
+            continue
+        goals = [o.goals(target_cost) for o in found]
+        n = len(found)
+        records.append({
+            "choice": choice.label,
+            "campaigns": n,
+            "best_cost": outcomes.spread([o.best_cost for o in found]),
+            "falls": outcomes.spread([o.falls for o in found]),
+            "falls_after_random": outcomes.spread([o.falls_after_random for o in found]),
+            f"falls_in_first_{block}": outcomes.spread([o.falls_in_first_block for o in found]),
+            f"feedback_first_{block}": outcomes.spread([o.feedback_first for o in found]),
+            f"feedback_last_{block}": outcomes.spread([o.feedback_last for o in found]),
+            "feedback_change": outcomes.spread([o.feedback_change for o in found]),
+            f"rollouts_to_{target_cost:g}": outcomes.spread([o.rollouts_to_target for o in found]),
+            f"best_le_{target_cost:g}": f"{sum(g['best_at_target'] for g in goals)}/{n}",
+            f"feedback_at_best_le_{outcomes.MATCHED_FEEDBACK:g}":
+                f"{sum(g['matched_at_best'] for g in goals)}/{n}",
+            f"feedback_falls_{round(100 * outcomes.FEEDBACK_DROP)}pct":
+                f"{sum(g['feedback_falls'] for g in goals)}/{n}",
+            "all_three": f"{sum(all(g.values()) for g in goals)}/{n}",
+        })
+    return pd.DataFrame.from_records(records)
+
+
+def _outcome(row: summary.JobRow, penalty: float, target_cost: float,
+             block: int) -> outcomes.Outcome | None:
+    """The outcome of a job's campaign of the plain cost (None: no campaign, or objectives)."""
+    import yaml
+
+    path = row.job_dir / CONFIG_FILE
+    if not path.is_file() or not (row.job_dir / ROLLOUTS_FILE).is_file() \
+            or job_objectives(row) is not None:
+        return None
+    task = (yaml.safe_load(path.read_text(encoding="utf-8")) or {}).get("task") or {}
+    initial_random = int(task.get("initial_random", 0))
+    return outcomes.campaign_outcome(row.job_dir / ROLLOUTS_FILE, initial_random, penalty,
+                                     target_cost, block)
 
 
 def walking_best(curve: np.ndarray, penalty: float) -> np.ndarray:
@@ -340,6 +397,14 @@ def run_compare(spec: Any, cfg: Any, run_dir: Path) -> None:
     for line in verdict(table):
         print(line)
     table.to_csv(sweep / COMPARISON_FILE, index=False)
+    reached = campaign_outcomes(choices, spec.cost.failure_penalty, options.target_cost,
+                                options.block)
+    if len(reached):
+        print()
+        print("campaign outcomes per choice (median [min–max] over seeds; goals met: seeds)")
+        with pd.option_context("display.width", 250, "display.max_columns", 40):
+            print(reached.to_string(index=False))
+        reached.to_csv(sweep / OUTCOMES_FILE, index=False)
     if any(choice.campaign_curves for choice in choices):
         for path in plot_best_cost(choices, options.band, sweep, spec.cost.failure_penalty):
             print(f"wrote {path}")

@@ -56,6 +56,9 @@ class HardwareBackend:
     """A :class:`~morti_lab.backends.base.Backend` over the robot's buses."""
 
     exclusive_realtime = True
+    models_rig = True
+    """``robot.rig``'s command- and observation-path non-idealities are not added on the host:
+    the robot has its own; the emulator runs the robot's behind the buses."""
 
     def __init__(self, options: HardwareOptions, robot: Any, seed: int = 0) -> None:
         self.options, self.robot = options, robot

@@ -40,7 +40,8 @@ def run_validation(spec: Any, cfg: Any, run_dir: Any) -> float:
 
 
 def run_sim2real(spec: Any, cfg: Any, run_dir: Any) -> None:
-    """A campaign's optimum beside a validation's sets: sim2real.md and a Fig. 5-style figure."""
+    """A campaign's optimum (or a validation's mean) beside a validation's sets: sim2real.md and
+    a Fig. 5-style figure."""
     from morti_hardware.tasks import run_sim2real as run
 
     run(spec, cfg, run_dir)

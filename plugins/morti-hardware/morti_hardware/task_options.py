@@ -59,11 +59,14 @@ class ValidationOptions:
 
 @dataclass(frozen=True)
 class Sim2RealOptions:
-    sim: str = "???"  # a campaign's run directory (rollouts.csv): the simulated optimum
+    sim: str = "???"  # a campaign's run directory (rollouts.csv: its optimum) or a validation's
+    # (validation.csv: its sets' mean, e.g. the emulated ideal model's)
     real: str = "???"  # a validation's run directory (validation.csv): the hardware sets
 
     def __post_init__(self) -> None:
-        for key, name in (("sim", CAMPAIGN_JOURNAL), ("real", VALIDATION_FILE)):
-            path = Path(getattr(self, key))
-            if not (path / name).is_file():
-                raise RangeError(key, str(path), f"must be a run directory with {name}")
+        sim = Path(self.sim)
+        if not ((sim / CAMPAIGN_JOURNAL).is_file() or (sim / VALIDATION_FILE).is_file()):
+            raise RangeError("sim", str(sim), f"must be a run directory with {CAMPAIGN_JOURNAL} "
+                                              f"or {VALIDATION_FILE}")
+        if not (Path(self.real) / VALIDATION_FILE).is_file():
+            raise RangeError("real", self.real, f"must be a run directory with {VALIDATION_FILE}")

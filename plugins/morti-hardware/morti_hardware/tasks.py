@@ -11,7 +11,9 @@ validation.csv as it finishes (a resume continues the journal) and writes result
 trace.csv into ``set_<i>/``: targets for ``task=calibrate``.
 
 sim2real: the weighted cost terms of a campaign's best rollout beside the validation's mean ± sd,
-with the gap in percent, as sim2real.md and a Fig. 5-style figure (sim2real.png, .pdf).
+with the gap in percent, as sim2real.md and a Fig. 5-style figure (sim2real.png, .pdf). The
+simulation side may be a validation too (its sets' mean: e.g. the emulated ideal model against
+the emulated twin, ``robot=morti_rig``).
 """
 
 from __future__ import annotations
@@ -273,21 +275,33 @@ class TermRow:
         return 100.0 * (self.hardware_mean - self.simulation) / abs(self.simulation)
 
 
+def sim_journal(sim_dir: Path) -> Path:
+    """The simulation side's journal: a campaign's rollouts.csv, else a validation's."""
+    campaign = sim_dir / _core.JOURNAL_FILE
+    return campaign if campaign.is_file() else sim_dir / VALIDATION_FILE
+
+
 def sim2real_rows(sim_dir: Path, real_dir: Path) -> list[TermRow]:
-    """One row per cost term and the total: the campaign's best rollout against the hardware
-    sets that did not fail. :class:`ValueError` when either side has no usable row."""
-    sim_rows = [r for r in _core.read_rows(sim_dir / _core.JOURNAL_FILE) if not r["failed"]]
+    """One row per cost term and the total: the campaign's best rollout (or a validation's
+    mean) against the hardware sets that did not fail. :class:`ValueError` when either side has
+    no usable row."""
+    journal = sim_journal(sim_dir)
+    sim_rows = [r for r in _core.read_rows(journal) if not r["failed"]]
     real_rows = [r for r in _core.read_rows(real_dir / VALIDATION_FILE) if not r["failed"]]
     if not sim_rows:
-        raise ValueError(f"{sim_dir / _core.JOURNAL_FILE}: no rollout that did not fail")
+        raise ValueError(f"{journal}: no rollout that did not fail")
     if not real_rows:
         raise ValueError(f"{real_dir / VALIDATION_FILE}: no set that did not fail")
-    best = min(sim_rows, key=lambda r: r["cost"])
-    terms = [c.removeprefix("term_") for c in best if c.startswith("term_")]
+    if journal.name == VALIDATION_FILE:
+        columns = [c for c in sim_rows[0] if c.startswith("term_") or c == "cost"]
+        simulated = {c: _mean([float(r[c]) for r in sim_rows]) for c in columns}
+    else:
+        simulated = min(sim_rows, key=lambda r: r["cost"])
+    terms = [c.removeprefix("term_") for c in simulated if c.startswith("term_")]
     rows = []
     for term, column in [*((t, f"term_{t}") for t in terms), ("total", "cost")]:
         values = [float(r[column]) for r in real_rows if column in r]
-        rows.append(TermRow(term, float(best[column]), _mean(values), _sd(values), values))
+        rows.append(TermRow(term, float(simulated[column]), _mean(values), _sd(values), values))
     return rows
 
 
@@ -302,7 +316,7 @@ def sim2real_table(rows: list[TermRow], sim_dir: Path, real_dir: Path, count: in
     lines = [
         "# Simulation to hardware",
         "",
-        f"Simulation: the best rollout of `{sim_dir}`. Hardware: the {count} sets of "
+        f"Simulation: {_simulation_side(sim_dir)}. Hardware: the {count} sets of "
         f"`{real_dir}` that did not fail (mean ± sd). Weighted cost terms (S24); gap = "
         f"(hardware − simulation) / simulation (n/a below {SMALLEST_FOR_A_GAP:g} in "
         "simulation).",
@@ -325,6 +339,12 @@ def sim2real_table(rows: list[TermRow], sim_dir: Path, real_dir: Path, count: in
     return "\n".join(lines) + "\n"
 
 
+def _simulation_side(sim_dir: Path) -> str:
+    if sim_journal(sim_dir).name == VALIDATION_FILE:
+        return f"the mean of the sets of `{sim_dir}` that did not fail"
+    return f"the best rollout of `{sim_dir}`"
+
+
 def sim2real_figure(rows: list[TermRow], sim_dir: Path, out_dir: Path) -> list[Path]:
     """Fig. 5-style: left, the campaign's cost per rollout with its running minimum and the
     hardware sets' costs beside it; right, each term in simulation (bar) and on hardware (dots,
@@ -332,7 +352,7 @@ def sim2real_figure(rows: list[TermRow], sim_dir: Path, out_dir: Path) -> list[P
     from morti_lab.plots.figure import pyplot, save_figure
 
     plt = pyplot()
-    journal = _core.read_rows(sim_dir / _core.JOURNAL_FILE)
+    journal = _core.read_rows(sim_journal(sim_dir))
     costs = np.array([r["cost"] for r in journal], dtype=float)
     failed = np.array([bool(r["failed"]) for r in journal])
     fig, (left, right) = plt.subplots(1, 2, figsize=(10, 3.8), width_ratios=(1.4, 1))
@@ -344,9 +364,11 @@ def sim2real_figure(rows: list[TermRow], sim_dir: Path, out_dir: Path) -> list[P
     left.plot(index[~failed], costs[~failed], ".", color="tab:blue", label="simulation")
     left.plot(index[failed], np.minimum(costs[failed], top), "x", color="0.5",
               label="failed (at the top)")
-    left.plot(index, np.minimum.accumulate(costs), color="tab:orange", label="running minimum")
-    best = int(np.argmin(costs))
-    left.plot([best], [costs[best]], "o", color="red", label="optimum")
+    if sim_journal(sim_dir).name != VALIDATION_FILE:  # a campaign: its search and optimum
+        left.plot(index, np.minimum.accumulate(costs), color="tab:orange",
+                  label="running minimum")
+        best = int(np.argmin(costs))
+        left.plot([best], [costs[best]], "o", color="red", label="optimum")
     beside = np.full(len(total.hardware_values), len(costs) + max(3, len(costs) // 30))
     left.plot(beside, total.hardware_values, "o", mfc="none", color="black",
               label="hardware sets")

@@ -119,6 +119,26 @@ def test_sim2real_on_the_validation(validation: Path, campaign: Path, tmp_path: 
 
 
 @pytest.mark.slow
+def test_sim2real_with_a_validation_on_the_simulation_side(validation: Path, tmp_path: Path):
+    """task.sim may be a validation (e.g. the emulated ideal model's): its sets' mean is the
+    simulation column; against itself every gap is 0."""
+    run(tmp_path, "task=sim2real", f"task.sim={validation}", f"task.real={validation}")
+    table = (tmp_path / SIM2REAL_FILE).read_text()
+    assert f"the mean of the sets of `{validation}`" in table
+    lines = {line.split("|")[1].strip(): line.split("|") for line in table.splitlines()
+             if line.startswith("| ") and "---" not in line}
+    costs = [float(r["cost"]) for r in rows(validation / VALIDATION_FILE)]
+    assert float(lines["total"][2]) == pytest.approx(np.mean(costs), abs=1e-3)
+    assert lines["total"][4].strip() in ("+0 %", "-0 %")
+    assert (tmp_path / "sim2real.png").is_file()
+
+
+def test_sim2real_refuses_a_simulation_side_without_a_journal(tmp_path: Path):
+    with pytest.raises(ConfigError, match="rollouts.csv or validation.csv"):
+        run(tmp_path, "task=sim2real", f"task.sim={tmp_path}", f"task.real={tmp_path}")
+
+
+@pytest.mark.slow
 def test_a_validation_set_is_a_calibration_target(validation: Path):
     target = load_target(str(validation / "set_001"))
     result = yaml.safe_load((validation / "set_001" / "result.json").read_text())

@@ -7,6 +7,12 @@ lag, noise, a conversion every ``contact_every`` periods), currents the ACS723's
 Body x is ground truth; the belt follows the treadmill's speed command with a lag, so the rail
 reads x minus belt travel. Each board switches itself off when no valid frame came within its
 time-out; the time its outputs went off is kept.
+
+The robot's non-idealities (``robot.rig``, e.g. ``robot=morti_rig``) live here, behind the
+buses: the physical ones in MuJoCo's model; the boards' currents pass the actuation latency, the
+current loop and the gearbox's backlash (the hip and knee rotor counts read the rotor inside the
+play); the joint encoders and the FootTiles see the physics ``sensor_latency_ticks`` late; a
+contact loss is a FootTile reading idle pressure for its conversions.
 """
 
 from __future__ import annotations
@@ -57,12 +63,25 @@ class World:
     def __init__(self, options: HardwareOptions, robot: object, seed: int,
                  geometry: Geometry = GEOMETRY) -> None:
         from morti_lab.backends.base import Command
-        from morti_lab.backends.foottile import FootTile
+        from morti_lab.backends.foottile import RIG_STREAM, ContactFaults, FootTile
         from morti_lab.backends.mujoco import MujocoBackend, MujocoOptions
+        from morti_lab.backends.rig import with_rig
 
         self.options, self.robot, self.geometry = options, robot, geometry
-        self.physics = MujocoBackend(MujocoOptions(), robot, seed)
+        self.physics = with_rig(MujocoBackend(MujocoOptions(), robot, seed), robot, "python",
+                                contact_loss=False)
         self.dt = self.physics.control_dt
+        rig = robot.options.rig
+        self.contact_loss: ContactFaults | None = None
+        """The rig's contact loss (``robot.rig.contact_loss_*``): a FootTile that reads idle
+        pressure for the loss's conversions; None when off."""
+        if rig.contact_loss_rate_hz > 0:
+            sample = self.dt * options.contact_every
+            self.contact_loss = ContactFaults(
+                min(1.0, rig.contact_loss_rate_hz * sample), "missed", 0.0, math.inf, sample,
+                hold=max(1, int(round(rig.contact_loss_s / sample))), stream=RIG_STREAM)
+        self._forces = np.zeros((rig.sensor_latency_ticks + 1, 4))
+        """The domes' normal forces on their way to the FootTiles (the sensor latency)."""
         self.timeout_s = options.driver_timeout_periods * self.dt
         self._command = Command()
         self._foot = FootTile(robot.options.foot, self.dt)
@@ -104,7 +123,10 @@ class World:
         self.stuck[:] = False
         self.numb[:] = False
         self.belt_speed_command = self.belt_speed = self.belt_travel = 0.0
-        self._foot.reset(self.physics.foot_force())
+        self._forces[:] = self.physics.foot_force()
+        if self.contact_loss is not None:
+            self.contact_loss.reset(seed)
+        self._foot.reset(self._forces[0])
         self._foot.reseed(seed)
         self._period = 0
         self._convert()
@@ -137,7 +159,10 @@ class World:
         self.belt_speed += (self.belt_speed_command - self.belt_speed) * dt / (
             BELT_TIME_CONSTANT_S + dt)
         self.belt_travel += self.belt_speed * dt
-        self._foot.update(self.physics.foot_force())
+        forces = self._forces
+        forces[:-1] = forces[1:]
+        forces[-1] = self.physics.foot_force()
+        self._foot.update(forces[0])
         self.time = now + dt
         self._period += 1
         if self._period % self.options.contact_every == 0:
@@ -160,6 +185,10 @@ class World:
         if self.options.pressure_noise > 0:
             fresh = fresh + self._rng.normal(0.0, self.options.pressure_noise, 4)
         fresh[self.numb] = foot.idle_pressure
+        if self.contact_loss is not None:
+            reading = np.ones(4, dtype=bool)
+            self.contact_loss.apply(reading, reading)
+            fresh[~reading] = foot.idle_pressure
         converting = ~self.stuck
         self.pressure[converting] = fresh[converting]
         self.new_data[converting] = True
@@ -182,8 +211,12 @@ class World:
         obs = self.physics.observation
         board = self.boards[leg]
         scale = frames.ROTOR_COUNTS / (2.0 * math.pi)
-        hip = obs.hip_angle[leg] * self._gears[0] * scale + board.rotor_offset[0]
-        knee = obs.knee_angle[leg] * self._gears[1] * scale + board.rotor_offset[1]
+        hip, knee = obs.hip_angle[leg], obs.knee_angle[leg]
+        gap = getattr(self.physics, "backlash_gap", None)
+        if gap is not None:  # the rotor sits inside the gearbox's play
+            hip, knee = hip + gap[leg], knee + gap[4 + leg]
+        hip = hip * self._gears[0] * scale + board.rotor_offset[0]
+        knee = knee * self._gears[1] * scale + board.rotor_offset[1]
         return int(round(hip)), int(round(knee))
 
     def applied_currents(self, leg: int) -> tuple[float, float]:
