@@ -27,8 +27,8 @@ def run_task(cfg: DictConfig, run_dir: Path, overrides: list[str] | None = None)
     ends (:func:`morti_lab.rollout.released`), so one failed job does not break a multirun. A resume
     (``task.resume``) runs its stored config, checked against the command line's ``overrides``
     (default: those that composed ``cfg``)."""
+    from morti_lab.campaign.resume import command_line_overrides, resolve_run
     from morti_lab.rollout import released
-    from morti_lab.search import command_line_overrides, resolve_run
 
     if overrides is None:
         overrides = command_line_overrides(cfg)

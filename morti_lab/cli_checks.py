@@ -299,7 +299,7 @@ def _variants(parsed: list[Any]) -> list[list[str]]:
 
 
 def _check(overrides: list[str]) -> None:
-    from morti_lab.search import resolve_run
+    from morti_lab.campaign.resume import resolve_run
 
     try:
         cfg = compose(config_name="config", overrides=overrides)

@@ -19,17 +19,17 @@ from hydra import compose, initialize_config_module
 
 from morti_lab import registry
 from morti_lab.app import run_task
-from morti_lab.cli_checks import preflight
-from morti_lab.config import ConfigError
-from morti_lab.executors.serial import SerialExecutor
-from morti_lab.results.journal import Journal, read_rows
-from morti_lab.search import (
+from morti_lab.campaign import (
     BEST_PARAMS_FILE,
     CONFIG_FILE,
     OUTPUT_FILES,
     SUMMARY_FILE,
     check_writable,
 )
+from morti_lab.cli_checks import preflight
+from morti_lab.config import ConfigError
+from morti_lab.executors.serial import SerialExecutor
+from morti_lab.results.journal import Journal, read_rows
 from morti_lab.spec import validate_run
 from morti_lab.tasks.campaign import CampaignOptions
 
@@ -311,7 +311,7 @@ def test_the_console_shows_progress_warnings_and_result_and_the_log_keeps_the_re
     log = (tmp_path / "campaign.log").read_text()
     for info in ("proposal rejected before its rollout: ", ") failed: worker process died twice"):
         assert info in log and info not in console
-    assert "[INFO]" not in console and " INFO morti_lab.search: " in log
+    assert "[INFO]" not in console and " INFO morti_lab.campaign.loop: " in log
     assert "[WARNING] - worker died (exit code 3) in job" in console
     assert "campaign 12/12 [" in err and "  rejected " in err and "best cost " in out
 

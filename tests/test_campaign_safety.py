@@ -11,7 +11,7 @@ import sys
 import pytest
 from hydra import compose, initialize_config_module
 
-from morti_lab.campaign_safety import (
+from morti_lab.campaign.safety import (
     ENVELOPE_REASON,
     FallEnvelope,
     OperatorGate,
@@ -128,7 +128,7 @@ def test_without_a_limit_the_fall_model_is_not_asked():
 
 def test_an_optimiser_without_a_fall_model_is_said_once(caplog):
     envelope, optimizer = FallEnvelope(0.2, after=1), RandomSearch(SPACE, 0, 1)
-    with caplog.at_level(logging.WARNING, logger="morti_lab.campaign_safety"):
+    with caplog.at_level(logging.WARNING, logger="morti_lab.campaign.safety"):
         assert envelope.rejection(optimizer, {"hip_amplitude": 15.0}, 0) is None
         assert not caplog.records and not envelope.unmodelled  # a random rollout
         for done, value in enumerate((5.0, 15.0, 18.0), start=1):

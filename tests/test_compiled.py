@@ -232,7 +232,7 @@ def pybullet_loops(*overrides: str) -> tuple[dict[str, np.ndarray], dict[str, np
     """One PyBullet rollout of the compiled controller through the Python loop (a plain wrap
     keeps the compiled loop out) and one through the compiled loop, on the same setup."""
     pytest.importorskip("pybullet")
-    from morti_lab.rollout import clear_cache, make_controller, setup_for, simulate
+    from morti_lab.rollout import clear_cache, controller_for, setup_for, simulate
     from morti_lab.rollout.loop import compiled_loop
 
     cfg = spec_of("backend=pybullet", "rollout.entrainment_s=2", "rollout.evaluation_s=1.5",
@@ -240,10 +240,10 @@ def pybullet_loops(*overrides: str) -> tuple[dict[str, np.ndarray], dict[str, np
     try:
         setup = setup_for(cfg)
         params = validate_run(cfg).params
-        assert compiled_loop(setup, make_controller(setup, params)) is not None
-        python_loop = simulate(setup, make_controller(setup, params), 0, params.frequency,
+        assert compiled_loop(setup, controller_for(setup, params)) is not None
+        python_loop = simulate(setup, controller_for(setup, params), 0, params.frequency,
                                wrap=lambda part, call: call)[0]
-        compiled = simulate(setup, make_controller(setup, params), 0, params.frequency)[0]
+        compiled = simulate(setup, controller_for(setup, params), 0, params.frequency)[0]
     finally:
         clear_cache()
     return python_loop.columns, compiled.columns
@@ -280,7 +280,7 @@ def test_engines_agree_on_pybullet() -> None:
 @pytest.mark.slow
 def test_pybullet_runs_the_python_loop_where_the_foot_tile_draws_numbers() -> None:
     pytest.importorskip("pybullet")
-    from morti_lab.rollout import clear_cache, make_controller, setup_for
+    from morti_lab.rollout import clear_cache, controller_for, setup_for
     from morti_lab.rollout.loop import compiled_loop
 
     for extra, compiled in ((), True), (("robot.foot.pressure_noise=1.0",), False):
@@ -288,7 +288,7 @@ def test_pybullet_runs_the_python_loop_where_the_foot_tile_draws_numbers() -> No
         try:
             setup = setup_for(cfg)
             setup.backend.reset(0)
-            controller = make_controller(setup, validate_run(cfg).params)
+            controller = controller_for(setup, validate_run(cfg).params)
             assert (compiled_loop(setup, controller) is not None) == compiled, extra
         finally:
             clear_cache()
@@ -300,9 +300,9 @@ def test_compiled_loop_follows_parameter_changes() -> None:
     loop tick for tick."""
     from morti_lab.rollout import (
         clear_cache,
+        controller_for,
         fall_limits,
         initial_phases,
-        make_controller,
         run_ticks,
         setup_for,
     )
@@ -313,7 +313,7 @@ def test_compiled_loop_follows_parameter_changes() -> None:
     for engine in ("python", "compiled"):
         cfg["control"]["engine"] = engine
         setup = setup_for(cfg)
-        controller = make_controller(setup, CpgParams())
+        controller = controller_for(setup, CpgParams())
         setup.recorder.clear()
         obs = setup.backend.reset(0)
         controller.reset(0, initial_phases(setup))

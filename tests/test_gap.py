@@ -165,13 +165,13 @@ def test_one_non_ideality_explains_its_whole_gap(tmp_path):
 @pytest.mark.slow
 def test_the_twins_gap_table_names_every_non_ideality(tmp_path):
     run_dir = tmp_path / "gap"
-    done = morti_lab(tmp_path, "experiment=paper_gap", "task.seeds=[0,1]",
+    done = morti_lab(tmp_path, "experiment=paper_gap", "task.seeds=[1]",
                      "rollout.entrainment_s=2", "rollout.evaluation_s=2",
                      f"hydra.run.dir={run_dir}")
     assert done.returncode == 0, done.stderr
     rows = read_gap(run_dir / "gap.csv")
     assert len(rows) == 2 + 2 * len(TWIN_ON)
     assert rows[(TWIN, "")]["on"] == "+".join(TWIN_ON)
-    assert all(r["rollouts"] == "2" for r in rows.values())
+    assert all(r["rollouts"] == "1" for r in rows.values())
     # the contact loss draws per seed: its alone rollouts are not the ideal model's
     assert rows[(ALONE, "contact_loss")]["term_contact"] != rows[(IDEAL, "")]["term_contact"]

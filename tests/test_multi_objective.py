@@ -16,12 +16,12 @@ import yaml
 from test_campaign import campaign, cli, composed, journal_rows
 
 from morti_lab.app import run_task
+from morti_lab.campaign import SUMMARY_FILE
 from morti_lab.config import ConfigError
 from morti_lab.optimizers.base import Optimizer
 from morti_lab.optimizers.optuna_samplers import Nsga2Options, TpeOptions, make_nsga2, make_tpe
 from morti_lab.optimizers.space import SearchSpace
 from morti_lab.results.pareto import hypervolume, hypervolume_curve, non_dominated
-from morti_lab.search import SUMMARY_FILE
 from morti_lab.spec import validate_run
 from morti_lab.tasks.campaign import CampaignOptions
 

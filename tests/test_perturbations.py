@@ -57,7 +57,7 @@ def plain(overrides: list[str]) -> dict:
 
 def run(overrides: list[str], seed: int = 0):
     setup = rollout.setup_for(plain(overrides), seed)
-    trace, diverged = rollout.simulate(setup, rollout.make_controller(setup, CpgParams()), seed,
+    trace, diverged = rollout.simulate(setup, rollout.controller_for(setup, CpgParams()), seed,
                                        1.0)
     assert not diverged
     return setup, trace

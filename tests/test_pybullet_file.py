@@ -250,7 +250,7 @@ def test_both_engines_give_the_same_rollout(mount):
     """control.engine=python steps the backend, compiled runs the compiled loop around
     :meth:`advance`: the same trace."""
     pytest.importorskip("numba")
-    from morti_lab.rollout import clear_cache, evaluate_with_trace, make_controller, setup_for
+    from morti_lab.rollout import clear_cache, controller_for, evaluate_with_trace, setup_for
     from morti_lab.rollout.loop import compiled_loop
 
     traces = {}
@@ -260,7 +260,7 @@ def test_both_engines_give_the_same_rollout(mount):
                      "rollout.evaluation_s=0.4")
         try:
             setup = setup_for(cfg)
-            runner = compiled_loop(setup, make_controller(setup, validate_run(cfg).params))
+            runner = compiled_loop(setup, controller_for(setup, validate_run(cfg).params))
             assert (runner is not None) == (engine == "compiled")
             result, trace = evaluate_with_trace(cfg, {}, 0)
         finally:
@@ -281,29 +281,11 @@ def test_bad_input_fails_in_one_line(a1):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("overrides", [
-    ("robot=a1",), ("robot=a1", "robot.mount=free"),
-    ("robot=mini_cheetah",), ("robot=mini_cheetah", "robot.mount=free"),
-])
-def test_a_20_s_trot_without_a_fall(overrides):
-    from morti_lab.rollout import clear_cache, evaluate
-
-    cfg = config(*overrides, "backend=pybullet")
-    try:
-        result = evaluate(cfg, {}, 0)
-    finally:
-        clear_cache()
-    assert not result.failed and result.fell_at_s is None, result.failure_reason
-    assert result.sim_time_s == pytest.approx(20.0, abs=0.01)
-    assert result.distance_m > 1.0
-
-
-@pytest.mark.slow
 @pytest.mark.parametrize("mount", ["rail", "free"])
 @pytest.mark.parametrize("name", ["a1", "mini_cheetah"])
-def test_each_robot_agrees_between_mujoco_and_pybullet(name, mount):
-    """As Morti's parity (tests/test_pybullet.py): distance within 25 %, each reflex's activity
-    within 3 points."""
+def test_each_robot_trots_20_s_on_both_backends_and_they_agree(name, mount):
+    """A 20 s trot without a fall on each backend, and Morti's parity (tests/test_pybullet.py):
+    distance within 25 %, each reflex's activity within 3 points."""
     from morti_lab.rollout import clear_cache, evaluate
 
     results = {}
@@ -313,6 +295,10 @@ def test_each_robot_agrees_between_mujoco_and_pybullet(name, mount):
                 config(f"robot={name}", f"robot.mount={mount}", f"backend={backend}"), {}, 0)
         finally:
             clear_cache()
+    for result in results.values():
+        assert not result.failed and result.fell_at_s is None, result.failure_reason
+        assert result.sim_time_s == pytest.approx(20.0, abs=0.01)
+        assert result.distance_m > 1.0
     mujoco, bullet = results["mujoco"], results["pybullet"]
     assert bullet.distance_m == pytest.approx(mujoco.distance_m, rel=0.25)
     for name, activity in mujoco.reflex_activity.items():

@@ -18,11 +18,11 @@ from conftest import require
 from hydra import compose, initialize_config_module
 from test_executors import BAD, GOOD, PENALTY, executor, jobs
 
-from morti_lab import search
 from morti_lab.app import run_task
+from morti_lab.campaign.logs import CampaignLog
 from morti_lab.config import ConfigError
 from morti_lab.executors import ray_executor
-from morti_lab.executors.ray_executor import RAYLET_LOGGER, RayOptions
+from morti_lab.executors.ray_executor import RAYLET_LOGGER, RayExecutor, RayOptions
 from morti_lab.extras import MissingExtraError
 from morti_lab.results.journal import read_rows
 from morti_lab.spec import validate_run
@@ -97,7 +97,8 @@ def test_raylet_messages_go_uncoloured_to_campaign_log_and_not_to_the_terminal(
     levels = {name: logging.getLogger(name).level for name in ("morti_lab", RAYLET_LOGGER)}
     console = logging.handlers.BufferingHandler(capacity=10)  # Hydra puts its console one here
     logging.getLogger().addHandler(console)
-    handler = search._log_to(tmp_path / "campaign.log")
+    logs = CampaignLog(tmp_path / "campaign.log")
+    logs.follow(RayExecutor)  # the loggers the executor declares
     try:
         original = ray_executor._divert_raylet_messages()
         message = "\x1b[33mA worker died or was killed while executing a task\x1b[0m"
@@ -107,7 +108,7 @@ def test_raylet_messages_go_uncoloured_to_campaign_log_and_not_to_the_terminal(
         )
         ray_executor._restore_raylet_messages(original)
     finally:
-        search._stop_logging(handler)
+        logs.close()
         logging.getLogger().removeHandler(console)
         for name, level in levels.items():
             logging.getLogger(name).setLevel(level)

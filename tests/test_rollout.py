@@ -94,11 +94,11 @@ def test_same_config_and_seed_give_bit_identical_traces():
     cfg = plain(SHORT)
     setup = rollout.setup_for(cfg)
     params = CpgParams()
-    first, _ = rollout.simulate(setup, rollout.make_controller(setup, params), 0, 1.0)
-    again, _ = rollout.simulate(setup, rollout.make_controller(setup, params), 0, 1.0)
+    first, _ = rollout.simulate(setup, rollout.controller_for(setup, params), 0, 1.0)
+    again, _ = rollout.simulate(setup, rollout.controller_for(setup, params), 0, 1.0)
     rollout.clear_cache()
     fresh_setup = rollout.setup_for(cfg)
-    fresh, _ = rollout.simulate(fresh_setup, rollout.make_controller(fresh_setup, params), 0, 1.0)
+    fresh, _ = rollout.simulate(fresh_setup, rollout.controller_for(fresh_setup, params), 0, 1.0)
     for name in first.columns:
         assert np.array_equal(first[name], again[name]), name
         assert np.array_equal(first[name], fresh[name]), name

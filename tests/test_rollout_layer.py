@@ -23,12 +23,12 @@ from test_rollout import fresh_cache, plain  # noqa: F401 (fresh_cache: an autou
 import morti_lab
 from morti_lab import rollout
 from morti_lab.app import run_task
+from morti_lab.campaign import CONFIG_FILE, resolve_run
 from morti_lab.cli_checks import preflight
 from morti_lab.config import ConfigError
 from morti_lab.cpg.params import CpgParams
 from morti_lab.results.journal import outcome_row
 from morti_lab.results.rollout_result import HEADLINE_FIELDS, RolloutResult
-from morti_lab.search import CONFIG_FILE, resolve_run
 from morti_lab.spec import MOVED_KEYS, upgrade_stored, validate_run
 from morti_lab.tasks.bench import _profile_parts
 
@@ -148,10 +148,10 @@ def test_a_backend_that_hides_its_rate_is_checked_when_built():
 @pytest.mark.slow
 def test_the_validated_spec_flows_down(monkeypatch, tmp_path):
     calls = []
+    import morti_lab.campaign.resume as resume_module
     import morti_lab.rollout.setup as setup_module
-    import morti_lab.search as search_module
 
-    for module in (setup_module, search_module):
+    for module in (setup_module, resume_module):
         real = module.validate_run
         monkeypatch.setattr(module, "validate_run",
                             lambda cfg, real=real: calls.append(1) or real(cfg))
@@ -164,7 +164,7 @@ def test_bench_profiles_the_same_ticks_as_the_rollout():
     for overrides in (SHORT, [*SHORT, "cost.failure.min_height_m=10"]):
         setup = rollout.setup_for(plain(overrides))
         cpg = setup.spec.params
-        trace, _ = rollout.simulate(setup, rollout.make_controller(setup, cpg), 0, cpg.frequency)
+        trace, _ = rollout.simulate(setup, rollout.controller_for(setup, cpg), 0, cpg.frequency)
         controls, spent = _profile_parts(setup, cpg, 0)
         assert len(controls) == len(trace) and controls.shape[1] > 0
         assert min(spent.values()) > 0.0
@@ -223,7 +223,7 @@ def test_the_journal_row_is_the_results_own_row():
 
 
 def test_backends_are_released_however_a_task_ends(monkeypatch, tmp_path):
-    import morti_lab.search as search
+    import morti_lab.campaign.resume as resume
 
     closed = []
     cfg = composed(*SHORT)
@@ -236,7 +236,7 @@ def test_backends_are_released_however_a_task_ends(monkeypatch, tmp_path):
         raise RuntimeError("the task broke")
 
     task = replace(spec.task, plugin=replace(spec.task.plugin, factory=failing))
-    monkeypatch.setattr(search, "resolve_run",
+    monkeypatch.setattr(resume, "resolve_run",
                         lambda cfg, overrides: (cfg, replace(spec, task=task)))
     with pytest.raises(RuntimeError, match="the task broke"):
         run_task(cfg, tmp_path)

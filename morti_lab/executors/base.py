@@ -213,6 +213,9 @@ class Executor(ABC):
     queued_ahead: int = 0
     """Jobs a campaign keeps waiting beyond the ``workers`` running ones: a worker that finishes
     starts the next job at once, while the optimiser proposes the one after it."""
+    loggers: tuple[str, ...] = ()
+    """Loggers outside the package's (or that do not propagate to it) whose records belong in the
+    campaign's log: where the executor routes what its workers or its cluster print."""
 
     def __init__(self, evaluation: Evaluation) -> None:
         self.evaluation = evaluation

@@ -84,6 +84,8 @@ class RayExecutor(Executor):
     worker output is not forwarded to the driver; Ray's session directory keeps its raw logs.
     """
 
+    loggers = (RAYLET_LOGGER,)
+
     def __init__(self, options: RayOptions, evaluation: Evaluation) -> None:
         ray = require("ray", "executor=ray")
         super().__init__(evaluation)

@@ -25,7 +25,7 @@ from morti_lab.results.rollout_result import RolloutResult
 from morti_lab.results.trace import Trace
 from morti_lab.robots.rig import drawn_rig
 from morti_lab.rollout.loop import simulate
-from morti_lab.rollout.setup import RolloutSetup, initial_phases, make_controller, setup_for
+from morti_lab.rollout.setup import RolloutSetup, controller_for, initial_phases, setup_for
 from morti_lab.spec import RunSpec
 
 RESULT_FILE = "result.json"
@@ -39,7 +39,7 @@ def prepare(cfg: dict[str, Any]) -> None:
     first deadline. The backend is not stepped."""
     seed = cfg.get("seed")
     setup = setup_for(cfg, seed)
-    controller = make_controller(setup, build(CpgParams, dict(cfg.get("params") or {}), "params"))
+    controller = controller_for(setup, build(CpgParams, dict(cfg.get("params") or {}), "params"))
     controller.reset(seed, initial_phases(setup))
     controller(Observation())
 
@@ -112,7 +112,7 @@ def evaluate_with_trace(cfg: dict[str, Any], params: dict[str, float], seed: int
     trace: Trace | None = None
     try:
         cpg = build(CpgParams, merged, "params")
-        trace, diverged = simulate(setup, make_controller(setup, cpg), seed, cpg.frequency)
+        trace, diverged = simulate(setup, controller_for(setup, cpg), seed, cpg.frequency)
         result = score(setup, trace, cpg, diverged, merged)
     except Exception as error:  # a rollout failure must not end a campaign
         result = failed_result(setup, merged, f"{type(error).__name__}: {error}")

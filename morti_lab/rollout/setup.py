@@ -128,8 +128,10 @@ def check_control_period(spec: RunSpec, backend: Any) -> None:
                           f"must equal backend {spec.backend.name!r}'s control rate, {rate:g} Hz")
 
 
-def make_controller(setup: RolloutSetup, params: CpgParams) -> Any:
-    """The controller of ``control.engine`` (compiled, or the python reference)."""
+def controller_for(setup: RolloutSetup, params: CpgParams) -> Any:
+    """The controller of ``control.engine`` (compiled, or the python reference) for ``setup``'s
+    spec at ``params`` (:func:`morti_lab.control.controller.make_controller` builds it from the
+    parts)."""
     from morti_lab.control.controller import make_controller as build
 
     spec = setup.spec

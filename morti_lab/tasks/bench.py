@@ -18,7 +18,7 @@ import numpy as np
 from morti_lab import registry
 from morti_lab.config import build, check_range, defaults_from, to_container
 from morti_lab.cpg.params import CpgParams
-from morti_lab.rollout import make_controller, setup_for, simulate
+from morti_lab.rollout import controller_for, setup_for, simulate
 from morti_lab.rollout.loop import compiled_loop
 from morti_lab.spec import RunSpec
 
@@ -78,7 +78,7 @@ def measure(cfg: dict[str, Any], seed: int, repeats: int, spec: RunSpec | None =
     ticks = len(controls)
     steps = ticks * backend.options.control_substeps
     simulated = ticks * backend.control_dt
-    controller = make_controller(setup, cpg)
+    controller = controller_for(setup, cpg)
     return BenchResult(
         backend=setup.spec.backend.name,
         engine=getattr(controller, "engine", "python"),
@@ -110,7 +110,7 @@ def _timed(work: Callable[[], None]) -> tuple[float, float]:
 
 
 def _run_rollout(setup: Any, cpg: CpgParams, seed: int) -> None:
-    simulate(setup, make_controller(setup, cpg), seed, cpg.frequency)
+    simulate(setup, controller_for(setup, cpg), seed, cpg.frequency)
 
 
 def _profile_parts(setup: Any, cpg: CpgParams, seed: int) -> tuple[np.ndarray, dict[str, float]]:
@@ -135,7 +135,7 @@ def _profile_parts(setup: Any, cpg: CpgParams, seed: int) -> tuple[np.ndarray, d
 
         return timed
 
-    simulate(setup, make_controller(setup, cpg), seed, cpg.frequency, wrap)
+    simulate(setup, controller_for(setup, cpg), seed, cpg.frequency, wrap)
     return np.array(controls), spent
 
 

@@ -27,6 +27,7 @@ from morti_lab.calibration.target import (
     declared_targets,
     load_target,
 )
+from morti_lab.campaign import Campaign, check_campaign, run_search
 from morti_lab.config import ConfigError, check_range, compose_option, defaults_from, to_container
 from morti_lab.executors.base import check_evaluator
 from morti_lab.optimizers.space import SearchSpace
@@ -34,7 +35,6 @@ from morti_lab.results.rollout_result import RolloutResult, json_safe
 from morti_lab.results.trace import Trace
 from morti_lab.rollout import check_params_file, load_params_file
 from morti_lab.rollout.calibration import calibration_rollout, entrainment_of, target_of
-from morti_lab.search import Campaign, check_campaign, run_search
 from morti_lab.spec import RunSpec, validate_run
 
 RESULT_FILE = "calibration.json"

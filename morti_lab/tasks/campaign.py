@@ -2,9 +2,9 @@
 
 ``initial_random`` random rollouts, then optimiser proposals up to ``rollouts``, run by the
 executor with ``workers`` rollouts in flight; each rollout is ``rollout.*`` long. The search
-itself (journal, resume, results) is :mod:`morti_lab.search`; on a real machine
+itself (journal, resume, results) is :mod:`morti_lab.campaign`; on a real machine
 (``backend=hardware``) ``gate`` and ``max_fall_probability`` apply
-(:mod:`morti_lab.campaign_safety`).
+(:mod:`morti_lab.campaign.safety`).
 """
 
 from __future__ import annotations
@@ -14,7 +14,8 @@ from pathlib import Path
 from typing import Any
 
 from morti_lab import registry
-from morti_lab.campaign_safety import GATES
+from morti_lab.campaign import Campaign, check_campaign, run_search
+from morti_lab.campaign.safety import GATES
 from morti_lab.config import (
     ConfigError,
     RangeError,
@@ -29,7 +30,6 @@ from morti_lab.registry import did_you_mean
 from morti_lab.results.journal import journal_columns
 from morti_lab.results.pareto import objective_columns
 from morti_lab.results.study import check_storage
-from morti_lab.search import Campaign, check_campaign, run_search
 from morti_lab.spec import RunSpec
 
 

@@ -454,7 +454,7 @@ def push_traces(rows: list[summary.JobRow]) -> dict[str, Any]:
 
     from morti_lab.config import build
     from morti_lab.cpg.params import CpgParams
-    from morti_lab.rollout import make_controller, released, rollout_inputs, setup_for, simulate
+    from morti_lab.rollout import controller_for, released, rollout_inputs, setup_for, simulate
     from morti_lab.spec import upgrade_stored
 
     pushed = [r for r in rows if ablation.perturbation_of(r) == "push"
@@ -472,7 +472,7 @@ def push_traces(rows: list[summary.JobRow]) -> dict[str, Any]:
         with released():  # one job's backend open at a time
             setup = setup_for(plain, seed)
             cpg = build(CpgParams, params, "params")
-            traces[label] = simulate(setup, make_controller(setup, cpg), seed, cpg.frequency)[0]
+            traces[label] = simulate(setup, controller_for(setup, cpg), seed, cpg.frequency)[0]
     return traces
 
 

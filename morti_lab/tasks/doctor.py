@@ -236,7 +236,7 @@ def numba_cache_report(backend: str, modules: dict[str, str | None] = KERNEL_MOD
 
 def warm_kernels(cfg: dict[str, Any]) -> str:
     """Compile the kernels a rollout of ``cfg`` calls, by a very short rollout; what happened."""
-    from morti_lab.rollout import make_controller, setup_for, simulate
+    from morti_lab.rollout import controller_for, setup_for, simulate
 
     short = {**cfg, "rollout": {**cfg["rollout"], "entrainment_s": WARM_ROLLOUT_S,
                                 "evaluation_s": WARM_ROLLOUT_S}}
@@ -244,7 +244,7 @@ def warm_kernels(cfg: dict[str, Any]) -> str:
     try:
         setup = setup_for(short)
         params = setup.spec.params
-        simulate(setup, make_controller(setup, params), setup.spec.seed, params.frequency)
+        simulate(setup, controller_for(setup, params), setup.spec.seed, params.frequency)
     except (ConfigError, ImportError) as error:
         return f"not warmed: {error}"
     return f"a {2 * WARM_ROLLOUT_S:g} s rollout ran in {time.perf_counter() - start:.1f} s"

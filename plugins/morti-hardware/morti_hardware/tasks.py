@@ -153,7 +153,7 @@ def validate_one(plain: dict[str, Any], params: dict[str, float], seed: int, run
     trace = None
     try:
         cpg = build(CpgParams, merged, "params")
-        trace, ground_s, stopped = _run(setup, _core.make_controller(setup, cpg), seed, options,
+        trace, ground_s, stopped = _run(setup, _core.controller_for(setup, cpg), seed, options,
                                         cpg.frequency)
         cycle = 1.0 / cpg.frequency
         settle, window_s = setup.spec.rollout.entrainment_s, setup.spec.rollout.evaluation_s

@@ -24,7 +24,7 @@ from omegaconf import open_dict
 
 from morti_lab import registry
 from morti_lab.app import run_task
-from morti_lab.campaign_safety import ENVELOPE_REASON, SAFETY_FILE, read_safety
+from morti_lab.campaign.safety import ENVELOPE_REASON, SAFETY_FILE, read_safety
 from morti_lab.optimizers.random_search import RandomOptions, RandomSearch
 
 SHORT = ["rollout.entrainment_s=0.3", "rollout.evaluation_s=0.5", "task.initial_random=2"]
@@ -112,7 +112,7 @@ def test_no_proposal_above_the_fall_limit_runs_on_the_robot(tmp_path, fall_model
 
 @pytest.mark.slow
 def test_without_a_fall_model_the_campaign_runs_and_says_so_once(tmp_path, caplog):
-    with caplog.at_level(logging.WARNING, logger="morti_lab.campaign_safety"):
+    with caplog.at_level(logging.WARNING, logger="morti_lab.campaign.safety"):
         campaign(tmp_path, *EMULATED, *SHORT, "executor=serial", "task.rollouts=3",
                  "optimizer=random")
     said = [r for r in caplog.records if "has no fall model" in r.getMessage()]
@@ -215,8 +215,8 @@ def test_the_workers_warm_up_calls_the_control_tick_once(monkeypatch):
 
     evaluate = importlib.import_module("morti_lab.rollout.evaluate")  # the module
     calls: list = []
-    real = evaluate.make_controller
-    monkeypatch.setattr(evaluate, "make_controller",
+    real = evaluate.controller_for
+    monkeypatch.setattr(evaluate, "controller_for",
                         lambda *args: CountedController(real(*args), calls))
     evaluate.prepare(plain_config(*EMULATED, *SHORT, "backend.realtime=true"))
     assert len(calls) == 1 and isinstance(calls[0], Observation)
