@@ -37,6 +37,20 @@ def require(module: str, extra: str | None = None, required_in_ci: bool = True) 
         raise  # unreachable: missing() raises
 
 
+def plain_run(*overrides: str) -> dict:
+    """The plain config a run composes from ``overrides`` (without its ``hydra`` node)."""
+    from hydra import compose, initialize_config_module
+    from hydra.core.global_hydra import GlobalHydra
+
+    from morti_lab.config import to_container
+
+    GlobalHydra.instance().clear()
+    with initialize_config_module(config_module="morti_lab.conf", version_base="1.3"):
+        cfg = compose(config_name="config", overrides=list(overrides))
+    GlobalHydra.instance().clear()
+    return {k: v for k, v in to_container(cfg).items() if k != "hydra"}
+
+
 def pip_install_into(target: Path, source: Path) -> None:
     """``pip install --no-deps --target target source``: a distribution installed into a plain
     folder, as a user's ``pip install`` would lay it out (tests put it on ``PYTHONPATH``)."""

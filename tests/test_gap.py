@@ -10,10 +10,8 @@ import sys
 from types import SimpleNamespace
 
 import pytest
-from hydra import compose, initialize_config_module
-from hydra.core.global_hydra import GlobalHydra
+from conftest import plain_run
 
-from morti_lab.config import to_container
 from morti_lab.robots.rig import NON_IDEALITIES, RigConfig, non_idealities_on, with_only
 from morti_lab.spec import validate_run
 from morti_lab.tasks.gap import (
@@ -31,14 +29,6 @@ from morti_lab.tasks.gap import (
 TWIN_ON = ["backlash", "joint_friction", "rail_friction", "contact_loss", "sensor_latency"]
 
 
-def composed(*overrides: str) -> dict:
-    GlobalHydra.instance().clear()
-    with initialize_config_module(config_module="morti_lab.conf", version_base="1.3"):
-        cfg = compose(config_name="config", overrides=list(overrides))
-    GlobalHydra.instance().clear()
-    return {k: v for k, v in to_container(cfg).items() if k != "hydra"}
-
-
 def morti_lab(tmp_path, *overrides: str, timeout: float = 300) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "morti_lab.app", *overrides],
                           capture_output=True, text=True, timeout=timeout, cwd=tmp_path)
@@ -53,13 +43,13 @@ def test_every_rig_key_belongs_to_exactly_one_non_ideality():
 
 
 def test_the_twins_non_idealities_are_the_calibrated_ones():
-    rig = composed("robot=morti_rig")["robot"]["rig"]
+    rig = plain_run("robot=morti_rig")["robot"]["rig"]
     assert non_idealities_on(rig) == TWIN_ON
-    assert non_idealities_on(composed("robot=morti")["robot"]["rig"]) == []
+    assert non_idealities_on(plain_run("robot=morti")["robot"]["rig"]) == []
 
 
 def test_with_only_keeps_a_non_idealitys_keys_together_and_zeroes_the_rest():
-    rig = composed("robot=morti_rig")["robot"]["rig"]
+    rig = plain_run("robot=morti_rig")["robot"]["rig"]
     alone = with_only(rig, ["contact_loss"])
     assert alone["contact_loss_rate_hz"] == rig["contact_loss_rate_hz"] > 0
     assert alone["contact_loss_s"] == rig["contact_loss_s"] > 0
@@ -125,9 +115,9 @@ def test_gap_rows_average_the_walking_seeds_and_share_the_gap():
 
 
 def test_the_paper_gap_experiment_is_the_twin_at_the_hardware_parameters():
-    run = composed("experiment=paper_gap")
+    run = plain_run("experiment=paper_gap")
     validate_run(run)
-    hardware = composed("experiment=paper_hardware")
+    hardware = plain_run("experiment=paper_hardware")
     assert run["task"]["name"] == "gap" and run["task"]["seeds"] == [0, 1, 2]
     assert run["robot"] == hardware["robot"] and run["params"] == hardware["params"]
 

@@ -10,12 +10,11 @@ import sys
 
 import pytest
 import yaml
-from hydra import compose, initialize_config_module
-from hydra.core.global_hydra import GlobalHydra
+from conftest import plain_run
 
 from morti_lab.calibration.spec import CalibrationConfig, apply_free, check_against
 from morti_lab.calibration.target import declared_targets, load_target
-from morti_lab.config import ConfigError, to_container
+from morti_lab.config import ConfigError
 from morti_lab.spec import validate_run
 from morti_lab.tasks.calibrate import with_target
 
@@ -37,14 +36,6 @@ HARDWARE_PARAMS = {  # Table S6's hardware column, the knee phase shift read as 
 }
 
 
-def composed(*overrides: str) -> dict:
-    GlobalHydra.instance().clear()
-    with initialize_config_module(config_module="morti_lab.conf", version_base="1.3"):
-        cfg = compose(config_name="config", overrides=list(overrides))
-    GlobalHydra.instance().clear()
-    return {k: v for k, v in to_container(cfg).items() if k != "hydra"}
-
-
 # --- the target ---------------------------------------------------------------------------------
 
 
@@ -58,7 +49,7 @@ def test_the_hardware_target_wants_the_papers_hardware_terms_within_their_sds():
 
 
 def test_weights_and_features_come_from_the_config():
-    run = composed(
+    run = plain_run(
         "task=calibrate",
         "task.target=paper_hardware",
         "+task.targets.paper_hardware.weights.term_contact=0.5",
@@ -74,7 +65,7 @@ def test_weights_and_features_come_from_the_config():
 
 
 def test_a_declared_target_of_the_command_line_is_a_target_like_the_shipped_ones():
-    run = composed(
+    run = plain_run(
         "task=calibrate",
         "task.target=mine",
         "+task.targets.mine={about: a test, features: {term_pitch: {mean: 1.0, sd: 0.1}}}",
@@ -96,14 +87,14 @@ def test_a_declared_target_of_the_command_line_is_a_target_like_the_shipped_ones
     ],
 )
 def test_a_malformed_declared_target_fails_at_composition(override, message):
-    run = composed("task=calibrate", "task.target=paper_hardware", override)
+    run = plain_run("task=calibrate", "task.target=paper_hardware", override)
     with pytest.raises(ConfigError) as caught:
         validate_run(run)
     assert message in str(caught.value) and "\n" not in str(caught.value)
 
 
 def test_the_hardware_target_fits_the_rig_at_table_s6_hardware_parameters():
-    run = composed("task=calibrate", "task.target=paper_hardware")
+    run = plain_run("task=calibrate", "task.target=paper_hardware")
     fitted = with_target(run)
     assert {k: fitted["params"][k] for k in HARDWARE_PARAMS} == HARDWARE_PARAMS
     calibration = CalibrationConfig.from_config(fitted["calibration"])
@@ -143,24 +134,23 @@ def test_a_tiny_hardware_calibration_writes_its_results(tmp_path):
 
 
 def test_morti_rig_is_morti_with_only_its_rig_changed():
-    morti = composed("task=rollout", "robot=morti")
-    rig = composed("task=rollout", "robot=morti_rig")
+    morti = plain_run("task=rollout", "robot=morti")
+    rig = plain_run("task=rollout", "robot=morti_rig")
     validate_run(rig)
     assert {k: v for k, v in rig["robot"].items() if k != "rig"} == {
         k: v for k, v in morti["robot"].items() if k != "rig"
     }
     changed = {k for k, v in rig["robot"]["rig"].items() if v != morti["robot"]["rig"][k]}
-    assert changed and changed <= {
-        key.removeprefix("robot.rig.") for key in composed("calibration=rig")["calibration"]["free"]
-    }
+    free = plain_run("calibration=rig")["calibration"]["free"]
+    assert changed and changed <= {key.removeprefix("robot.rig.") for key in free}
     assert {k: rig["params"][k] for k in morti["params"]} == morti["params"]
 
 
 def test_the_paper_hardware_experiment_is_morti_rig_at_table_s6_hardware_parameters():
-    run = composed("experiment=paper_hardware")
+    run = plain_run("experiment=paper_hardware")
     validate_run(run)
     assert run["task"]["name"] == "rollout" and run["task"]["seeds"] == list(range(10))
-    assert run["robot"] == composed("task=rollout", "robot=morti_rig")["robot"]
+    assert run["robot"] == plain_run("task=rollout", "robot=morti_rig")["robot"]
     assert {k: run["params"][k] for k in HARDWARE_PARAMS} == HARDWARE_PARAMS
     assert run["params"]["frequency"] == 1.0
     declared = declared_targets()["paper_hardware"].params
@@ -170,12 +160,12 @@ def test_the_paper_hardware_experiment_is_morti_rig_at_table_s6_hardware_paramet
 def test_the_seeds_of_paper_hardware_draw_other_contact_losses():
     from morti_lab.spec import random_inputs
 
-    spec = validate_run(composed("experiment=paper_hardware"))
+    spec = validate_run(plain_run("experiment=paper_hardware"))
     assert "robot.rig.contact_loss_rate_hz" in random_inputs(spec)
 
 
 def test_table_s6s_printed_hardware_knee_shift_is_no_cpg():
     """0.8 rad, as printed, leaves the knee no room to flex and extend (docs/sim2real.md)."""
-    run = composed("experiment=paper_hardware", "params.knee_phase_shift=0.8")
+    run = plain_run("experiment=paper_hardware", "params.knee_phase_shift=0.8")
     with pytest.raises(ConfigError, match="no room to flex and extend"):
         validate_run(run)

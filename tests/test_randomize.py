@@ -10,10 +10,9 @@ import sys
 
 import numpy as np
 import pytest
-from hydra import compose, initialize_config_module
-from hydra.core.global_hydra import GlobalHydra
+from conftest import plain_run
 
-from morti_lab.config import ConfigError, to_container
+from morti_lab.config import ConfigError
 from morti_lab.robots.rig import RigConfig, drawn_rig
 from morti_lab.rollout import evaluate, released
 from morti_lab.spec import validate_run
@@ -21,21 +20,13 @@ from morti_lab.spec import validate_run
 SHORT = ("rollout.entrainment_s=2", "rollout.evaluation_s=2")
 
 
-def composed(*overrides: str) -> dict:
-    GlobalHydra.instance().clear()
-    with initialize_config_module(config_module="morti_lab.conf", version_base="1.3"):
-        cfg = compose(config_name="config", overrides=list(overrides))
-    GlobalHydra.instance().clear()
-    return {k: v for k, v in to_container(cfg).items() if k != "hydra"}
-
-
 def twin_rig() -> dict:
-    return composed("robot=morti_rig")["robot"]["rig"]
+    return plain_run("robot=morti_rig")["robot"]["rig"]
 
 
 def test_randomize_is_off_by_default():
     for robot in ("morti", "morti_rig", "a1"):
-        assert composed(f"robot={robot}")["robot"]["randomize"] == {"spread": 0.0, "draws": 1}
+        assert plain_run(f"robot={robot}")["robot"]["randomize"] == {"spread": 0.0, "draws": 1}
 
 
 def test_a_draw_stays_within_the_spread_and_keeps_off_keys_off():
@@ -66,12 +57,12 @@ def test_draws_are_seeded_and_each_key_has_its_own_stream():
                                           ("robot.randomize.draws=0", "draws")])
 def test_a_bad_randomize_value_names_its_key(override, key):
     with pytest.raises(ConfigError, match=f"randomize.{key}="):
-        validate_run(composed("robot=morti_rig", override))
+        validate_run(plain_run("robot=morti_rig", override))
 
 
 @pytest.mark.slow
 def test_a_randomised_rollout_costs_the_mean_over_its_draws():
-    cfg = composed("robot=morti_rig", "robot.randomize.spread=0.3", "robot.randomize.draws=3",
+    cfg = plain_run("robot=morti_rig", "robot.randomize.spread=0.3", "robot.randomize.draws=3",
                    *SHORT)
     with released():
         result = evaluate(cfg, {}, 0)

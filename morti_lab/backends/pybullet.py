@@ -226,15 +226,20 @@ class PybulletBackend(SimulatedBackend):
         self._all_joints = self._rail_joints + self._leg_joints
         self._foot_leg = {by_name[f"{leg}_ankle"]: i for i, leg in enumerate(legs)}
         """Foot link index (= its ankle joint's index) -> leg index."""
+        self._index_rotors(by_name)
+
+    def _index_rotors(self, by_name: dict[str, int]) -> None:
+        """``rotor_joints`` (joint index in the rotors' body by rotor name; empty without
+        rotors, ``armature: link``) and ``_rotors``: (rotor joint, motor joint) pairs, the
+        armature rotors and the robot's joints (``by_name``: index by joint name) they follow."""
+        pb, client = self._pb, self.client
         self.rotor_joints: dict[str, int] = {}
-        """Joint index in the rotors' body by rotor name (empty for ``armature: link``)."""
         if self.rotor_body is not None:
             for index in range(pb.getNumJoints(self.rotor_body, physicsClientId=client)):
                 info = pb.getJointInfo(self.rotor_body, index, physicsClientId=client)
                 self.rotor_joints[info[1].decode()] = index
         self._rotors = [(rotor, by_name[name.removesuffix(ROTOR_SUFFIX)])
                         for name, rotor in self.rotor_joints.items()]
-        """(rotor joint, motor joint) pairs: the armature rotors and the joints they follow."""
 
     def _set_dynamics(self) -> None:
         """No Bullet damping or speed clamps, the robot's friction on its colliders, and the

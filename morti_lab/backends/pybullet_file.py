@@ -22,7 +22,6 @@ from morti_lab.extras import require
 from morti_lab.robots.file_mjcf import BODY_JOINTS
 from morti_lab.robots.file_urdf import bullet_urdf, leg_joint_names, rotors_urdf
 from morti_lab.robots.from_file import FileRobotModel
-from morti_lab.robots.urdf import ROTOR_SUFFIX
 
 
 class PybulletFileBackend(PybulletBackend):
@@ -86,15 +85,7 @@ class PybulletFileBackend(PybulletBackend):
         self._all_joints = self._body_joints + self._leg_joints
         self._foot_leg = {by_link[leg.foot]: i for i, leg in enumerate(robot.legs_map)}
         """Foot link index -> leg index."""
-        self.rotor_joints: dict[str, int] = {}
-        """Joint index in the rotors' body by rotor name (empty without rotors)."""
-        if self.rotor_body is not None:
-            for index in range(pb.getNumJoints(self.rotor_body, physicsClientId=client)):
-                info = pb.getJointInfo(self.rotor_body, index, physicsClientId=client)
-                self.rotor_joints[info[1].decode()] = index
-        self._rotors = [(rotor, by_name[name.removesuffix(ROTOR_SUFFIX)])
-                        for name, rotor in self.rotor_joints.items()]
-        """(rotor joint, motor joint) pairs: the armature rotors and the joints they follow."""
+        self._index_rotors(by_name)
 
     def _foot_friction(self) -> float:
         """The feet's friction, on every collider (``_set_dynamics`` as Morti's)."""
