@@ -35,12 +35,13 @@ Runner = Callable[[int], tuple[Any, int, bool, bool]]
 
 
 @njit(cache=True)
-def run_ticks(ticks, fall, legs, flags, counts, constants, links, glue, plant_counts, ctrl,
-              qpos, qvel, actuator_force, touch, time, torque_gains, scalars, torques, force,
-              pressure, contact, hip_angle, hip_velocity, knee_angle, knee_velocity, hip_current,
-              knee_current, hip_enabled, data, count, activity_rows, body_rows):
-    """Up to ``ticks`` ticks; returns (ticks run, RUNNING, DIVERGED or FELL). ``fall`` holds
-    (stop at a fall: 0/1, min body height m, max |pitch| rad, max |roll| rad)."""
+def fast_ticks(ticks, fall, legs, flags, counts, constants, links, glue, plant_counts, ctrl,
+               qpos, qvel, actuator_force, touch, time, torque_gains, scalars, torques, force,
+               pressure, contact, hip_angle, hip_velocity, knee_angle, knee_velocity,
+               hip_current, knee_current, hip_enabled, data, count, activity_rows, body_rows):
+    """:func:`morti_lab.rollout.loop.run_ticks`'s fast path, one MuJoCo rollout's ticks in
+    compiled code: up to ``ticks`` ticks; returns (ticks run, RUNNING, DIVERGED or FELL).
+    ``fall`` holds (stop at a fall: 0/1, min body height m, max |pitch| rad, max |roll| rad)."""
     for ran in range(1, ticks + 1):
         control.tick(legs, flags, counts, constants, links, contact, hip_angle, hip_velocity,
                      knee_angle, knee_velocity, hip_current, knee_current, hip_enabled)
@@ -163,7 +164,7 @@ def compiled_runner(backend: Any, controller: Any, recorder: Any, observers: Any
 
         def chunk(ticks: int) -> tuple[int, int]:
             """Up to CHUNK ticks in one compiled call."""
-            return run_ticks(min(CHUNK, ticks), *arguments)
+            return fast_ticks(min(CHUNK, ticks), *arguments)
 
     capacity = recorder.data.shape[1]
 
