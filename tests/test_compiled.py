@@ -184,6 +184,7 @@ def open_loop_python(*overrides: str) -> np.ndarray:
 
 
 @pytest.mark.parametrize(("reflex", "option"), REFLEX_OPTION_CASES)
+@pytest.mark.slow
 def test_engines_agree_open_loop_on_each_reflex_option(reflex: str, option: str) -> None:
     overrides = option_overrides(reflex, option)
     reference = open_loop_python(*overrides)
@@ -215,6 +216,7 @@ def figures(result: Any) -> dict[str, float]:
 
 
 @pytest.mark.parametrize(("reflex", "option"), REFLEX_OPTION_CASES)
+@pytest.mark.slow
 def test_engines_agree_on_mujoco_on_each_reflex_option(reflex: str, option: str) -> None:
     overrides = option_overrides(reflex, option)
     (reference, reference_trace), (compiled, compiled_trace) = (

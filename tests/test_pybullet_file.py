@@ -246,6 +246,7 @@ def test_the_compiled_step_around_the_physics_is_the_python_step(a1):
 
 
 @pytest.mark.parametrize("mount", ["rail", "free"])
+@pytest.mark.slow
 def test_both_engines_give_the_same_rollout(mount):
     """control.engine=python steps the backend, compiled runs the compiled loop around
     :meth:`advance`: the same trace."""

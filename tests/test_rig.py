@@ -114,6 +114,7 @@ def test_with_every_key_off_the_pinned_traces_are_unchanged(name, tmp_path):
 @pytest.mark.parametrize("backend_name", BACKENDS)
 @pytest.mark.parametrize("robot, current, coulomb, viscous",
                          [("morti", 1.0, 0.1, 0.05), ("a1", 5.0, 1.25, 0.3)])
+@pytest.mark.slow
 def test_joint_friction_slows_a_swinging_leg(robot, current, coulomb, viscous, backend_name):
     """A hip current for 0.1 s in the air: Coulomb friction takes f off the torque, viscous
     friction c·q̇; both leave the hip slower."""
@@ -131,6 +132,7 @@ def test_joint_friction_slows_a_swinging_leg(robot, current, coulomb, viscous, b
 
 
 @pytest.mark.parametrize("backend_name", BACKENDS)
+@pytest.mark.slow
 def test_rail_friction_slows_the_walk(backend_name):
     base = ["task=rollout", "rollout.entrainment_s=2", "rollout.evaluation_s=2",
             f"backend={backend_name}"]
@@ -140,6 +142,7 @@ def test_rail_friction_slows_the_walk(backend_name):
 
 
 @pytest.mark.parametrize("backend_name", BACKENDS)
+@pytest.mark.slow
 def test_the_carriage_weighs_on_the_feet(backend_name):
     """Standing, the feet carry the carriage's weight besides the robot's."""
 
@@ -157,6 +160,7 @@ def test_the_carriage_weighs_on_the_feet(backend_name):
 
 
 @pytest.mark.parametrize("backend_name", BACKENDS)
+@pytest.mark.slow
 def test_soft_feet_sink_by_their_share_of_the_weight(backend_name):
     """The domes as springs of k under a quarter of the weight: the body stands lower by
     about W/4·(1/k_soft - 1/k_stiff) (critically damped, the first 0.2-0.4 s standing)."""
@@ -243,6 +247,7 @@ def test_the_current_loop_is_a_first_order_lag_of_its_bandwidth():
     assert np.allclose(applied, expected, rtol=1e-12)
 
 
+@pytest.mark.slow
 def test_contact_loss_happens_at_its_rate_for_its_duration_seeded():
     """5 losses per second and foot of 8 ms (two 250 Hz samples) each, from the seed's own
     stream: a foot in contact then reads no contact."""
@@ -265,6 +270,7 @@ def test_contact_loss_happens_at_its_rate_for_its_duration_seeded():
     assert loss.log == first
 
 
+@pytest.mark.slow
 def test_with_loop_non_idealities_both_engines_run_the_python_loop_alike(caplog):
     keys = ["robot.rig.backlash_deg=1", "robot.rig.current_bandwidth_hz=200",
             "robot.rig.actuation_latency_ticks=1", "robot.rig.sensor_latency_ticks=1",
@@ -306,6 +312,7 @@ def test_a_calibration_may_free_every_rig_key():
 
 
 @pytest.mark.parametrize("backend_name", BACKENDS)
+@pytest.mark.slow
 def test_the_physical_non_idealities_keep_the_compiled_loop_equal_to_python(backend_name):
     keys = [f"backend={backend_name}", "robot.rig.joint_coulomb_nm=0.02",
             "robot.rig.joint_viscous_nms=0.01", "robot.rig.rail_friction_n=1",

@@ -160,6 +160,7 @@ def test_a_roll_beyond_its_limit_is_a_fall():
 
 @pytest.mark.parametrize("name", SHIPPED)
 @pytest.mark.parametrize("mount", MOUNTS)
+@pytest.mark.slow
 def test_the_python_and_compiled_engines_agree(name, mount):
     require("numba", "campaign")
     overrides = [f"robot={name}", f"robot.mount={mount}", *SHORT, "reflexes.lto.margin=0.3",

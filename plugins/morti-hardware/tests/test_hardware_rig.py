@@ -63,6 +63,7 @@ def test_the_ideal_robots_emulator_is_plain_mujoco(world_factory):
     assert not isinstance(world.physics, RigBackend) and world.contact_loss is None
 
 
+@pytest.mark.slow
 def test_a_contact_loss_is_a_foottile_reading_idle_pressure(world_factory):
     lossy = ("robot.rig.contact_loss_rate_hz=20", "robot.rig.contact_loss_s=0.02")
     plain = pressures(world_factory(), 400, settle=200)  # the feet on the belt from here on
