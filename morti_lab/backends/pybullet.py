@@ -131,10 +131,8 @@ class PybulletBackend(SimulatedBackend):
         self._pb = pybullet
         self.options = options
         self.robot = robot
-        rotors = options.armature == "rotor"
-        self.urdf = morti_urdf(robot, rotors=rotors)
-        self.rotors_urdf = rotors_urdf(robot) if rotors else None
-        """The armature rotors' URDF (a body of their own), or None for ``armature: link``."""
+        self.urdf, self.rotors_urdf = self._urdfs()
+        """The robot's URDF and the armature rotors' (a body of their own), or None."""
         self.control_dt = options.timestep * options.control_substeps
         self._substeps = options.control_substeps
         self._contact_every = options.contact_substeps // options.control_substeps
@@ -144,12 +142,21 @@ class PybulletBackend(SimulatedBackend):
         self.client = pybullet.connect(pybullet.DIRECT)
         try:
             self._build_world()
-        except Exception:
+        except Exception as error:
             pybullet.disconnect(self.client)
+            self._refuse_load(error)
             raise
         self._make_buffers()
         self.seed = seed
         self.reset(seed)
+
+    def _urdfs(self) -> tuple[str, str | None]:
+        """Morti's URDF and its rotors' (None for ``armature: link``)."""
+        rotors = self.options.armature == "rotor"
+        return morti_urdf(self.robot, rotors=rotors), rotors_urdf(self.robot) if rotors else None
+
+    def _refuse_load(self, error: Exception) -> None:
+        """Raise the one-line error for a world that failed to build (nothing to add here)."""
 
     def _build_world(self) -> None:
         pb, client, options = self._pb, self.client, self.options

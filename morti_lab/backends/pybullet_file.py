@@ -18,7 +18,6 @@ from morti_lab.backends.base import Observation
 from morti_lab.backends.foottile import FootTile
 from morti_lab.backends.pybullet import PybulletBackend, PybulletOptions
 from morti_lab.config import ConfigError
-from morti_lab.extras import require
 from morti_lab.robots.file_mjcf import BODY_JOINTS
 from morti_lab.robots.file_urdf import bullet_urdf, leg_joint_names, rotors_urdf
 from morti_lab.robots.from_file import FileRobotModel
@@ -32,7 +31,6 @@ class PybulletFileBackend(PybulletBackend):
     abductions, each in LEGS order; hips and knees in the CPG's convention."""
 
     def __init__(self, options: PybulletOptions, robot: FileRobotModel, seed: int = 0) -> None:
-        pybullet = require("pybullet", "backend=pybullet")
         if not robot.world.flat:
             raise ConfigError("perturbations", "terrain",
                               f"robot={robot.name}: only a flat floor is built for file robots")
@@ -40,34 +38,20 @@ class PybulletFileBackend(PybulletBackend):
         if len(abductions) != 1:
             raise ConfigError("robot.legs", "abduction",
                               "give an abduction joint for every leg or for none")
-        self._pb = pybullet
-        self.options = options
-        self.robot = robot
-        armature = robot.options.motors.armature
-        self.urdf = bullet_urdf(robot, fold_armature=options.armature == "link")
-        self.rotors_urdf = (rotors_urdf(robot) if options.armature == "rotor" and armature > 0
-                            else None)
-        """The armature rotors' URDF (a body of their own), or None (``armature: link``, or no
+        super().__init__(options, robot, seed)
+
+    def _urdfs(self) -> tuple[str, str | None]:
+        """The file's URDF on its mount, and the rotors' (None for ``armature: link`` or no
         armature)."""
-        self.control_dt = options.timestep * options.control_substeps
-        self._substeps = options.control_substeps
-        self._contact_every = options.contact_substeps // options.control_substeps
-        self.contact_dt = options.timestep * options.contact_substeps
-        """Seconds between two contact samples."""
-        self._max_speed_sq = options.max_speed**2
-        self.client = pybullet.connect(pybullet.DIRECT)
-        try:
-            self._build_world()
-        except pybullet.error as error:
-            pybullet.disconnect(self.client)
-            raise ConfigError("robot.file", robot.urdf.path,
+        robot, armature = self.robot, self.robot.options.motors.armature
+        rotors = self.options.armature == "rotor" and armature > 0
+        return (bullet_urdf(robot, fold_armature=self.options.armature == "link"),
+                rotors_urdf(robot) if rotors else None)
+
+    def _refuse_load(self, error: Exception) -> None:
+        if isinstance(error, self._pb.error):
+            raise ConfigError("robot.file", self.robot.urdf.path,
                               f"PyBullet cannot load it: {error}") from None
-        except Exception:
-            pybullet.disconnect(self.client)
-            raise
-        self._make_buffers()
-        self.seed = seed
-        self.reset(seed)
 
     def _index_joints(self) -> None:
         pb, client, robot = self._pb, self.client, self.robot
