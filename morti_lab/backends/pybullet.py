@@ -449,15 +449,19 @@ class PybulletBackend(SimulatedBackend):
             self._physics_step()
 
     def _physics_step(self) -> None:
-        """One 1 kHz step: the passive torques of the current state plus the motor torques,
-        applied for this step only (Bullet clears applied torques after each step)."""
+        """One 1 kHz step: :meth:`_leg_torques` applied for this step only (Bullet clears
+        applied torques after each step)."""
         pb, body, client = self._pb, self.body, self.client
-        torques = self._springs.torques(self._states, self._motor_list)
+        torques = self._leg_torques()
         pb.setJointMotorControlArray(body, self._leg_joints, pb.TORQUE_CONTROL, forces=torques,
                                      physicsClientId=client)
         pb.stepSimulation(physicsClientId=client)
         self._physics_steps += 1
         self._states = pb.getJointStates(body, self._all_joints, physicsClientId=client)
+
+    def _leg_torques(self) -> list[float]:
+        """The leg joints' torques: the passive torques of the current state plus the motors'."""
+        return self._springs.torques(self._states, self._motor_list)
 
     def _read_joints(self) -> None:
         """Joint states into the observation's arrays (rail joints first, then the legs)."""

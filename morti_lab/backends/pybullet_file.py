@@ -136,10 +136,9 @@ class PybulletFileBackend(PybulletBackend):
         for _ in range(self._substeps):
             self._physics_step()
 
-    def _physics_step(self) -> None:
-        """One 1 kHz step: the motor torques less the joint damping on the hips and knees, the
-        abduction servos' τ = kp·(pose - q) - (kd + damping)·q̇, for this step only."""
-        pb, body, client = self._pb, self.body, self.client
+    def _leg_torques(self) -> list[float]:
+        """The motor torques less the joint damping on the hips and knees, then the abduction
+        servos' τ = kp·(pose - q) - (kd + damping)·q̇."""
         states, base, damping = self._states, self._base, self._damping
         torques = [torque - damping * states[base + i][1]
                    for i, torque in enumerate(self._motor_list)]
@@ -147,11 +146,7 @@ class PybulletFileBackend(PybulletBackend):
         for i in self._abductions:
             angle, speed = states[i][0], states[i][1]
             torques.append(kp * (pose - angle) - kd * speed)
-        pb.setJointMotorControlArray(body, self._leg_joints, pb.TORQUE_CONTROL, forces=torques,
-                                     physicsClientId=client)
-        pb.stepSimulation(physicsClientId=client)
-        self._physics_steps += 1
-        self._states = pb.getJointStates(body, self._all_joints, physicsClientId=client)
+        return torques
 
     def _read_joints(self) -> None:
         """Joint states into the observation's arrays, hips and knees in the CPG's convention."""
