@@ -51,6 +51,33 @@ def plain_run(*overrides: str) -> dict:
     return {k: v for k, v in to_container(cfg).items() if k != "hydra"}
 
 
+def pybullet_steps_side_by_side(python, kernels, command, ticks: int):
+    """Step ``python`` (PyBullet's python step) and ``kernels`` (the compiled step around its
+    physics, on a twin backend) with ``command`` for ``ticks`` ticks; per tick, after checking
+    that the applied controls and the joint, torque and contact readings are equal, yield
+    (tick, python's observation, the compiled one)."""
+    pytest.importorskip("numba")
+    import numpy as np
+
+    from morti_lab.backends.pybullet_kernels import actuate, sense
+
+    glue = kernels.kernel_glue()
+    glue.start()
+    for tick in range(ticks):
+        obs = python.step(command)
+        actuate(*glue.actuation[:1], command.hip_current, command.knee_current,
+                command.hip_enabled, *glue.actuation[1:])
+        kernels.advance()
+        assert not sense(*glue.sensing), tick
+        glue.finish(False)
+        mine = kernels.observation
+        assert np.array_equal(kernels.applied_controls(), python.applied_controls())
+        for name in ("hip_angle", "knee_velocity", "hip_torque", "knee_torque",
+                     "foot_pressure", "contact"):
+            assert np.array_equal(getattr(mine, name), getattr(obs, name)), (tick, name)
+        yield tick, obs, mine
+
+
 def pip_install_into(target: Path, source: Path) -> None:
     """``pip install --no-deps --target target source``: a distribution installed into a plain
     folder, as a user's ``pip install`` would lay it out (tests put it on ``PYTHONPATH``)."""

@@ -10,7 +10,7 @@ import sys
 
 import numpy as np
 import pytest
-from conftest import require
+from conftest import pybullet_steps_side_by_side, require
 from hydra import compose, initialize_config_module
 from omegaconf import OmegaConf
 
@@ -394,30 +394,14 @@ def test_the_compiled_step_around_the_physics_is_the_python_step(robot):
     """pybullet_kernels.actuate and sense, with the backend's advance between them, do what
     step does: currents limited (a disabled hip gets 0 A), torques, joints, scalars, the
     FootTile lag and its samples, tick by tick."""
-    pytest.importorskip("numba")
-    from morti_lab.backends.pybullet_kernels import actuate, sense
-
     command = Command()
     command.hip_current[:] = [2.0, -20.0, 30.0, -1.0]  # clipped at ±14.94 A, 0 A where off
     command.knee_current[:] = [-1.0, 20.0, 2.0, 0.5]  # clipped to [0, 14.96] A
     command.hip_enabled[:] = [True, True, False, True]
     python, kernels = (PybulletBackend(PybulletOptions(), robot, seed=0) for _ in range(2))
     try:
-        glue = kernels.kernel_glue()
-        glue.start()
-        for tick in range(20):
-            obs = python.step(command)
-            actuate(*glue.actuation[:1], command.hip_current, command.knee_current,
-                    command.hip_enabled, *glue.actuation[1:])
-            kernels.advance()
-            assert not sense(*glue.sensing), tick
-            glue.finish(False)
-            mine = kernels.observation
-            assert np.array_equal(kernels.applied_controls(), python.applied_controls())
+        for _, obs, mine in pybullet_steps_side_by_side(python, kernels, command, 20):
             assert kernels.applied_controls()[2] == 0.0
-            for name in ("hip_angle", "knee_velocity", "hip_torque", "knee_torque",
-                         "foot_pressure", "contact"):
-                assert np.array_equal(getattr(mine, name), getattr(obs, name)), (tick, name)
             assert (mine.time, mine.body_x, mine.body_pitch_rate) == (
                 obs.time, obs.body_x, obs.body_pitch_rate)
         assert kernels._tick == python._tick == 20

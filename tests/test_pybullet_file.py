@@ -10,7 +10,7 @@ import sys
 
 import numpy as np
 import pytest
-from conftest import require
+from conftest import pybullet_steps_side_by_side, require
 from hydra import compose, initialize_config_module
 from hydra.core.global_hydra import GlobalHydra
 
@@ -215,29 +215,13 @@ def test_replayed_controls_reproduce_the_stepped_physics(bullet):
 
 
 def test_the_compiled_step_around_the_physics_is_the_python_step(a1):
-    pytest.importorskip("numba")
-    from morti_lab.backends.pybullet_kernels import actuate, sense
-
     command = Command()
     command.hip_current[:] = [2.0, -50.0, 30.0, -1.0]
     command.knee_current[:] = [-40.0, 20.0, -2.0, 0.5]
     command.hip_enabled[:] = [True, True, False, True]
     python, kernels = (make_pybullet(PybulletOptions(), a1, 0) for _ in range(2))
     try:
-        glue = kernels.kernel_glue()
-        glue.start()
-        for tick in range(30):
-            obs = python.step(command)
-            actuate(*glue.actuation[:1], command.hip_current, command.knee_current,
-                    command.hip_enabled, *glue.actuation[1:])
-            kernels.advance()
-            assert not sense(*glue.sensing), tick
-            glue.finish(False)
-            mine = kernels.observation
-            assert np.array_equal(kernels.applied_controls(), python.applied_controls())
-            for name in ("hip_angle", "knee_velocity", "hip_torque", "knee_torque",
-                         "foot_pressure", "contact"):
-                assert np.array_equal(getattr(mine, name), getattr(obs, name)), (tick, name)
+        for _, obs, mine in pybullet_steps_side_by_side(python, kernels, command, 30):
             assert (mine.time, mine.body_x, mine.body_z) == (obs.time, obs.body_x, obs.body_z)
         assert obs.contact.any()
     finally:
