@@ -22,7 +22,7 @@ from typing import Any
 from morti_lab import registry
 from morti_lab.config import build
 from morti_lab.executors import Evaluation, Job
-from morti_lab.results.rollout_result import RolloutResult
+from morti_lab.results.result import RolloutResult
 
 
 def busy(
@@ -92,11 +92,13 @@ def main() -> None:
     parser.add_argument("--ray", action="store_true", help="also measure executor=ray")
     args = parser.parse_args()
     if args.real:
-        evaluation = Evaluation("morti_lab.rollout:evaluate", real_config(args.sim_s), 100.0)
+        from morti_lab.rollout import evaluate
+
+        evaluation = Evaluation(evaluate, real_config(args.sim_s), 100.0)
         what = f"MuJoCo rollout of {args.sim_s:g} simulated s"
     else:
         loops = calibrate(args.work_s)
-        evaluation = Evaluation("executor_throughput:busy", {"task": {"loops": loops}}, 100.0)
+        evaluation = Evaluation(busy, {"task": {"loops": loops}}, 100.0)
         what = f"CPU-bound fake rollout of ~{args.work_s:g} s ({loops} loops)"
     jobs = [Job(i, {"hip_offset": 0.01 * i}, 0) for i in range(args.jobs)]
     print(f"{args.jobs} jobs of a {what}")

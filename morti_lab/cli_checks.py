@@ -1,7 +1,7 @@
 """Composition-time checks of a command line, before Hydra creates any run directory.
 
 The overrides are composed with Hydra's compose API (a sweep is checked through each of its
-listed values) and the result validated by :func:`morti_lab.spec.validate_run`, then by
+listed values) and the result validated by :func:`morti_lab.run_spec.validate_run`, then by
 the task's own ``preflight`` check where it registered one (a resumed campaign's files); a
 multirun's sweeper config by the sweeper class's ``check_config`` where it has one. Hydra's
 own composition errors are turned into the same one-line form: key, value, what is allowed.
@@ -24,7 +24,7 @@ from omegaconf.errors import OmegaConfBaseException
 
 from morti_lab.config import ConfigError, to_container
 from morti_lab.registry import did_you_mean
-from morti_lab.spec import MOVED_KEYS
+from morti_lab.run_spec import MOVED_KEYS
 
 __all__ = ["ConfigError", "preflight", "resume_overrides"]
 
@@ -81,7 +81,7 @@ def preflight(config_module: str, argv: list[str]) -> None:
 def identical_seeds_warning(overrides: list[str], parsed: list[Any]) -> str | None:
     """A warning when a rollout sweep varies ``seed`` (on the command line, in a preset's
     ``hydra.sweeper.params`` or as ``task.seeds``) while no random input is switched on."""
-    from morti_lab.spec import random_inputs, validate_run
+    from morti_lab.run_spec import random_inputs, validate_run
 
     plain = [o.input_line for o in parsed if not o.is_sweep_override()]
     swept = {o.key_or_group for o in parsed if o.is_sweep_override()}

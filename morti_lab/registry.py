@@ -29,8 +29,8 @@ BUILTINS: dict[str, dict[str, str]] = {
            for name in ("a1", "mini_cheetah", "urdf")},
     },
     "backend": {
-        "mujoco": "morti_lab.backends.mujoco:make_mujoco",
-        "pybullet": "morti_lab.backends.pybullet:make_pybullet",
+        "mujoco": "morti_lab.backends.mujoco_file:make_mujoco",
+        "pybullet": "morti_lab.backends.pybullet_file:make_pybullet",
     },
     # In the order of the trace's reflex columns (reflex_names()).
     "reflex": {
@@ -81,7 +81,7 @@ BUILTINS: dict[str, dict[str, str]] = {
     },
     "evaluator": {
         "rollout": "morti_lab.rollout.evaluate:evaluate",
-        "calibration": "morti_lab.rollout.calibration:evaluate",
+        "calibration": "morti_lab.tasks.calibrate:evaluate",
     },
 }
 """Every built-in plugin but the gaits: kind -> name -> ``"module:attribute"``. The module

@@ -7,6 +7,7 @@ import importlib.util
 import os
 import subprocess
 import sys
+from collections import OrderedDict
 from pathlib import Path
 from types import ModuleType
 
@@ -37,18 +38,55 @@ def require(module: str, extra: str | None = None, required_in_ci: bool = True) 
         raise  # unreachable: missing() raises
 
 
-def plain_run(*overrides: str) -> dict:
-    """The plain config a run composes from ``overrides`` (without its ``hydra`` node)."""
+_COMPOSED: OrderedDict[tuple, object] = OrderedDict()
+"""The latest compositions of this process: (overrides, with the hydra node, the working
+directory, the ConfigStore's nodes) -> the composed config."""
+KEPT_COMPOSITIONS = 64
+
+
+def _stored_nodes() -> tuple:
+    """What Hydra's ConfigStore holds (a test that stores a plugin's node composes anew)."""
+    from hydra.core.config_store import ConfigStore
+
+    def walk(node: dict, path: str) -> list:
+        found = []
+        for name, child in node.items():
+            found += walk(child, f"{path}/{name}") if isinstance(child, dict) else [
+                (f"{path}/{name}", id(child))]
+        return found
+
+    return tuple(sorted(walk(ConfigStore.instance().repo, "")))
+
+
+def compose_run(*overrides: str, hydra: bool = False):
+    """The config a run composes from ``overrides`` (with the ``hydra`` node if ``hydra``), a
+    copy of the one composition per process of the same overrides, working directory and
+    ConfigStore: Hydra spends about 0.15 s per composition, and the suite composes the same
+    overrides hundreds of times. A search path of a test's own folder composes every time (its
+    files may change)."""
+    import copy
+
     from hydra import compose, initialize_config_module
     from hydra.core.global_hydra import GlobalHydra
 
+    key = (overrides, hydra, os.getcwd(), _stored_nodes())
+    if key not in _COMPOSED or any("searchpath" in o for o in overrides):
+        GlobalHydra.instance().clear()
+        with initialize_config_module(config_module="morti_lab.conf", version_base="1.3"):
+            _COMPOSED[key] = compose(config_name="config", overrides=list(overrides),
+                                     return_hydra_config=hydra)
+        GlobalHydra.instance().clear()
+        while len(_COMPOSED) > KEPT_COMPOSITIONS:
+            _COMPOSED.popitem(last=False)
+    _COMPOSED.move_to_end(key)
+    return copy.deepcopy(_COMPOSED[key])
+
+
+def plain_run(*overrides: str) -> dict:
+    """The plain config a run composes from ``overrides`` (without its ``hydra`` node)."""
     from morti_lab.config import to_container
 
-    GlobalHydra.instance().clear()
-    with initialize_config_module(config_module="morti_lab.conf", version_base="1.3"):
-        cfg = compose(config_name="config", overrides=list(overrides))
-    GlobalHydra.instance().clear()
-    return {k: v for k, v in to_container(cfg).items() if k != "hydra"}
+    return {k: v for k, v in to_container(compose_run(*overrides)).items() if k != "hydra"}
 
 
 def pybullet_steps_side_by_side(python, kernels, command, ticks: int):

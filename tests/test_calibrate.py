@@ -14,11 +14,11 @@ import yaml
 from hydra import compose, initialize_config_module
 from hydra.core.global_hydra import GlobalHydra
 
-from morti_lab.calibration.spec import CalibrationConfig, apply_free, check_against
+from morti_lab.calibration.free_keys import CalibrationConfig, apply_free, check_against
 from morti_lab.calibration.target import load_target
 from morti_lab.cli_checks import preflight
 from morti_lab.config import ConfigError, to_container
-from morti_lab.results.rollout_result import RolloutResult
+from morti_lab.results.result import RolloutResult
 from morti_lab.tasks.calibrate import calibration_report
 
 SHORT = ["rollout.entrainment_s=3", "rollout.evaluation_s=2"]

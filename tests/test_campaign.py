@@ -15,6 +15,7 @@ from pathlib import Path
 import pytest
 import toy_evaluators
 import yaml
+from conftest import compose_run
 from hydra import compose, initialize_config_module
 
 from morti_lab import registry
@@ -30,7 +31,7 @@ from morti_lab.cli_checks import preflight
 from morti_lab.config import ConfigError
 from morti_lab.executors.serial import SerialExecutor
 from morti_lab.results.journal import Journal, read_rows
-from morti_lab.spec import validate_run
+from morti_lab.run_spec import validate_run
 from morti_lab.tasks.campaign import CampaignOptions
 
 TESTS_DIR = os.pathsep.join([str(Path(toy_evaluators.__file__).parent),
@@ -43,13 +44,8 @@ FAST_SKOPT = [
 ]
 
 
-def composed(*overrides: str):
-    with initialize_config_module("morti_lab.conf", version_base="1.3"):
-        return compose("config", overrides=list(overrides))
-
-
 def campaign(run_dir: Path, *overrides: str, evaluator: str = "quadratic") -> float:
-    cfg = composed(f"task.evaluator={evaluator}", "executor=serial", *overrides)
+    cfg = compose_run(f"task.evaluator={evaluator}", "executor=serial", *overrides)
     return run_task(cfg, run_dir)
 
 
@@ -58,7 +54,7 @@ def journal_rows(run_dir: Path) -> list[dict]:
 
 
 def test_the_default_run_is_the_papers_campaign():
-    spec = validate_run(composed())
+    spec = validate_run(compose_run())
     options = spec.task.options
     assert spec.task.name == "campaign" and spec.optimizer.name == "skopt_gp"
     assert spec.executor.name == "process" and spec.executor.options.workers is None
@@ -80,7 +76,7 @@ def test_a_short_campaign_writes_journal_summary_and_best_params(tmp_path, capsy
     assert 0 < summary["optimizer_cpu_s"] <= summary["optimizer_overhead_s"] + 0.05
     best_row = rows[summary["best_index"]]
     params = yaml.safe_load((tmp_path / BEST_PARAMS_FILE).read_text())
-    assert set(params) == set(composed().params)
+    assert set(params) == set(compose_run().params)
     assert params["knee_amplitude"] == 30.0 and params["frequency"] == 1.0
     assert all(params[name] == best_row[name] for name in summary["best_params"])
     assert "task.params_file=" in capsys.readouterr().out
@@ -115,7 +111,7 @@ def test_a_campaign_with_two_workers_is_reproducible_whatever_finishes_first(tmp
     proposed, so two runs of a two-worker campaign propose the same points."""
     runs = []
     for name in ("a", "b"):
-        cfg = composed("task.evaluator=uneven", "executor=process", "executor.workers=2",
+        cfg = compose_run("task.evaluator=uneven", "executor=process", "executor.workers=2",
                        "task.rollouts=14", "task.initial_random=4", *FAST_SKOPT)
         run_task(cfg, tmp_path / name)
         runs.append(journal_rows(tmp_path / name))
@@ -151,7 +147,7 @@ def test_resume_completes_a_partial_journal_without_repeating_rows(tmp_path):
     (tmp_path / "rollouts.csv").write_text("".join(lines[:5]) + lines[5][:20])
     kept = journal_rows(tmp_path)
     elsewhere = tmp_path / "hydra-of-the-resume"
-    best = run_task(composed(f"task.resume={tmp_path}", "executor=serial"), elsewhere)
+    best = run_task(compose_run(f"task.resume={tmp_path}", "executor=serial"), elsewhere)
     rows = journal_rows(tmp_path)
     assert [r["index"] for r in rows] == list(range(10))
     assert rows[:4] == kept
@@ -164,7 +160,7 @@ def test_resume_completes_a_partial_journal_without_repeating_rows(tmp_path):
 
 def test_resuming_a_finished_campaign_only_rewrites_the_summary(tmp_path):
     campaign(tmp_path, "optimizer=random", "task.rollouts=3", "task.initial_random=1")
-    run_task(composed(f"task.resume={tmp_path}", "executor=serial"), tmp_path)
+    run_task(compose_run(f"task.resume={tmp_path}", "executor=serial"), tmp_path)
     assert json.loads((tmp_path / SUMMARY_FILE).read_text())["resumed_rows"] == 3
     assert len(journal_rows(tmp_path)) == 3
 
@@ -181,12 +177,12 @@ def test_resuming_a_finished_campaign_only_rewrites_the_summary(tmp_path):
 )
 def test_bad_campaign_options_fail_at_composition(overrides, key):
     with pytest.raises(ConfigError, match=key.replace(".", r"\.")):
-        validate_run(composed(*overrides))
+        validate_run(compose_run(*overrides))
 
 
 def test_an_unknown_evaluator_is_refused_with_the_registered_ones():
     with pytest.raises(ConfigError) as caught:
-        validate_run(composed("task.evaluator=quadratik"))
+        validate_run(compose_run("task.evaluator=quadratik"))
     message = str(caught.value)
     assert message.startswith("task.evaluator=quadratik: unknown evaluator (did you mean "
                               "'quadratic'?); available: ")
@@ -197,7 +193,7 @@ def test_an_evaluator_that_does_not_import_fails_before_any_rollout(tmp_path, mo
     monkeypatch.setattr(registry, "_LAZY", {k: dict(v) for k, v in registry._LAZY.items()})
     registry.register("evaluator", "unimportable", "no_such_module:evaluate")
     with pytest.raises(ConfigError, match="task.evaluator=unimportable: cannot import"):
-        run_task(composed("task.evaluator=unimportable", "executor=serial"), tmp_path)
+        run_task(compose_run("task.evaluator=unimportable", "executor=serial"), tmp_path)
     assert not (tmp_path / "rollouts.csv").exists()
 
 
@@ -209,7 +205,7 @@ def test_a_new_campaign_refuses_a_directory_that_holds_one(tmp_path):
 
 def test_resume_needs_a_campaign_directory(tmp_path):
     with pytest.raises(ConfigError, match="task.resume.*not a campaign run directory"):
-        run_task(composed(f"task.resume={tmp_path}"), tmp_path / "new")
+        run_task(compose_run(f"task.resume={tmp_path}"), tmp_path / "new")
 
 
 def cli(run_dir: Path, *overrides: str, sleep_s: float = 0.0) -> subprocess.Popen:
@@ -283,7 +279,7 @@ def test_ctrl_c_stops_cleanly_and_says_how_to_resume(tmp_path):
 
 @pytest.mark.slow
 def test_a_crashing_worker_is_retried_then_recorded_and_the_campaign_completes(tmp_path):
-    cfg = composed(
+    cfg = compose_run(
         "task.evaluator=crashing",
         "optimizer=random",
         "task.rollouts=12",
@@ -319,7 +315,7 @@ def test_the_console_shows_progress_warnings_and_result_and_the_log_keeps_the_re
 @pytest.mark.slow
 def test_a_short_mujoco_campaign_and_the_replay_of_its_best_gait(tmp_path):
     timing = ["rollout.entrainment_s=0.4", "rollout.evaluation_s=0.4"]
-    cfg = composed(
+    cfg = compose_run(
         "task.rollouts=4", "task.initial_random=2", "executor=serial", *timing, *FAST_SKOPT
     )
     best = run_task(cfg, tmp_path / "campaign")
@@ -327,7 +323,7 @@ def test_a_short_mujoco_campaign_and_the_replay_of_its_best_gait(tmp_path):
     assert len(rows) == 4 and all(r["worker"] for r in rows)
     assert best == min(r["cost"] for r in rows)
     params_file = tmp_path / "campaign" / BEST_PARAMS_FILE
-    replay = composed("task=rollout", f"task.params_file={params_file}", *timing)
+    replay = compose_run("task=rollout", f"task.params_file={params_file}", *timing)
     assert run_task(replay, tmp_path / "replay") == pytest.approx(best, rel=1e-9)
     assert json.loads((tmp_path / "replay" / "result.json").read_text())["cost"] == pytest.approx(
         best, rel=1e-9
@@ -422,7 +418,7 @@ def test_a_damaged_run_directory_stops_a_resume_before_anything_changes(finished
     with pytest.raises(ConfigError, match=message) as checked:
         preflight("morti_lab.conf", [f"task.resume={run_dir}"])
     with pytest.raises(ConfigError, match=message) as resumed:
-        run_task(composed(f"task.resume={run_dir}", "executor=serial"), tmp_path / "other")
+        run_task(compose_run(f"task.resume={run_dir}", "executor=serial"), tmp_path / "other")
     assert str(checked.value) == str(resumed.value) and "\n" not in str(resumed.value)
     assert str(resumed.value).startswith(str(run_dir))
     assert snapshot(run_dir) == before and not (tmp_path / "other").exists()
@@ -434,7 +430,7 @@ def test_a_config_saved_again_with_sorted_keys_resumes(finished, tmp_path):
     values = stored(run_dir)
     values["task"]["rollouts"] = 8
     (run_dir / CONFIG_FILE).write_text(yaml.safe_dump(values, sort_keys=True))
-    run_task(composed(f"task.resume={run_dir}", "executor=serial"), tmp_path / "other")
+    run_task(compose_run(f"task.resume={run_dir}", "executor=serial"), tmp_path / "other")
     rows = journal_rows(run_dir)
     assert [r["index"] for r in rows] == list(range(8)) and rows[:6] == journal_rows(finished)
 
@@ -452,7 +448,7 @@ def test_an_unwritable_output_file_stops_a_resume_before_the_first_rollout(finis
     with pytest.raises(ConfigError, match=message):
         preflight("morti_lab.conf", [f"task.resume={run_dir}"])
     with pytest.raises(ConfigError, match=message):
-        run_task(composed(f"task.resume={run_dir}", "executor=serial"), tmp_path / "other")
+        run_task(compose_run(f"task.resume={run_dir}", "executor=serial"), tmp_path / "other")
     assert snapshot(run_dir) == before
 
 
@@ -469,7 +465,7 @@ def test_a_concurrent_resume_is_one_line(finished, tmp_path):
     header = journal.read_text().splitlines()[0].split(",")
     with Journal(journal, header):  # another campaign holds it
         with pytest.raises(ConfigError, match="rollouts.csv: is being written by another campaign"):
-            run_task(composed(f"task.resume={run_dir}", "executor=serial"), tmp_path / "other")
+            run_task(compose_run(f"task.resume={run_dir}", "executor=serial"), tmp_path / "other")
 
 
 def test_sigterm_during_shutdown_lets_the_campaign_finish(tmp_path, monkeypatch):
@@ -632,7 +628,7 @@ TIGHT_KNEE = ["task.space.knee_phase_shift=[0.6,0.628]", "task.space.overswing=[
 def knee_rejects(point: dict) -> bool:
     from morti_lab.cpg.params import CpgParams
 
-    values = {**composed().params, **point}
+    values = {**compose_run().params, **point}
     try:
         CpgParams(**{k: values[k] for k in ("knee_phase_shift", "overswing")})
     except ValueError as error:

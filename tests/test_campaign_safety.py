@@ -20,7 +20,7 @@ from morti_lab.campaign.safety import (
 from morti_lab.config import ConfigError
 from morti_lab.optimizers.random_search import RandomSearch
 from morti_lab.optimizers.space import SearchSpace
-from morti_lab.spec import validate_run
+from morti_lab.run_spec import validate_run
 
 SPACE = SearchSpace.from_config({"hip_amplitude": [0.0, 20.0]})
 

@@ -18,12 +18,11 @@ from typing import Any
 import numpy as np
 import pytest
 import yaml
-from hydra import compose, initialize_config_dir
-from hydra.core.global_hydra import GlobalHydra
+from conftest import plain_run
 
 from morti_lab import registry
 from morti_lab.backends.base import Observation
-from morti_lab.config import ConfigError, Section, build, to_container
+from morti_lab.config import ConfigError, Section, build
 from morti_lab.control.controller import (
     _SAID,
     ControlConfig,
@@ -34,13 +33,12 @@ from morti_lab.control.controller import (
 from morti_lab.cpg.params import CpgParams
 from morti_lab.reflexes.base import Reflex, declared_kernel
 from morti_lab.reflexes.lto import LateToeOff
-from morti_lab.spec import validate_run
+from morti_lab.run_spec import validate_run
 
 pytest.importorskip("numba")
 
 from morti_lab.control.compiled import CompiledController, without_kernel  # noqa: E402
 
-CONF = str(files("morti_lab.conf"))
 GAITS = ("trot", "pace", "bound", "walk")
 REFLEX_SETS = tuple(sorted(p.name[:-5] for p in files("morti_lab.conf").joinpath(
     "reflexes").iterdir() if p.name.endswith(".yaml")))
@@ -53,11 +51,7 @@ OTHER = CpgParams(hip_offset=2.0, hip_amplitude=12.0, knee_amplitude=25.0, knee_
 
 
 def spec_of(*overrides: str):
-    GlobalHydra.instance().clear()
-    with initialize_config_dir(config_dir=CONF, version_base="1.3"):
-        cfg = compose("config", overrides=["task=rollout", *overrides])
-    GlobalHydra.instance().clear()
-    return {k: v for k, v in to_container(cfg).items() if k != "hydra"}
+    return plain_run("task=rollout", *overrides)
 
 
 def open_loop(engine: type, gait: str, reflex_set: str, *overrides: str, ticks: int = 4000

@@ -10,11 +10,11 @@ from dataclasses import replace
 from pathlib import Path
 
 import pytest
-from hydra import compose, initialize_config_module
+from conftest import compose_run
 
 from morti_lab.cli_checks import preflight
 from morti_lab.config import ConfigError
-from morti_lab.spec import validate_run
+from morti_lab.run_spec import validate_run
 
 # (overrides that compose, text the message must contain)
 COMPOSED = [
@@ -68,8 +68,7 @@ CLI_ONLY = [
 
 
 def composed(overrides: list[str]):
-    with initialize_config_module("morti_lab.conf", version_base="1.3"):
-        return compose("config", overrides=["task=cpg", *overrides])
+    return compose_run("task=cpg", *overrides)
 
 
 def test_the_default_cpg_run_validates() -> None:

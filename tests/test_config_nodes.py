@@ -12,7 +12,7 @@ from hydra.core.config_store import ConfigStore
 
 from morti_lab.config import compose_option
 from morti_lab.cpg.gaits import GaitConfig, register_gait, store_config_nodes
-from morti_lab.spec import validate_run
+from morti_lab.run_spec import validate_run
 from morti_lab.tasks.parity import backend_section
 
 SCRATCH_NODES = {"backend": "scratch_node_sim", "optimizer": "scratch_tpe",

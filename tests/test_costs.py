@@ -297,7 +297,7 @@ def test_the_paper_config_carries_table_s3_weights():
 
 
 def test_the_composed_run_spec_carries_the_cost_and_evaluates():
-    from morti_lab.spec import validate_run
+    from morti_lab.run_spec import validate_run
 
     with initialize_config_module("morti_lab.conf", version_base="1.3"):
         cfg = compose("config", overrides=["task=plugins", "cost.failure.max_pitch_deg=45"])

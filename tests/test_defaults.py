@@ -21,7 +21,7 @@ import morti_lab.app  # noqa: F401  (registers every built-in plugin)
 from morti_lab import registry
 from morti_lab.config import Section, defaults_from, read_yaml, to_container
 from morti_lab.control.motor import MotorConstants
-from morti_lab.spec import CostSpec, RunSpec
+from morti_lab.run_spec import CostSpec, RunSpec
 
 RECORDS = (RunSpec, CostSpec, Section, registry.Plugin)
 """Dataclasses of the validated run that are no config schema."""

@@ -12,25 +12,20 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
-from conftest import require
-from hydra import compose, initialize_config_module
-from hydra.core.global_hydra import GlobalHydra
+from conftest import compose_run, require
 
 import morti_lab.app  # noqa: F401  (registers every built-in plugin)
 from morti_lab.app import run_task
 from morti_lab.config import ConfigError, to_container
 from morti_lab.executors.process import available_cpus
-from morti_lab.spec import validate_run
+from morti_lab.run_spec import validate_run
 from morti_lab.tasks import doctor
 
 REAL_VERSION = importlib.metadata.version
 
 
 def composed(*overrides: str):
-    with initialize_config_module("morti_lab.conf", version_base="1.3"):
-        cfg = compose("config", overrides=["task=doctor", *overrides])
-    GlobalHydra.instance().clear()
-    return cfg
+    return compose_run("task=doctor", *overrides)
 
 
 @pytest.fixture

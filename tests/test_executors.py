@@ -17,7 +17,7 @@ from omegaconf import OmegaConf
 from morti_lab import registry
 from morti_lab.config import build
 from morti_lab.executors import Evaluation, Job
-from morti_lab.executors.base import evaluator_target
+from morti_lab.executors.base import evaluator_of
 from morti_lab.executors.process import ProcessOptions
 from morti_lab.executors.serial import SerialExecutor
 from morti_lab.tasks.campaign import CampaignOptions
@@ -41,7 +41,7 @@ EXECUTORS = ["serial", pytest.param("process", marks=pytest.mark.slow)]
 
 
 def evaluation(function: str, timeout_s: float | None = None) -> Evaluation:
-    return Evaluation(f"{toy_evaluators.__name__}:{function}", CFG, PENALTY, timeout_s)
+    return Evaluation(getattr(toy_evaluators, function), CFG, PENALTY, timeout_s)
 
 
 def executor(name: str, function: str, timeout_s: float | None = None, **options: object):
@@ -171,8 +171,8 @@ def test_mujoco_rollouts_in_a_fresh_worker_with_a_time_out_shorter_than_its_setu
     cfg = rollout_cfg("rollout.entrainment_s=0.05", "rollout.evaluation_s=0.05")
     points = [GOOD, {**GOOD, "hip_amplitude": 15.0}, GOOD]
     timeout = 0.08
-    evaluator = evaluator_target(CampaignOptions().evaluator)
-    unprepared = f"{toy_evaluators.__name__}:unprepared_rollout"
+    evaluator = evaluator_of(CampaignOptions().evaluator)
+    unprepared = toy_evaluators.unprepared_rollout
     limited = Evaluation(unprepared, cfg, PENALTY, timeout)
     with registry.get("executor", "process").factory(ProcessOptions(workers=1), limited) as pool:
         in_worker = pool.map(jobs(*points))
@@ -223,7 +223,7 @@ def test_a_worker_prepares_the_evaluator_before_its_first_job():
     assert first.result.extra["prepared"] is True
     assert not first.result.failed
     assert first.wall_time_s < toy_evaluators.SETUP_S / 2
-    failing = Evaluation(f"{toy_evaluators.__name__}:prepared",
+    failing = Evaluation(toy_evaluators.prepared,
                          {**CFG, "params": {**CFG["params"], "prepare_fails": True}}, PENALTY)
     with registry.get("executor", "process").factory(ProcessOptions(workers=1), failing) as pool:
         outcome = pool.map(jobs(GOOD))[0]

@@ -13,7 +13,7 @@ import pytest
 from conftest import plain_run
 
 from morti_lab.robots.rig import NON_IDEALITIES, RigConfig, non_idealities_on, with_only
-from morti_lab.spec import validate_run
+from morti_lab.run_spec import validate_run
 from morti_lab.tasks.gap import (
     ALL_BUT_ONE,
     ALONE,

@@ -12,10 +12,10 @@ import pytest
 import yaml
 from conftest import plain_run
 
-from morti_lab.calibration.spec import CalibrationConfig, apply_free, check_against
+from morti_lab.calibration.free_keys import CalibrationConfig, apply_free, check_against
 from morti_lab.calibration.target import declared_targets, load_target
 from morti_lab.config import ConfigError
-from morti_lab.spec import validate_run
+from morti_lab.run_spec import validate_run
 from morti_lab.tasks.calibrate import with_target
 
 HARDWARE_TERMS = {  # III-F, Fig. 5b: the weighted terms of the 10 hardware rollouts, mean and sd
@@ -158,7 +158,7 @@ def test_the_paper_hardware_experiment_is_morti_rig_at_table_s6_hardware_paramet
 
 
 def test_the_seeds_of_paper_hardware_draw_other_contact_losses():
-    from morti_lab.spec import random_inputs
+    from morti_lab.run_spec import random_inputs
 
     spec = validate_run(plain_run("experiment=paper_hardware"))
     assert "robot.rig.contact_loss_rate_hz" in random_inputs(spec)

@@ -17,7 +17,7 @@ ROOT = Path(__file__).resolve().parents[1]
 CHECK = """
 import pathlib, morti_lab, morti_lab.conf
 from hydra import compose, initialize_config_module
-from morti_lab.spec import validate_run
+from morti_lab.run_spec import validate_run
 with initialize_config_module("morti_lab.conf", version_base="1.3"):
     spec = validate_run(compose("config", overrides=["gait=bound"]))
 print(pathlib.Path(morti_lab.conf.__file__).parent)

@@ -8,7 +8,7 @@ import os
 
 import pytest
 import toy_evaluators  # noqa: F401  (registers task.evaluator=quadratic)
-from hydra import compose, initialize_config_module
+from conftest import compose_run
 
 from morti_lab.app import run_task
 from morti_lab.config import ConfigError
@@ -20,8 +20,8 @@ from morti_lab.results.journal import (
     outcome_row,
     read_rows,
 )
-from morti_lab.results.rollout_result import RolloutResult
-from morti_lab.spec import validate_run
+from morti_lab.results.result import RolloutResult
+from morti_lab.run_spec import validate_run
 
 COLUMNS = journal_columns(["hip_offset", "overswing"], ["distance", "pitch"], ["ltd", "etd"])
 
@@ -226,11 +226,6 @@ def test_every_append_is_fsynced(tmp_path, monkeypatch):
     journal.close()
 
 
-def composed(*overrides: str):
-    with initialize_config_module("morti_lab.conf", version_base="1.3"):
-        return compose("config", overrides=list(overrides))
-
-
 @pytest.mark.slow
 def test_a_campaign_journals_the_reflexes_its_rollouts_record(third_party_reflex, tmp_path):
     """The reflex columns follow the trace's rule (the built-ins, and a third party's reflex
@@ -238,16 +233,16 @@ def test_a_campaign_journals_the_reflexes_its_rollouts_record(third_party_reflex
     short = ["task.evaluator=quadratic", "executor=serial", "task.rollouts=2",
              "task.initial_random=1"]
     enable = f"+reflexes.{third_party_reflex}.enabled=true"
-    run_task(composed(*short, "optimizer=random"), tmp_path / "off")
-    run_task(composed(*short, "optimizer=random", enable), tmp_path / "on")
+    run_task(compose_run(*short, "optimizer=random"), tmp_path / "off")
+    run_task(compose_run(*short, "optimizer=random", enable), tmp_path / "on")
     built_ins = ["reflex_ltd", "reflex_etd", "reflex_eto", "reflex_lto"]
     for run, recorded in (("off", built_ins), ("on", [*built_ins, f"reflex_{third_party_reflex}"])):
         journal = tmp_path / run / "rollouts.csv"
         header = journal.read_text().splitlines()[0].split(",")
         assert [c for c in header if c.startswith("reflex_")] == recorded, run
-        run_task(composed(f"task.resume={tmp_path / run}", "executor=serial"), tmp_path / run)
+        run_task(compose_run(f"task.resume={tmp_path / run}", "executor=serial"), tmp_path / run)
         assert len(read_rows(journal)) == 2
     objectives = [*short, "optimizer=nsga2", f"task.objectives=[cost,reflex_{third_party_reflex}]"]
     with pytest.raises(ConfigError, match=f"reflex_{third_party_reflex}.*is no journal column"):
-        validate_run(composed(*objectives))
-    assert validate_run(composed(*objectives, enable)).task.options.multi_objective
+        validate_run(compose_run(*objectives))
+    assert validate_run(compose_run(*objectives, enable)).task.options.multi_objective

@@ -13,7 +13,8 @@ import numpy as np
 import pandas as pd
 import pytest
 import yaml
-from test_campaign import campaign, cli, composed, journal_rows
+from conftest import compose_run
+from test_campaign import campaign, cli, journal_rows
 
 from morti_lab.app import run_task
 from morti_lab.campaign import SUMMARY_FILE
@@ -22,7 +23,7 @@ from morti_lab.optimizers.base import Optimizer
 from morti_lab.optimizers.optuna_samplers import Nsga2Options, TpeOptions, make_nsga2, make_tpe
 from morti_lab.optimizers.space import SearchSpace
 from morti_lab.results.pareto import hypervolume, hypervolume_curve, non_dominated
-from morti_lab.spec import validate_run
+from morti_lab.run_spec import validate_run
 from morti_lab.tasks.campaign import CampaignOptions
 
 TWO = "task.objectives=[cost,normalized_torque]"
@@ -106,7 +107,7 @@ def test_the_default_campaign_never_tells_objective_vectors(tmp_path, monkeypatc
 )
 def test_bad_objectives_fail_at_composition_naming_the_key(overrides, message):
     with pytest.raises(ConfigError) as error:
-        validate_run(composed(*overrides))
+        validate_run(compose_run(*overrides))
     text = str(error.value)
     assert text.startswith(("task.objectives=", "task.maximize=")) and "\n" not in text
     assert message in text
@@ -130,7 +131,7 @@ def test_a_resumed_multi_objective_campaign_rebuilds_from_the_journal(tmp_path):
     journal.write_text("".join(lines[:9]))
     kept = journal_rows(tmp_path)
     (tmp_path / SUMMARY_FILE).unlink()
-    run_task(composed(f"task.resume={tmp_path}", "executor=serial"), tmp_path)
+    run_task(compose_run(f"task.resume={tmp_path}", "executor=serial"), tmp_path)
     rows = journal_rows(tmp_path)
     assert len(rows) == 14 and rows[:8] == kept
     assert len({tuple(r[n] for n in SPACE.names) for r in rows}) == 14
@@ -197,7 +198,7 @@ def test_report_draws_the_front_and_marks_the_paper_where_it_has_values(tmp_path
     from morti_lab.plots.campaign import pareto
 
     summary = mo_campaign(tmp_path)
-    run_task(composed("task=report", f"task.run={tmp_path}", "task.rerun_best=false"),
+    run_task(compose_run("task=report", f"task.run={tmp_path}", "task.rerun_best=false"),
              tmp_path / "hydra")
     report = (tmp_path / "report.md").read_text()
     assert "![Pareto front of cost and normalized_torque" in report
@@ -239,7 +240,7 @@ def test_compare_gives_the_hypervolume_of_multi_objective_sweeps(swept, tmp_path
     tmp_path = tmp_path / "sweep"
     shutil.copytree(swept, tmp_path)
     reference = "task.reference_point=[20.0,5.0]"
-    run_task(composed("task=compare", f"task.sweep={tmp_path}", reference), tmp_path / "c")
+    run_task(compose_run("task=compare", f"task.sweep={tmp_path}", reference), tmp_path / "c")
     out = capsys.readouterr().out
     assert "against the reference point cost=20, normalized_torque=5" in out
     assert "largest median hypervolume: optimizer=" in out
@@ -267,7 +268,7 @@ def test_a_wrong_reference_point_on_the_command_line_is_one_line_nothing_written
 def test_compare_refuses_a_reference_point_of_the_wrong_length(swept, tmp_path):
     with pytest.raises(ConfigError, match=r"task\.reference_point=\[1\.0\]: needs one value per "
                        "objective: cost, normalized_torque"):
-        run_task(composed("task=compare", f"task.sweep={swept}", "task.reference_point=[1]"),
+        run_task(compose_run("task=compare", f"task.sweep={swept}", "task.reference_point=[1]"),
                  tmp_path / "c")
     assert not (swept / "summary.csv").exists()
 
@@ -280,7 +281,7 @@ def test_compare_refuses_campaigns_of_different_objectives(swept, tmp_path):
     config["task"]["objectives"] = ["cost", "distance_m"]
     config_file.write_text(yaml.safe_dump(config))
     with pytest.raises(ConfigError, match=f"task.sweep={sweep}: its campaigns optimise differ"):
-        run_task(composed("task=compare", f"task.sweep={sweep}"), tmp_path / "c")
+        run_task(compose_run("task=compare", f"task.sweep={sweep}"), tmp_path / "c")
     assert not (sweep / "summary.csv").exists()
 
 
@@ -288,7 +289,7 @@ def test_compare_refuses_campaigns_of_different_objectives(swept, tmp_path):
 def test_the_default_reference_lies_beyond_the_worst_rollout(swept, tmp_path, capsys):
     tmp_path = tmp_path / "sweep"
     shutil.copytree(swept, tmp_path)
-    run_task(composed("task=compare", f"task.sweep={tmp_path}"), tmp_path / "c")
+    run_task(compose_run("task=compare", f"task.sweep={tmp_path}"), tmp_path / "c")
     worst = pd.concat(
         pd.read_csv(tmp_path / j / "rollouts.csv").query("not failed") for j in ("0", "1", "2")
     )[["cost", "normalized_torque"]]

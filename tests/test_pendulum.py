@@ -13,7 +13,7 @@ from hydra import compose, initialize_config_module
 
 from morti_lab.app import run_task
 from morti_lab.config import ConfigError
-from morti_lab.spec import validate_run
+from morti_lab.run_spec import validate_run
 from morti_lab.tasks.pendulum import PendulumOptions, natural_frequency, sweep
 
 

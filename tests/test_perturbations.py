@@ -9,9 +9,9 @@ import math
 import numpy as np
 import pandas as pd
 import pytest
-from hydra import compose, initialize_config_module
+from conftest import compose_run, plain_run
+from hydra import initialize_config_module
 from hydra.core.override_parser.overrides_parser import OverridesParser
-from omegaconf import OmegaConf
 
 from morti_lab import registry, rollout
 from morti_lab.backends.base import Command
@@ -23,7 +23,7 @@ from morti_lab.registry import Plugin
 from morti_lab.results.summary import JobRow
 from morti_lab.robots.mjcf import floor_geoms, morti_mjcf
 from morti_lab.robots.world import FrictionPatch, HeightStep, build_world
-from morti_lab.spec import random_inputs, validate_run
+from morti_lab.run_spec import random_inputs, validate_run
 
 pytest.importorskip("pybullet")
 
@@ -45,14 +45,11 @@ ACTING = {
 
 
 def composed(overrides: list[str], hydra: bool = False):
-    with initialize_config_module("morti_lab.conf", version_base="1.3"):
-        return compose("config", overrides=overrides, return_hydra_config=hydra)
+    return compose_run(*overrides, hydra=hydra)
 
 
 def plain(overrides: list[str]) -> dict:
-    values = OmegaConf.to_container(composed(overrides), resolve=True)
-    values.pop("hydra", None)
-    return values
+    return plain_run(*overrides)
 
 
 def run(overrides: list[str], seed: int = 0):

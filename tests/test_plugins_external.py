@@ -18,8 +18,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-from conftest import pip_install_into, require
-from hydra import compose, initialize_config_module
+from conftest import compose_run, pip_install_into, require
 from hydra.core.config_store import ConfigStore
 from test_costs import ENTRAINMENT, FREQUENCY, make_trace
 
@@ -28,7 +27,7 @@ from morti_lab.config import ConfigError, check_range
 from morti_lab.costs import evaluate_cost
 from morti_lab.cpg.gaits import GaitConfig, register_gait
 from morti_lab.results.trace import Trace
-from morti_lab.spec import validate_run
+from morti_lab.run_spec import validate_run
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE_PLUGIN = ROOT / "plugins" / "morti-example-plugin"
@@ -53,11 +52,6 @@ class KneeLoadOptions:
 def knee_load(options: KneeLoadOptions, window: Trace, *, frequency: float) -> float:
     """Mean over the window of Σ_legs τ_knee² (N² m²)."""
     return float(np.mean(np.sum(window.legs("knee_torque") ** 2, axis=1)))
-
-
-def composed(*overrides: str):
-    with initialize_config_module("morti_lab.conf", version_base="1.3"):
-        return compose("config", overrides=list(overrides))
 
 
 def load_entry_points(monkeypatch: pytest.MonkeyPatch, *values: str) -> None:
@@ -94,7 +88,7 @@ def test_an_entry_point_is_called_once_and_its_gait_becomes_a_hydra_choice(
     assert len(calls) == 1
     found = registry.get("gait", "canter")
     assert found.origin == SCRATCH_ORIGIN and not registry.builtin("gait", "canter")
-    assert validate_run(composed("task=cpg", "gait=canter")).gait == CANTER
+    assert validate_run(compose_run("task=cpg", "gait=canter")).gait == CANTER
 
 
 def test_a_broken_entry_point_is_reported_and_the_others_still_load(
@@ -115,13 +109,13 @@ def test_a_third_party_cost_term_is_checked_at_composition_and_weighted_into_the
     registry.register(
         "cost_term", "knee_load", knee_load, schema=KneeLoadOptions, origin=SCRATCH_ORIGIN
     )
-    spec = validate_run(composed("task=cpg", "+cost.terms.knee_load.weight=0.25"))
+    spec = validate_run(compose_run("task=cpg", "+cost.terms.knee_load.weight=0.25"))
     result = evaluate_cost(make_trace(), spec.cost, FREQUENCY, ENTRAINMENT)
     assert result.raw_terms["knee_load"] == pytest.approx(4.0)  # four knees at -1 N m
     assert result.terms["knee_load"] == pytest.approx(0.25 * 4.0)
     assert result.cost == pytest.approx(sum(result.terms.values()))
     with pytest.raises(ConfigError, match=r"^cost\.terms\.knee_load\.weight=-1\.0: must lie in"):
-        validate_run(composed("task=cpg", "+cost.terms.knee_load.weight=-1"))
+        validate_run(compose_run("task=cpg", "+cost.terms.knee_load.weight=-1"))
 
 
 @pytest.mark.slow
@@ -265,7 +259,7 @@ def test_third_party_reflex_reaches_the_trace_the_result_the_cost_and_the_figure
     figure = subprocess.run(
         [sys.executable, "-c",
          "import sys; from pathlib import Path\n"
-         "from morti_lab.plots.rollout import reflex_activity\n"
+         "from morti_lab.plots.trace_figures import reflex_activity\n"
          "from morti_lab.results.trace import Trace\n"
          "trace = Trace.from_csv(Path(sys.argv[1]) / 'trace.csv')\n"
          "plotted = reflex_activity(trace, 1.0, Path(sys.argv[1]), 2.0)\n"

@@ -17,13 +17,14 @@ from hydra.core.global_hydra import GlobalHydra
 pb = require("pybullet", "pybullet", required_in_ci=sys.version_info < (3, 12))
 
 from morti_lab.backends.base import Backend, Command  # noqa: E402
-from morti_lab.backends.mujoco import MujocoOptions, make_mujoco  # noqa: E402
-from morti_lab.backends.pybullet import PybulletOptions, make_pybullet  # noqa: E402
-from morti_lab.backends.pybullet_file import PybulletFileBackend  # noqa: E402
+from morti_lab.backends.mujoco import MujocoOptions  # noqa: E402
+from morti_lab.backends.mujoco_file import make_mujoco  # noqa: E402
+from morti_lab.backends.pybullet import PybulletOptions  # noqa: E402
+from morti_lab.backends.pybullet_file import PybulletFileBackend, make_pybullet  # noqa: E402
 from morti_lab.config import ConfigError, to_container  # noqa: E402
 from morti_lab.robots.file_urdf import bullet_urdf, rotors_urdf  # noqa: E402
 from morti_lab.robots.world import HeightStep, build_world  # noqa: E402
-from morti_lab.spec import validate_run  # noqa: E402
+from morti_lab.run_spec import validate_run  # noqa: E402
 
 HIPS = np.array([0.2, -0.1, 0.15, 0.05])
 KNEES = np.array([0.3, 0.1, -0.2, 0.4])

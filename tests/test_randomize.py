@@ -15,7 +15,7 @@ from conftest import plain_run
 from morti_lab.config import ConfigError
 from morti_lab.robots.rig import RigConfig, drawn_rig
 from morti_lab.rollout import evaluate, released
-from morti_lab.spec import validate_run
+from morti_lab.run_spec import validate_run
 
 SHORT = ("rollout.entrainment_s=2", "rollout.evaluation_s=2")
 

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 import toy_evaluators
-from conftest import require
+from conftest import compose_run, require
 from hydra import compose, initialize_config_module
 from test_executors import BAD, GOOD, PENALTY, executor, jobs
 
@@ -25,7 +25,7 @@ from morti_lab.executors import ray_executor
 from morti_lab.executors.ray_executor import RAYLET_LOGGER, RayExecutor, RayOptions
 from morti_lab.extras import MissingExtraError
 from morti_lab.results.journal import read_rows
-from morti_lab.spec import validate_run
+from morti_lab.run_spec import validate_run
 
 TESTS_DIR = str(Path(toy_evaluators.__file__).parent)
 pytestmark = pytest.mark.xdist_group("ray")  # one worker: one Ray instance at a time, in order
@@ -40,8 +40,7 @@ one-line message each fails with."""
 
 
 def composed(*overrides: str):
-    with initialize_config_module("morti_lab.conf", version_base="1.3"):
-        return compose("config", overrides=["executor=ray", *overrides])
+    return compose_run("executor=ray", *overrides)
 
 
 def without_ray(monkeypatch: pytest.MonkeyPatch) -> None:

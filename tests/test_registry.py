@@ -14,7 +14,7 @@ from morti_lab import registry
 from morti_lab.config import ConfigError, build, load_yaml
 from morti_lab.cpg.gaits import GaitConfig
 from morti_lab.registry import UnknownPluginError
-from morti_lab.spec import validate_run
+from morti_lab.run_spec import validate_run
 
 
 def make_one() -> str:

@@ -21,11 +21,11 @@ from morti_lab.app import run_task
 from morti_lab.config import ConfigError
 from morti_lab.cpg.params import CpgParams
 from morti_lab.plots import campaign as campaign_plots
-from morti_lab.plots import rollout as rollout_plots
+from morti_lab.plots import trace_figures
 from morti_lab.reflexes.base import recorded_reflex_names
-from morti_lab.results.rollout_result import RolloutResult
+from morti_lab.results.result import RolloutResult
 from morti_lab.results.trace import Trace, trace_columns
-from morti_lab.spec import validate_run
+from morti_lab.run_spec import validate_run
 
 DT = 0.002  # s
 FREQUENCY = 1.0  # Hz
@@ -214,7 +214,7 @@ def test_term_columns_accept_plain_names():
 
 def test_footfall_duty_per_leg_matches_the_contact_share(tmp_path):
     trace = make_trace()
-    plotted = rollout_plots.footfall(trace, FREQUENCY, tmp_path, n_strides=10, bins=50)
+    plotted = trace_figures.footfall(trace, FREQUENCY, tmp_path, n_strides=10, bins=50)
     series = plotted.series
     assert series["strides"] == 10
     np.testing.assert_allclose(series["duty"], DUTY, atol=0.01)
@@ -225,17 +225,17 @@ def test_footfall_duty_per_leg_matches_the_contact_share(tmp_path):
 
 
 def test_footfall_uses_the_strides_a_short_trace_has(tmp_path):
-    series = rollout_plots.fold_contacts(make_trace(3.5), FREQUENCY, n_strides=10)
+    series = trace_figures.fold_contacts(make_trace(3.5), FREQUENCY, n_strides=10)
     assert series["strides"] == 3
     np.testing.assert_allclose(series["duty"], DUTY, atol=0.01)
     with pytest.raises(ValueError, match="less than one stride"):
-        rollout_plots.fold_contacts(make_trace(0.5), FREQUENCY)
+        trace_figures.fold_contacts(make_trace(0.5), FREQUENCY)
 
 
 @pytest.mark.slow
 def test_cpg_figure_marks_the_parameters(tmp_path):
     params = CpgParams(**PARAMS)
-    plotted = rollout_plots.cpg_trajectories(make_trace(), params, tmp_path, n_strides=2)
+    plotted = trace_figures.cpg_trajectories(make_trace(), params, tmp_path, n_strides=2)
     series = plotted.series
     assert series["commanded_duty"] == pytest.approx(0.6, abs=0.01)
     assert series["levels"]["hip_max"] == pytest.approx(16.0)
@@ -249,7 +249,7 @@ def test_cpg_figure_marks_the_parameters(tmp_path):
 
 @pytest.mark.slow
 def test_reflex_figure_shows_each_reflex_share(tmp_path):
-    plotted = rollout_plots.reflex_activity(make_trace(), FREQUENCY, tmp_path, n_strides=3)
+    plotted = trace_figures.reflex_activity(make_trace(), FREQUENCY, tmp_path, n_strides=3)
     series = plotted.series
     assert list(series["active"]) == list(recorded_reflex_names())
     for name, share in REFLEX_SHARE.items():

@@ -14,8 +14,7 @@ import math
 import numpy as np
 import pytest
 import yaml
-from conftest import require
-from hydra import compose, initialize_config_module
+from conftest import compose_run, require
 from omegaconf import OmegaConf
 
 from morti_lab import rollout
@@ -25,7 +24,7 @@ from morti_lab.backends.base import Command
 from morti_lab.backends.rig import RigBackend
 from morti_lab.config import ConfigError
 from morti_lab.robots.rig import RigConfig
-from morti_lab.spec import validate_run
+from morti_lab.run_spec import validate_run
 
 SHORT = ["task=rollout", "rollout.entrainment_s=1", "rollout.evaluation_s=1"]
 IN_AIR = [*SHORT, "robot.initial.drop=0.1"]  # about 0.14 s of free fall: the legs swing freely
@@ -45,8 +44,7 @@ def fresh_cache():
 
 
 def composed(*overrides: str):
-    with initialize_config_module("morti_lab.conf", version_base="1.3"):
-        return compose("config", overrides=list(overrides))
+    return compose_run(*overrides)
 
 
 def plain(*overrides: str) -> dict:
@@ -299,7 +297,7 @@ def test_rig_keys_out_of_range_name_the_key(overrides, key):
 
 def test_a_calibration_may_free_every_rig_key():
     """Every key is a plain number under ``robot.rig``: a free key of ``task=calibrate``."""
-    from morti_lab.calibration.spec import CalibrationConfig, apply_free, check_against
+    from morti_lab.calibration.free_keys import CalibrationConfig, apply_free, check_against
 
     run = plain(*SHORT)
     free = {f"robot.rig.{key}": {"range": [0.0, 2.0], "why": "the rig's, not in the paper"}

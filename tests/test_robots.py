@@ -11,8 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import require
-from hydra import compose, initialize_config_module
+from conftest import compose_run, require
 from omegaconf import OmegaConf
 
 from morti_lab import rollout
@@ -22,7 +21,7 @@ from morti_lab.costs.falls import first_fall_row
 from morti_lab.results.journal import read_rows
 from morti_lab.results.trace import Trace
 from morti_lab.robots.from_file import leg_geometry
-from morti_lab.spec import validate_run
+from morti_lab.run_spec import validate_run
 
 require("pybullet_data", "pybullet")  # the robots' files ship with pybullet
 
@@ -40,8 +39,7 @@ def fresh_cache():
 
 def composed(*overrides: str, searchpath: Path | None = None):
     extra = [f"hydra.searchpath=[file://{searchpath}]"] if searchpath is not None else []
-    with initialize_config_module("morti_lab.conf", version_base="1.3"):
-        return compose("config", overrides=[*extra, *overrides])
+    return compose_run(*extra, *overrides)
 
 
 def plain(*overrides: str, searchpath: Path | None = None) -> dict:
@@ -119,6 +117,9 @@ def test_the_robots_params_search_box_and_fall_height_are_its_own():
     spec = validate_run(composed("robot=a1"))
     assert spec.params.frequency == 2.0 and spec.cost.failure.min_height_m == 0.15
     assert list(spec.task.options.space["hip_amplitude"]) == [5.0, 20.0]
+    cheetah = validate_run(composed("robot=mini_cheetah")).task.options.space
+    assert list(cheetah["hip_amplitude"]) == [5.0, 15.0]  # its own box, not urdf.yaml's
+    assert list(cheetah["hip_offset"]) == [-16.0, 4.0]
     morti = validate_run(composed())
     assert morti.params.frequency != 2.0 and morti.cost.failure.min_height_m == 0.15
 

@@ -10,27 +10,23 @@ import numpy as np
 import pandas as pd
 import pytest
 import toy_reflexes
-from hydra import compose, initialize_config_module
-from omegaconf import OmegaConf
+from conftest import compose_run, plain_run
 
 from morti_lab import LEGS, rollout
 from morti_lab.app import run_task
 from morti_lab.cpg.params import CpgParams
-from morti_lab.results.rollout_result import RolloutResult
+from morti_lab.results.result import RolloutResult
 from morti_lab.results.trace import trace_columns
 
 SHORT = ["task=rollout", "rollout.entrainment_s=1", "rollout.evaluation_s=1"]
 
 
 def composed(overrides: list[str]):
-    with initialize_config_module("morti_lab.conf", version_base="1.3"):
-        return compose("config", overrides=overrides)
+    return compose_run(*overrides)
 
 
 def plain(overrides: list[str]) -> dict:
-    values = OmegaConf.to_container(composed(overrides), resolve=True)
-    values.pop("hydra", None)
-    return values
+    return plain_run(*overrides)
 
 
 @pytest.fixture(autouse=True)

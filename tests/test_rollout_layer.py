@@ -28,8 +28,8 @@ from morti_lab.cli_checks import preflight
 from morti_lab.config import ConfigError
 from morti_lab.cpg.params import CpgParams
 from morti_lab.results.journal import outcome_row
-from morti_lab.results.rollout_result import HEADLINE_FIELDS, RolloutResult
-from morti_lab.spec import MOVED_KEYS, upgrade_stored, validate_run
+from morti_lab.results.result import HEADLINE_FIELDS, RolloutResult
+from morti_lab.run_spec import MOVED_KEYS, upgrade_stored, validate_run
 from morti_lab.tasks.bench import _profile_parts
 
 DEFAULT_TRACE_MD5 = "2a261796e29ae9ba567aa6a17eac2435"
@@ -283,3 +283,37 @@ def test_the_layers_below_the_tasks_import_no_task():
     below = [p for p in root.rglob("*.py") if "tasks" not in p.relative_to(root).parts]
     assert below and {str(p.relative_to(root)): _task_imports(p) for p in below
                       if _task_imports(p)} == {}
+
+
+def test_a_protocol_runs_its_phases_in_order_on_the_one_loop():
+    """simulate's phases: ``enter`` before a phase's first tick, ``until`` ends a phase early,
+    ``missed`` acts when it never held; the trace spans every phase and says when each began.
+    One phase of the run's ticks is the rollout as it always was."""
+    setup = rollout.setup_for(plain(SHORT))
+    cpg = setup.spec.params
+    calls: list[tuple[str, int]] = []
+
+    def recorded() -> int:  # the protocol is longer than the run: a recorder that holds it
+        return len(setup.recorder)
+
+    def at(name: str):
+        return lambda backend: calls.append((name, recorded()))
+
+    phases = (rollout.Phase("air", 100, enter=at("air")),
+              rollout.Phase("lowering", 300, enter=at("lowering"),
+                            until=lambda: recorded() >= 150, missed=at("lowering missed")),
+              rollout.Phase("settling", 50, until=lambda: False, missed=at("settling missed")),
+              rollout.Phase("run", 1200))
+    trace, diverged = rollout.simulate(setup, rollout.controller_for(setup, cpg), 0,
+                                       cpg.frequency, phases=phases)
+    dt = setup.backend.control_dt
+    assert not diverged and len(trace) == 100 + 50 + 50 + 1200  # lowering ended at tick 150
+    assert calls == [("air", 0), ("lowering", 100), ("settling missed", 200)]
+    assert trace.meta["phases"] == pytest.approx({"air": 0.0, "lowering": 100 * dt,
+                                                  "settling": 150 * dt, "run": 200 * dt})
+    plain_trace, _ = rollout.simulate(setup, rollout.controller_for(setup, cpg), 0, cpg.frequency)
+    one, _ = rollout.simulate(setup, rollout.controller_for(setup, cpg), 0, cpg.frequency,
+                              phases=(rollout.Phase("run", setup.ticks),))
+    assert plain_trace.meta["phases"] == {"run": 0.0}
+    for name in plain_trace.columns:
+        assert np.array_equal(plain_trace[name], one[name]), name

@@ -9,7 +9,8 @@ import shutil
 
 import numpy as np
 import pytest
-from test_campaign import campaign, composed, journal_rows
+from conftest import compose_run
+from test_campaign import campaign, journal_rows
 
 from morti_lab import registry
 from morti_lab.app import run_task
@@ -115,7 +116,7 @@ def test_a_resumed_campaign_gives_the_rows_of_an_uninterrupted_one(tmp_path):
     shutil.copytree(whole, cut)
     lines = (cut / "rollouts.csv").read_text().splitlines(keepends=True)
     (cut / "rollouts.csv").write_text("".join(lines[:15]))
-    run_task(composed(f"task.resume={cut}", "executor=serial"), tmp_path / "hydra")
+    run_task(compose_run(f"task.resume={cut}", "executor=serial"), tmp_path / "hydra")
     names = SPACE.names
     assert [[r[n] for n in names] + [r["cost"]] for r in journal_rows(cut)] == \
         [[r[n] for n in names] + [r["cost"]] for r in rows]

@@ -15,8 +15,7 @@ from pathlib import Path
 
 import optuna
 import pytest
-from conftest import require
-from hydra import compose, initialize_config_module
+from conftest import compose_run, require
 from test_campaign import (
     FAST_SKOPT,
     TIGHT_KNEE,
@@ -33,12 +32,11 @@ from morti_lab.config import ConfigError
 from morti_lab.optimizers.optuna_samplers import OptunaOptimizer
 from morti_lab.optimizers.space import SearchSpace
 from morti_lab.results.study import StudyMirror, Told, open_storage
-from morti_lab.spec import validate_run
+from morti_lab.run_spec import validate_run
 
 
 def composed(*overrides: str):
-    with initialize_config_module("morti_lab.conf", version_base="1.3"):
-        return compose("config", overrides=list(overrides), return_hydra_config=True)
+    return compose_run(*overrides, hydra=True)
 
 
 def campaign(run_dir: Path, *overrides: str, evaluator: str = "quadratic") -> float:

@@ -11,11 +11,11 @@ import sys
 from pathlib import Path
 
 import pytest
-from hydra import compose, initialize_config_module
+from conftest import compose_run
 from omegaconf import OmegaConf
 
 from morti_lab.results.summary import JobRow
-from morti_lab.spec import validate_run
+from morti_lab.run_spec import validate_run
 from morti_lab.tasks.compare import group_choices, rollouts_to_converge, running_best
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -58,8 +58,7 @@ def summary_rows(sweep: Path) -> list[dict[str, str]]:
 
 
 def compose_with_hydra(overrides: list[str]):
-    with initialize_config_module("morti_lab.conf", version_base="1.3"):
-        return compose("config", overrides=overrides, return_hydra_config=True)
+    return compose_run(*overrides, hydra=True)
 
 
 @pytest.mark.parametrize(

@@ -111,7 +111,7 @@ def test_rollout_task_renders_rollout_mp4(ball_model, tmp_path):
     from hydra import compose, initialize_config_module
 
     from morti_lab.app import run_task
-    from morti_lab.results.rollout_result import RolloutResult
+    from morti_lab.results.result import RolloutResult
 
     overrides = [
         "task=rollout",

@@ -22,7 +22,7 @@ import numpy as np
 from morti_lab import registry
 from morti_lab.executors import prepares_with, stepping, times_stepping_only
 from morti_lab.optimizers.space import SearchSpace
-from morti_lab.results.rollout_result import RolloutResult
+from morti_lab.results.result import RolloutResult
 
 PLUGIN_PATH = Path(__file__).parent / "toy_plugin"
 """A folder whose dist-info names this module as a ``morti_lab.plugins`` entry point."""

@@ -33,6 +33,13 @@ params:
   duty_factor_front: 0.55
   duty_factor_hind: 0.55
   overswing: 0.1
+space:  # its own search box (docs/robots.md): urdf.yaml's (Morti's Table S6) moved to where its first campaigns' bests lay
+  hip_offset: [-16.0, 4.0]  # deg: the bests sat on urdf.yaml's lower face, -8
+  hip_amplitude: [5.0, 15.0]  # deg: the bests 8.9-12.5; above 15 its reflexes fire and it falls
+  duty_factor_front: [0.4, 0.75]
+  duty_factor_hind: [0.4, 0.75]
+  knee_phase_shift: [-0.6283185307179586, 0.6283185307179586]
+  overswing: [-0.6283185307179586, 0.6283185307179586]
 control:
   hip_pid: {kp: 50.0, ki: 0.0, kd: 1.0, integral_limit: 0.2}
   knee_pid: {kp: 50.0, ki: 0.0, kd: 1.0, integral_limit: 0.2}

@@ -10,12 +10,10 @@ from typing import Any
 
 import numpy as np
 
-from morti_lab import registry
 from morti_lab.backends.base import Command, Observation, SimulatedBackend
 from morti_lab.backends.foottile import ContactFaults, FootTile
 from morti_lab.config import RangeError, check_choice, check_range, defaults_from
 from morti_lab.extras import require
-from morti_lab.robots.from_file import FileRobotModel
 from morti_lab.robots.mjcf import CONTACT_SOLIMP, PhysicsSettings, morti_mjcf
 from morti_lab.robots.morti import RobotModel
 
@@ -288,19 +286,3 @@ class MujocoBackend(SimulatedBackend):
         self._glue = None
         self.model = None  # type: ignore[assignment]
         self.data = None  # type: ignore[assignment]
-
-
-def make_mujoco(options: MujocoOptions, robot: Any, seed: int = 0) -> Any:
-    """Backend factory: ``factory(options, robot_model, seed) -> Backend``: Morti's generated
-    model, or a robot from a file (:class:`FileRobotModel`)."""
-    if isinstance(robot, FileRobotModel):
-        from morti_lab.backends.mujoco_file import MujocoFileBackend
-
-        return MujocoFileBackend(options, robot, seed)
-    return MujocoBackend(options, robot, seed)
-
-
-FEATURES = ("body_force", "terrain", "contact_faults")
-"""What the perturbations may ask of this backend (morti_lab.perturbations)."""
-
-registry.register("backend", "mujoco", make_mujoco, schema=MujocoOptions, features=FEATURES)

@@ -3,7 +3,7 @@
 in place as Morti's are, so the compiled step of :mod:`morti_lab.backends.mujoco_kernels` runs it
 unchanged. Motor commands are joint torques (N m: the controller's "current" with k_t·gear = 1);
 the contact sensor is a force threshold. ``mount: free`` also reads the lateral position and the
-roll.
+roll. :func:`make_mujoco`, the factory of ``backend=mujoco``, builds this backend or Morti's.
 """
 
 from __future__ import annotations
@@ -12,10 +12,12 @@ from typing import Any
 
 import numpy as np
 
+from morti_lab import registry
 from morti_lab.backends.base import Observation
 from morti_lab.backends.foottile import FootTile
-from morti_lab.backends.mujoco import MujocoBackend
+from morti_lab.backends.mujoco import MujocoBackend, MujocoOptions
 from morti_lab.robots.file_mjcf import BODY_JOINTS, compile_spec, file_spec
+from morti_lab.robots.from_file import FileRobotModel
 from morti_lab.robots.mjcf import PhysicsSettings
 
 
@@ -116,3 +118,17 @@ class MujocoFileBackend(MujocoBackend):
         if self._free and not self.observation.diverged:
             self.observation.body_y = float(self._qpos[3])
             self.observation.body_roll = float(self._qpos[4])
+
+
+def make_mujoco(options: MujocoOptions, robot: Any, seed: int = 0) -> Any:
+    """Backend factory: ``factory(options, robot_model, seed) -> Backend``: Morti's generated
+    model, or a robot from a file (:class:`FileRobotModel`)."""
+    if isinstance(robot, FileRobotModel):
+        return MujocoFileBackend(options, robot, seed)
+    return MujocoBackend(options, robot, seed)
+
+
+FEATURES = ("body_force", "terrain", "contact_faults")
+"""What the perturbations may ask of this backend (morti_lab.perturbations)."""
+
+registry.register("backend", "mujoco", make_mujoco, schema=MujocoOptions, features=FEATURES)

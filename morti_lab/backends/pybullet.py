@@ -12,16 +12,13 @@ import os
 import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
-from morti_lab import registry
 from morti_lab.backends.base import Command, Observation, SimulatedBackend
 from morti_lab.backends.foottile import ContactFaults, FootTile
 from morti_lab.config import RangeError, check_choice, check_range, defaults_from
 from morti_lab.extras import require
-from morti_lab.robots.from_file import FileRobotModel
 from morti_lab.robots.morti import RobotModel
 from morti_lab.robots.urdf import ROTOR_SUFFIX, morti_urdf, rotors_urdf
 
@@ -508,19 +505,3 @@ class PybulletBackend(SimulatedBackend):
         if self.client is not None and self._pb.isConnected(self.client):
             self._pb.disconnect(self.client)
         self.client = None  # type: ignore[assignment]
-
-
-def make_pybullet(options: PybulletOptions, robot: Any, seed: int = 0) -> Any:
-    """Backend factory: ``factory(options, robot_model, seed) -> Backend``: Morti's generated
-    model, or a robot from a file (:class:`FileRobotModel`)."""
-    if isinstance(robot, FileRobotModel):
-        from morti_lab.backends.pybullet_file import PybulletFileBackend
-
-        return PybulletFileBackend(options, robot, seed)
-    return PybulletBackend(options, robot, seed)
-
-
-FEATURES = ("body_force", "terrain", "contact_faults")
-"""What the perturbations may ask of this backend (morti_lab.perturbations)."""
-
-registry.register("backend", "pybullet", make_pybullet, schema=PybulletOptions, features=FEATURES)

@@ -7,13 +7,17 @@ motor torques applied every physics step, the compiled step of
 (sign·(file angle - pose)), motor commands as joint torques (N m, ±the robot's limits, a disabled
 hip 0), the joint damping, the abduction joints held at the standing pose by a PD servo (MuJoCo's
 position actuator) and each foot's normal force against the robot's threshold. ``mount: free``
-also reads the lateral position and the roll.
+also reads the lateral position and the roll. :func:`make_pybullet`, the factory of
+``backend=pybullet``, builds this backend or Morti's.
 """
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
+from morti_lab import registry
 from morti_lab.backends.base import Observation
 from morti_lab.backends.foottile import FootTile
 from morti_lab.backends.pybullet import PybulletBackend, PybulletOptions
@@ -166,3 +170,17 @@ class PybulletFileBackend(PybulletBackend):
         """N: the normal force on each foot after the last step (getContactPoints); a view,
         valid until the next step."""
         return self._normal_force
+
+
+def make_pybullet(options: PybulletOptions, robot: Any, seed: int = 0) -> Any:
+    """Backend factory: ``factory(options, robot_model, seed) -> Backend``: Morti's generated
+    model, or a robot from a file (:class:`FileRobotModel`)."""
+    if isinstance(robot, FileRobotModel):
+        return PybulletFileBackend(options, robot, seed)
+    return PybulletBackend(options, robot, seed)
+
+
+FEATURES = ("body_force", "terrain", "contact_faults")
+"""What the perturbations may ask of this backend (morti_lab.perturbations)."""
+
+registry.register("backend", "pybullet", make_pybullet, schema=PybulletOptions, features=FEATURES)

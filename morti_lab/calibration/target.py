@@ -25,7 +25,7 @@ import numpy as np
 
 from morti_lab import LEGS
 from morti_lab.config import RangeError, _config_file, build
-from morti_lab.results.rollout_result import RolloutResult
+from morti_lab.results.result import RolloutResult
 from morti_lab.results.trace import Trace
 
 RESULT_FILE = "result.json"

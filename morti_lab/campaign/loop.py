@@ -56,8 +56,7 @@ from morti_lab.executors.base import (
     Executor,
     Job,
     Outcome,
-    evaluator_target,
-    load_evaluator,
+    evaluator_of,
 )
 from morti_lab.optimizers.base import Optimizer
 from morti_lab.results.journal import JOURNAL_FILE, Journal, checked_rows, outcome_row
@@ -65,7 +64,7 @@ from morti_lab.results.pareto import objective_vector, pareto_front
 from morti_lab.results.progress import Progress
 from morti_lab.results.study import StudyMirror
 from morti_lab.results.utilisation import utilisation
-from morti_lab.spec import RunSpec
+from morti_lab.run_spec import RunSpec
 
 log = logging.getLogger(__name__)
 
@@ -102,7 +101,7 @@ def run_search(kind: type[Campaign], spec: RunSpec, cfg: Any, run_dir: Path) -> 
 
 def _check_evaluator(options: Any) -> None:
     try:
-        load_evaluator(evaluator_target(options.evaluator))
+        evaluator_of(options.evaluator)
     except ValueError as error:
         raise ConfigError("task.evaluator", options.evaluator, str(error)) from None
 
@@ -276,7 +275,7 @@ class Campaign:
 
     def _evaluation(self) -> Evaluation:
         return Evaluation(
-            evaluator=evaluator_target(self.options.evaluator),
+            evaluator=evaluator_of(self.options.evaluator),
             cfg=self.plain,
             failure_penalty=self.spec.cost.failure_penalty,
             timeout_s=self.options.rollout_timeout_s,

@@ -19,7 +19,7 @@ from morti_lab.campaign.files import CONFIG_FILE, OUTPUT_FILES, check_writable
 from morti_lab.config import ConfigError, FileError, to_container
 from morti_lab.reflexes.base import recorded_reflex_names
 from morti_lab.results.journal import JOURNAL_FILE, checked_rows, journal_columns
-from morti_lab.spec import RunSpec, upgrade_stored, validate_run
+from morti_lab.run_spec import RunSpec, upgrade_stored, validate_run
 
 
 def check_campaign(spec: RunSpec) -> None:

@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from morti_lab.optimizers.base import Optimizer
-from morti_lab.results.rollout_result import json_safe
+from morti_lab.results.result import json_safe
 
 log = logging.getLogger(__name__)
 

@@ -7,7 +7,7 @@ contact and pitch (module :mod:`morti_lab.costs.terms`). Public entry points::
     evaluate_cost(trace: Trace, cost: CostConfig, frequency: float, entrainment_s: float, *,
                   diverged: bool = False) -> CostBreakdown
 
-``cost`` is duck-typed (``morti_lab.spec.CostSpec`` fits): ``cost.terms`` maps term names
+``cost`` is duck-typed (``morti_lab.run_spec.CostSpec`` fits): ``cost.terms`` maps term names
 to configured terms with ``.options.weight`` and ``.create(window, frequency=f) -> J_j``
 (a ``morti_lab.config.Section``); ``cost.failure_penalty`` is the penalty; an optional
 ``cost.failure`` (:class:`FailureRules`) sets the fall and backward-motion thresholds.

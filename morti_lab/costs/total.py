@@ -13,7 +13,7 @@ from morti_lab.config import check_range, defaults_from
 from morti_lab.costs.falls import first_fall_row, first_nonfinite_row
 from morti_lab.costs.signals import row_durations
 from morti_lab.costs.terms import distance_travelled
-from morti_lab.results.rollout_result import failed_terms
+from morti_lab.results.result import failed_terms
 
 if TYPE_CHECKING:
     from morti_lab.results.trace import Trace
@@ -45,7 +45,7 @@ class TermSection(Protocol):
 
 
 class CostConfig(Protocol):
-    """What :func:`evaluate_cost` reads of a cost spec (``morti_lab.spec.CostSpec``)."""
+    """What :func:`evaluate_cost` reads of a cost spec (``morti_lab.run_spec.CostSpec``)."""
 
     terms: Mapping[str, TermSection]
     failure_penalty: float

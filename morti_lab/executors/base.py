@@ -10,7 +10,6 @@ may hold half-built state, and executors with worker processes start a fresh one
 
 from __future__ import annotations
 
-import importlib
 import logging
 import math
 import os
@@ -26,7 +25,7 @@ from morti_lab import registry
 from morti_lab.config import RangeError
 from morti_lab.executors.timeout import F, RolloutTimeout, stepping_only, time_limit
 from morti_lab.registry import did_you_mean
-from morti_lab.results.rollout_result import RolloutResult
+from morti_lab.results.result import RolloutResult
 
 log = logging.getLogger(__name__)
 
@@ -38,7 +37,7 @@ Evaluator = Callable[..., RolloutResult]
 class Evaluation:
     """What every worker calls, with the inputs shared by all jobs (picklable)."""
 
-    evaluator: str  # "package.module:function"
+    evaluator: Evaluator  # a module-level function (workers import it by reference)
     cfg: dict[str, Any]  # the composed run config as plain containers, without ``hydra``
     failure_penalty: float  # cost of a failed rollout (S4)
     timeout_s: float | None = None  # wall-clock limit of one rollout
@@ -75,12 +74,13 @@ def check_evaluator(name: str) -> None:
                                             f"available: {', '.join(known)}")
 
 
-def evaluator_target(name: str) -> str:
-    """The ``"module:function"`` of the registered evaluator ``name``, which an
-    :class:`Evaluation` carries to the workers; an evaluator that does not import raises
-    ``ValueError`` saying why."""
+def evaluator_of(name: str) -> Evaluator:
+    """The registered evaluator ``name``, which an :class:`Evaluation` carries to the workers
+    (pickled by reference: a worker imports its module); an evaluator that does not import, or
+    is no module-level function, raises ``ValueError`` saying why."""
     try:
-        return registry.target_of("evaluator", name)
+        registry.target_of("evaluator", name)  # a module-level function, or ValueError
+        return registry.get("evaluator", name).factory
     except ImportError as error:
         raise ValueError(f"cannot import the evaluator {name!r}: {error}") from None
 
@@ -119,34 +119,12 @@ def exclusive_error(backend: str, workers: int) -> Exception:
     )
 
 
-def load_evaluator(path: str) -> Evaluator:
-    """The function ``module:function`` names; raises ``ValueError`` saying what is wrong."""
-    module_name, _, function_name = path.partition(":")
-    if not module_name or not function_name:
-        raise ValueError(f"{path!r} is not 'package.module:function'")
-    try:
-        module = importlib.import_module(module_name)
-    except ImportError as error:
-        raise ValueError(f"cannot import {module_name!r}: {error}") from None
-    function = getattr(module, function_name, None)
-    if not callable(function):
-        raise ValueError(f"{module_name!r} has no function {function_name!r}")
-    return function
-
-
-_EVALUATORS: dict[str, Evaluator] = {}
 _PREPARE = "__morti_prepare__"
 
 
 def worker_name() -> str:
     """``host/pid`` of the process running a rollout."""
     return f"{socket.gethostname()}/{os.getpid()}"
-
-
-def _evaluator(evaluation: Evaluation) -> Evaluator:
-    evaluate = _EVALUATORS.get(evaluation.evaluator) or load_evaluator(evaluation.evaluator)
-    _EVALUATORS[evaluation.evaluator] = evaluate
-    return evaluate
 
 
 def prepares_with(prepare: Callable[[dict[str, Any]], None]) -> Callable[[F], F]:
@@ -165,7 +143,7 @@ def warm_up(evaluation: Evaluation) -> None:
     """Load the evaluator and run its ``prepare`` (:func:`prepares_with`) in this process. Any
     error is left to the first job, which reports it as that rollout's failure."""
     try:
-        prepare = getattr(_evaluator(evaluation), _PREPARE, None)
+        prepare = getattr(evaluation.evaluator, _PREPARE, None)
         if prepare is not None:
             prepare(evaluation.cfg)
     except Exception as error:  # the first job reports it
@@ -178,7 +156,7 @@ def run_job(evaluation: Evaluation, job: Job) -> Outcome:
     start = time.perf_counter()
     broken = True
     try:
-        evaluate = _evaluator(evaluation)
+        evaluate = evaluation.evaluator
         with time_limit(evaluation.timeout_s, whole_call=not stepping_only(evaluate)):
             result = evaluate(evaluation.cfg, dict(job.params), job.seed)
         broken = False

@@ -31,7 +31,7 @@ from morti_lab.executors.base import (
     run_job,
     warm_up,
 )
-from morti_lab.results.rollout_result import RolloutResult
+from morti_lab.results.result import RolloutResult
 
 log = logging.getLogger(__name__)
 

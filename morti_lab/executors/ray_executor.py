@@ -30,7 +30,7 @@ from morti_lab.executors.base import (
 )
 from morti_lab.executors.process import HARD_TIMEOUT_GRACE_S
 from morti_lab.extras import require
-from morti_lab.results.rollout_result import RolloutResult
+from morti_lab.results.result import RolloutResult
 
 log = logging.getLogger(__name__)
 

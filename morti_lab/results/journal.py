@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from morti_lab.config import FileError
-from morti_lab.results.rollout_result import RolloutResult
+from morti_lab.results.result import RolloutResult
 
 try:
     import fcntl

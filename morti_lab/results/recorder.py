@@ -44,6 +44,13 @@ class Recorder:
         self._per_leg = self.data[4:4 + per_leg]
         self._body_rows = [self.columns.index(name) for name in self.body]
 
+    def holding(self, capacity: int) -> Recorder:
+        """This recorder if it holds ``capacity`` ticks, else an empty one with its columns
+        that does (a protocol longer than the run's ticks: the hardware validation's)."""
+        if self.data.shape[1] >= capacity:
+            return self
+        return Recorder(capacity, self.reflexes, self.body)
+
     def clear(self) -> None:
         self.count[0] = 0
 

@@ -1,7 +1,8 @@
 """One rollout, below the tasks: the setup of a validated run (:mod:`.setup`, with the cache of
 backends and :func:`released`), the control loop (:mod:`.loop`), the scored rollout
-(:mod:`.evaluate`; against a calibration target: :mod:`.calibration`) and the inputs a task
-starts one from (:mod:`.inputs`). Tasks, executors and backends of real robots use this
+(:mod:`.evaluate`; one scored against a calibration target is ``task=calibrate``'s
+evaluator, above this package) and the inputs a task starts one
+from (:mod:`.inputs`). Tasks, executors and backends of real robots use this
 package; it imports no task.
 """
 
@@ -16,7 +17,7 @@ from morti_lab.rollout.evaluate import (
     write_run,
 )
 from morti_lab.rollout.inputs import check_params_file, load_params_file, rollout_inputs
-from morti_lab.rollout.loop import run_ticks, schedule, simulate
+from morti_lab.rollout.loop import Phase, run_ticks, schedule, simulate
 from morti_lab.rollout.setup import (
     RolloutSetup,
     clear_cache,
@@ -29,6 +30,7 @@ from morti_lab.rollout.setup import (
 )
 
 __all__ = [
+    "Phase",
     "RESULT_FILE",
     "TRACE_FILE",
     "RolloutSetup",

@@ -21,12 +21,12 @@ from morti_lab.costs.recovery import recovery_metrics
 from morti_lab.cpg.params import CpgParams
 from morti_lab.executors.base import prepares_with
 from morti_lab.executors.timeout import times_stepping_only
-from morti_lab.results.rollout_result import RolloutResult
+from morti_lab.results.result import RolloutResult
 from morti_lab.results.trace import Trace
 from morti_lab.robots.rig import drawn_rig
 from morti_lab.rollout.loop import simulate
 from morti_lab.rollout.setup import RolloutSetup, controller_for, initial_phases, setup_for
-from morti_lab.spec import RunSpec
+from morti_lab.run_spec import RunSpec
 
 RESULT_FILE = "result.json"
 TRACE_FILE = "trace.csv"

@@ -20,7 +20,7 @@ from morti_lab.reflexes.base import recorded_reflex_names
 from morti_lab.results.recorder import Recorder
 from morti_lab.results.trace import FREE_COLUMNS
 from morti_lab.robots.world import build_world
-from morti_lab.spec import RolloutConfig, RunSpec, validate_run
+from morti_lab.run_spec import RolloutConfig, RunSpec, validate_run
 
 _CACHE_SIZE = 4
 

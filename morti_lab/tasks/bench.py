@@ -20,7 +20,7 @@ from morti_lab.config import build, check_range, defaults_from, to_container
 from morti_lab.cpg.params import CpgParams
 from morti_lab.rollout import controller_for, setup_for, simulate
 from morti_lab.rollout.loop import compiled_loop
-from morti_lab.spec import RunSpec
+from morti_lab.run_spec import RunSpec
 
 BENCH_FILE = "bench.json"
 

@@ -8,19 +8,23 @@ parameters it was measured at and the ``calibration`` option whose free keys fit
 replace the run's (:func:`with_target`). Writes calibration.json and a complete robot config,
 ``<run dir>/conf/robot/calibrated.yaml``, selected by
 ``morti-lab hydra.searchpath=[file://<run dir>/conf] robot=calibrated``.
+
+Its rollouts are :func:`evaluate`, the executor's evaluator ``calibration``: the run config with
+the free robot values applied, rolled out and scored by its distance to the target.
 """
 
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
 import yaml
 
 from morti_lab import registry
-from morti_lab.calibration.spec import CalibrationConfig, check_against, value_at
+from morti_lab.calibration.free_keys import CalibrationConfig, apply_free, check_against, value_at
 from morti_lab.calibration.target import (
     Target,
     achieved_features,
@@ -30,12 +34,18 @@ from morti_lab.calibration.target import (
 from morti_lab.campaign import Campaign, check_campaign, run_search
 from morti_lab.config import ConfigError, check_range, compose_option, defaults_from, to_container
 from morti_lab.executors.base import check_evaluator
+from morti_lab.executors.timeout import times_stepping_only
 from morti_lab.optimizers.space import SearchSpace
-from morti_lab.results.rollout_result import RolloutResult, json_safe
+from morti_lab.results.result import RolloutResult, json_safe
 from morti_lab.results.trace import Trace
-from morti_lab.rollout import check_params_file, load_params_file
-from morti_lab.rollout.calibration import calibration_rollout, entrainment_of, target_of
-from morti_lab.spec import RunSpec, validate_run
+from morti_lab.rollout import (
+    check_params_file,
+    evaluate_with_trace,
+    failed_result,
+    load_params_file,
+    setup_for,
+)
+from morti_lab.run_spec import RolloutConfig, RunSpec, validate_run
 
 RESULT_FILE = "calibration.json"
 ROBOT_FILE = Path("conf") / "robot" / "calibrated.yaml"
@@ -201,3 +211,88 @@ def report_lines(report: dict[str, Any]) -> list[str]:
 
 def _any(name: str, low: float, high: float) -> None:
     """Free keys are checked against the run by :func:`check_against`."""
+
+
+# -- the calibration's rollouts (the evaluator) -------------------------------------------
+
+@registry.register("evaluator", "calibration")
+@times_stepping_only
+def evaluate(
+    cfg: dict[str, Any], params: dict[str, float], seed: int, run_dir: Any = None
+) -> RolloutResult:
+    """One calibration rollout of the free values ``params`` (the executor's evaluator)."""
+    return calibration_rollout(cfg, params, seed)[0]
+
+
+def calibration_rollout(
+    cfg: dict[str, Any], params: dict[str, float], seed: int
+) -> tuple[RolloutResult, Trace | None, dict[str, Any]]:
+    """The result (``cost`` = the target error, or the failure penalty when a rollout fails
+    or lacks a feature), its trace and the run config with the free values applied. A target of
+    ``seeds`` > 1 is scored by the mean features of that many rollouts (seeds ``seed``,
+    ``seed + 1``, ...; ``extra["features"]``); the result and trace are the first one's."""
+    calibration = CalibrationConfig.from_config(cfg.get("calibration"))
+    penalty = float(cfg["cost"].get("failure_penalty", 100.0))
+    try:
+        run = apply_free(calibration, cfg, params)
+    except ValueError as error:
+        result = failed_result(setup_for(cfg), dict(cfg["params"]), str(error))
+        return replace(result, params=dict(params)), None, cfg
+    target = target_of(cfg)
+    first: tuple[RolloutResult, Trace | None] | None = None
+    runs = []
+    for offset in range(target.seeds):
+        result, trace = evaluate_with_trace(run, {}, seed + offset)
+        result = replace(result, params=dict(params))
+        first = first or (result, trace)
+        if result.failed:
+            return replace(result, cost=penalty), trace, run
+        runs.append(achieved_features(result, trace, entrainment_of(cfg)))
+    result, trace = first
+    achieved = mean_features(runs)
+    errors = target.errors(achieved)
+    error = target.error(achieved)
+    if not math.isfinite(error):
+        missing = ", ".join(f for f, e in errors.items() if not math.isfinite(e))
+        return (
+            replace(
+                result,
+                cost=penalty,
+                failed=True,
+                failure_reason=f"the rollout has no finite {missing}",
+            ),
+            trace,
+            run,
+        )
+    extra = {**result.extra, "target_errors": errors}
+    if target.seeds > 1:
+        extra["features"] = achieved
+    return replace(result, cost=error, extra=extra), trace, run
+
+
+def mean_features(runs: list[dict[str, float]]) -> dict[str, float]:
+    """Each feature's mean over rollouts (features some rollout lacks are left out)."""
+    shared = set(runs[0]).intersection(*runs[1:])
+    return {f: float(sum(r[f] for r in runs) / len(runs)) for f in runs[0] if f in shared}
+
+
+_TARGETS: dict[str, Target] = {}
+
+
+def entrainment_of(cfg: dict[str, Any]) -> float:
+    """``rollout.entrainment_s`` of the plain-dict run config ``cfg`` (its default without a
+    ``rollout`` section)."""
+    return float((cfg.get("rollout") or {}).get("entrainment_s", RolloutConfig.entrainment_s))
+
+
+def target_of(cfg: dict[str, Any]) -> Target:
+    """The target of the run config ``cfg``'s task, loaded once per process."""
+    task = cfg["task"]
+    weights = dict(task.get("weights") or {})
+    entrainment = entrainment_of(cfg)
+    targets = task.get("targets")
+    key = json.dumps([task["target"], weights, entrainment, targets], sort_keys=True)
+    if key not in _TARGETS:
+        declared = declared_targets(targets) if targets is not None else None
+        _TARGETS[key] = load_target(str(task["target"]), weights, entrainment, declared)
+    return _TARGETS[key]

@@ -30,7 +30,7 @@ from morti_lab.registry import did_you_mean
 from morti_lab.results.journal import journal_columns
 from morti_lab.results.pareto import objective_columns
 from morti_lab.results.study import check_storage
-from morti_lab.spec import RunSpec
+from morti_lab.run_spec import RunSpec
 
 
 @dataclass(frozen=True)

@@ -455,7 +455,7 @@ def push_traces(rows: list[summary.JobRow]) -> dict[str, Any]:
     from morti_lab.config import build
     from morti_lab.cpg.params import CpgParams
     from morti_lab.rollout import controller_for, released, rollout_inputs, setup_for, simulate
-    from morti_lab.spec import upgrade_stored
+    from morti_lab.run_spec import upgrade_stored
 
     pushed = [r for r in rows if ablation.perturbation_of(r) == "push"
               and (r.job_dir / ".hydra" / "config.yaml").exists()]

@@ -19,10 +19,10 @@ import numpy as np
 
 from morti_lab import registry
 from morti_lab.config import ConfigError, RangeError, defaults_from
-from morti_lab.results.rollout_result import RolloutResult
+from morti_lab.results.result import RolloutResult
 from morti_lab.robots.rig import non_idealities_on, with_only
 from morti_lab.rollout import check_params_file, evaluate, rollout_inputs
-from morti_lab.spec import RunSpec
+from morti_lab.run_spec import RunSpec
 
 GAP_FILE = "gap.csv"
 IDEAL, TWIN, ALONE, ALL_BUT_ONE = "ideal", "twin", "alone", "all_but_one"

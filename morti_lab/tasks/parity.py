@@ -15,9 +15,9 @@ from omegaconf import OmegaConf
 
 from morti_lab import registry
 from morti_lab.config import RangeError, compose_option, defaults_from
-from morti_lab.results.rollout_result import RolloutResult
+from morti_lab.results.result import RolloutResult
 from morti_lab.rollout import check_params_file, evaluate, released, rollout_inputs
-from morti_lab.spec import RunSpec
+from morti_lab.run_spec import RunSpec
 
 PARITY_FILE = "parity.csv"
 

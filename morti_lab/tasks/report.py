@@ -19,10 +19,10 @@ from omegaconf import OmegaConf
 from morti_lab import registry
 from morti_lab.config import RangeError, build, check_range, defaults_from, to_container
 from morti_lab.cpg.params import CpgParams
-from morti_lab.results.rollout_result import RolloutResult
+from morti_lab.results.result import RolloutResult
 from morti_lab.results.trace import Trace
 from morti_lab.rollout.evaluate import RESULT_FILE, TRACE_FILE
-from morti_lab.spec import upgrade_stored
+from morti_lab.run_spec import upgrade_stored
 
 ROLLOUTS_FILE = "rollouts.csv"
 CAMPAIGN_FILE = "campaign.json"
@@ -93,7 +93,7 @@ class ReportSection:
 def rollout_figures(rollout_dir: Path, out_dir: Path, options: ReportOptions,
                     title: str = "Rollout") -> ReportSection:
     """Fig. 4a, 4b and S3 of the rollout in ``rollout_dir``, written into ``out_dir``."""
-    from morti_lab.plots import rollout as plots
+    from morti_lab.plots import trace_figures as plots
 
     result = RolloutResult.from_json(rollout_dir / RESULT_FILE)
     trace = Trace.from_csv(rollout_dir / TRACE_FILE)

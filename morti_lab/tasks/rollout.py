@@ -14,10 +14,10 @@ import numpy as np
 
 from morti_lab import registry
 from morti_lab.config import RangeError, check_range, defaults_from
-from morti_lab.results.rollout_result import RolloutResult
+from morti_lab.results.result import RolloutResult
 from morti_lab.results.summary import SEED_PREFIX
 from morti_lab.rollout import check_params_file, evaluate, rollout_inputs, setup_for
-from morti_lab.spec import RunSpec
+from morti_lab.run_spec import RunSpec
 
 VIDEO_FILE = "rollout.mp4"
 

@@ -16,18 +16,21 @@ from typing import Any
 import numpy as np
 
 from morti_lab import registry
-from morti_lab.config import check_range
+from morti_lab.config import check_range, defaults_from
 from morti_lab.cpg.gaits import GaitConfig, register_gait
 from morti_lab.reflexes.base import LegState, Reflex
 
 GALLOP = GaitConfig(name="gallop", phase_offsets=(0.0, 0.1, 0.6, 0.5))
 """Transverse gallop: front legs a tenth of a cycle apart, hind legs half a cycle later."""
 GALLOP_DESCRIPTION = "Transverse gallop (third-party example): psi = 0, 0.1, 0.6, 0.5 cycles"
+CONFIG_PACKAGE = "morti_example_plugin.conf"
+"""The plugin's option files (``morti_example_plugin/conf/``, in the wheel): every default."""
 
 
 @dataclass(frozen=True)
+@defaults_from("cost/effort.yaml", "effort", package=CONFIG_PACKAGE)
 class EffortOptions:
-    weight: float = 0.01  # w_effort: weight of the mean squared joint torque in the cost
+    weight: float  # w_effort: weight of the mean squared joint torque in the cost
 
     def __post_init__(self) -> None:
         check_range(self, "weight", 0.0)
@@ -40,8 +43,9 @@ def effort(options: EffortOptions, window: Any, *, frequency: float) -> float:
 
 
 @dataclass(frozen=True)
+@defaults_from("reflexes/mismatch.yaml", "mismatch", package=CONFIG_PACKAGE)
 class MismatchOptions:
-    margin: float = 0.2  # rad around touchdown (0, 2π) and toe-off (π) where a mismatch is ignored
+    margin: float  # rad around touchdown (0, 2π) and toe-off (π) where a mismatch is ignored
 
     def __post_init__(self) -> None:
         check_range(self, "margin", 0.0, math.pi / 2)

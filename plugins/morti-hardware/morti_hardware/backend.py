@@ -1,24 +1,24 @@
 """``backend=hardware``: the real Morti (or its bus-level emulator) behind morti-lab's Backend
-protocol, on a fixed-rate loop with the safety layer between the command and the motors.
+protocol, on a fixed-rate loop with the safety layer between the command and the motors. It talks
+to buses only: the stand (:mod:`morti_hardware.stand`: the robot's, or the emulator) gives the
+buses and the clock, and lowers the robot.
 
 ``step(command)``: limit the currents (soft start), send each leg's board its set-points, wait
 for the control deadline, read every sensor, run the watchdog and the fall stop; a fault, an
 e-stop or a missed deadline switches every motor off and marks the observation diverged, so the
-rollout ends. ``reset`` homes the hips on their hall switches (the seed only seeds the emulator).
+rollout ends. ``reset`` homes the hips on their hall switches (the seed only seeds the stand).
 Body x is the belt's travel plus the rail's displacement, as x_body in simulation.
 """
 
 from __future__ import annotations
 
 import math
-import sys
-import threading
 from typing import Any
 
 import numpy as np
 
 from morti_hardware import wiring
-from morti_hardware.clock import Deadlines, WallClock
+from morti_hardware.clock import Deadlines
 from morti_hardware.devices import (
     CurrentSensors,
     Encoder,
@@ -40,6 +40,7 @@ from morti_hardware.safety import (
     fall_reason,
     soft_start_scale,
 )
+from morti_hardware.stand import Stand, make_stand
 from morti_lab.backends.base import HEALTHY, Command, Health, Observation
 from morti_lab.executors.timeout import UNINTERRUPTED
 
@@ -60,28 +61,13 @@ class HardwareBackend:
     """``robot.rig``'s command- and observation-path non-idealities are not added on the host:
     the robot has its own; the emulator runs the robot's behind the buses."""
 
-    def __init__(self, options: HardwareOptions, robot: Any, seed: int = 0) -> None:
-        self.options, self.robot = options, robot
+    def __init__(self, options: HardwareOptions, robot: Any, stand: Stand) -> None:
+        self.options, self.robot, self.stand = options, robot, stand
         self.control_dt = options.control_dt
         self.contact_dt = self.control_dt * options.contact_every
         self.geometry = wiring.GEOMETRY
-        self.emulator: Any = None
-        if options.bus == "emulated":
-            from morti_hardware.emulator import Emulator
-
-            self.emulator = Emulator(options, robot, seed)
-            motor_bus, sensor_bus, i2c = (self.emulator.motor_bus, self.emulator.sensor_bus,
-                                          self.emulator.i2c)
-            clock: Any = self.emulator.clock
-        else:
-            from morti_hardware.bus import Smbus2Bus, SpidevBus
-
-            motor_bus = SpidevBus(wiring.MOTOR_BUS, wiring.MOTOR_CHIP_SELECT_LINES)
-            sensor_bus = SpidevBus(wiring.SENSOR_BUS, wiring.SENSOR_CHIP_SELECT_LINES)
-            i2c = Smbus2Bus(wiring.I2C_BUS)
-            clock = WallClock()
-        self._buses = (motor_bus, sensor_bus, i2c)
-        self.clock = clock
+        motor_bus, sensor_bus, i2c = stand.buses
+        self.clock = clock = stand.clock
         self.boards = MotorBoards(motor_bus)
         self.knees = [Encoder(sensor_bus, d) for d in wiring.KNEE_ENCODERS]
         self.ankles = [Encoder(sensor_bus, d) for d in wiring.ANKLE_ENCODERS]
@@ -120,12 +106,9 @@ class HardwareBackend:
         self._belt_integral = 0.0
         self._belt = self._rail_m = 0.0
         self.start = options.start
-        """Where the robot is at the next reset: ground (on the belt) or air (held up: by the
-        emulator's lift, by the operator on the robot; the validation sets air). Until it is
-        on the belt, the treadmill stands and the contact monitor waits."""
-        self._on_ground = self.start == "ground"
-        self._prompt: threading.Thread | None = None
-        self._key: threading.Thread | None = None
+        """Where the robot is at the next reset: ground (on the belt) or air (held up by the
+        stand; the validation sets air). Until it is on the belt, the treadmill stands and the
+        contact monitor waits."""
 
     # -- the protocol --------------------------------------------------------------------------
 
@@ -135,16 +118,13 @@ class HardwareBackend:
 
     def reset(self, seed: int = 0) -> Observation:
         """Motors off, counters zeroed, hips homed on their hall switches; the rollout's clock
-        starts at 0 afterwards. ``seed`` seeds the emulator alone."""
+        starts at 0 afterwards. ``seed`` seeds the stand alone (the emulator's draws)."""
         self.disarm()
-        if self.emulator is not None:
-            self.emulator.reset(seed, air=self.start == "air")
+        self.stand.reset(seed, air=self.start == "air")
         self.health, self._estop = HEALTHY, None
         self.safety.clear()
         self.lost.reset()
         self.limits.clamped = 0
-        self._on_ground = self.start == "ground"
-        self._prompt = None
         self._belt_integral = 0.0
         self._belt = self._rail_m = 0.0
         self._stale[:] = 0
@@ -161,8 +141,7 @@ class HardwareBackend:
             self._fault(-1.0, f"bus error during reset: {error}")
         self._tick = 0
         self.deadlines.restart()
-        if self.emulator is not None:
-            self.emulator.begin_rollout()
+        self.stand.begin_rollout()
         if self.health.ok:
             self._read(first=True)
         obs.time = 0.0
@@ -177,11 +156,9 @@ class HardwareBackend:
             return
         self.armed = True
         self._armed_tick = self._tick
-        if self.emulator is not None:
-            self.emulator.clock.sync()  # physics does not catch up on the time before arming
+        self.stand.armed(self.request_estop)
         self.deadlines.restart()  # the fixed-rate loop starts with the motors
         self._signals.install()
-        self._start_key_stop()
         detail = "dry run: no motor output" if self.options.dry_run else "motors enabled"
         self.safety.add(self.observation.time, "armed", detail)
         if self.options.soft_start_s > 0:
@@ -199,8 +176,8 @@ class HardwareBackend:
             self.safety.add(self.observation.time, "fault",
                             f"motors-off frames failed ({error}); the boards time out")
         self._signals.restore()
-        if self.emulator is not None and was_armed:
-            self.emulator.settle()
+        if was_armed:
+            self.stand.disarmed()
         if was_armed:
             self.safety.add(self.observation.time, "disarmed", str(self.health))
 
@@ -213,10 +190,7 @@ class HardwareBackend:
 
     def close(self) -> None:
         self.disarm()
-        for bus in self._buses:
-            bus.close()
-        if self.emulator is not None:
-            self.emulator.close()
+        self.stand.close()
 
     def step(self, command: Command) -> Observation:
         obs = self.observation
@@ -236,44 +210,25 @@ class HardwareBackend:
         self._estop = self._estop or source
 
     def lower(self) -> None:
-        """Lower the robot from the air onto the belt: automatic in the emulator, an operator
-        prompt on the robot (the loop keeps running while the operator works)."""
-        if self.emulator is not None:
-            self.emulator.lower()
-            return
-        if self._prompt is not None:
-            return
-        self._on_ground = False
-        print("morti-hardware: lower the robot onto the treadmill, then press Enter", flush=True)
-        if self._key is not None:  # the terminal's key listener takes the Enter
-            self._prompt = self._key
-            return
-
-        def wait() -> None:
-            sys.stdin.readline()
-            self._on_ground = True
-
-        self._prompt = threading.Thread(target=wait, daemon=True)
-        self._prompt.start()
+        """Lower the robot from the air onto the belt (the stand's job: the emulator's lift, an
+        operator prompt on the robot); the loop keeps running meanwhile."""
+        self.stand.lower()
 
     @property
     def on_ground(self) -> bool:
-        if self.emulator is not None:
-            return self.emulator.lowered
-        return self._on_ground
+        return self.stand.on_ground
 
     @property
     def safety_events(self) -> list[dict[str, Any]]:
         return self.safety.as_dicts()
 
     def statistics(self) -> dict[str, Any]:
-        """The loop's tick statistics, lost frames, clamped set-points (and in the emulator the
-        injected faults with the time until every motor was off)."""
+        """The loop's tick statistics, lost frames, clamped set-points and what the stand adds
+        (the emulator: the injected faults with the time until every motor was off)."""
         stats: dict[str, Any] = dict(self.deadlines.statistics())
         stats["lost_frames"] = int(self.lost.total)
         stats["clamped_setpoints"] = int(self.limits.clamped)
-        if self.emulator is not None:
-            stats["injected_faults"] = self.emulator.fault_report()
+        stats.update(self.stand.report())
         return stats
 
     # -- one tick ------------------------------------------------------------------------------
@@ -506,33 +461,8 @@ class HardwareBackend:
                         kind or ("estop" if state == "estopped" else "fault"), reason)
         self.disarm()
 
-    def _start_key_stop(self) -> None:
-        """On the robot, with a terminal: a space, q or Esc is an e-stop (Enter answers the
-        lowering prompt)."""
-        if self.emulator is not None or self._key is not None or not sys.stdin.isatty():
-            return
-
-        def listen() -> None:
-            import termios
-            import tty
-
-            descriptor = sys.stdin.fileno()
-            saved = termios.tcgetattr(descriptor)
-            try:
-                tty.setcbreak(descriptor)
-                while True:
-                    key = sys.stdin.read(1)
-                    if key in (" ", "q", "\x1b"):
-                        self.request_estop("key")
-                    elif key == "\n":
-                        self._on_ground = True
-            finally:
-                termios.tcsetattr(descriptor, termios.TCSADRAIN, saved)
-
-        self._key = threading.Thread(target=listen, daemon=True)
-        self._key.start()
-
 
 def make_hardware(options: HardwareOptions, robot: Any, seed: int = 0) -> HardwareBackend:
-    """Backend factory: ``factory(options, robot_model, seed) -> Backend``."""
-    return HardwareBackend(options, robot, seed)
+    """Backend factory: ``factory(options, robot_model, seed) -> Backend``, on the stand that
+    ``backend.bus`` names."""
+    return HardwareBackend(options, robot, make_stand(options, robot, seed))

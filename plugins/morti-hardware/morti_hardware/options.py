@@ -4,9 +4,13 @@ composed: one line naming the key and what is allowed."""
 from __future__ import annotations
 
 import importlib.util
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
-from morti_lab.config import RangeError, check_choice, check_range
+from morti_lab.config import RangeError, check_choice, check_range, defaults_from
+
+CONFIG_PACKAGE = "morti_hardware.conf"
+"""The package of morti-hardware's config nodes (``morti_hardware/conf/``), the one place
+their defaults are written."""
 
 FAULTS = ("drop_frames", "stuck_sensor", "late_loop", "lost_contact", "bus_error")
 """Faults the emulator can inject (``backend.faults``)."""
@@ -17,38 +21,41 @@ BUS_MODULES = ("spidev", "smbus2", "gpiod")
 
 
 @dataclass(frozen=True)
+@defaults_from("backend/hardware.yaml", package=CONFIG_PACKAGE)
 class HardwareOptions:
-    bus: str = "spi"  # spi: the robot's buses (Raspberry Pi); emulated: devices fed by MuJoCo
-    realtime: bool = False  # emulated only: run on the wall clock (the robot always does)
-    dry_run: bool = False  # everything but motor output: frames go out with the motors disabled
-    control_hz: float = 500.0  # fixed loop rate on the monotonic clock, Hz
-    contact_every: int = 2  # control ticks per FootTile sample (250 Hz at 500 Hz)
-    max_hip_current: float | None = None  # A, hip limit below the robot's (None: the robot's)
-    max_knee_current: float | None = None  # A, knee limit below the robot's (None: the robot's)
-    soft_start_s: float = 0.5  # s, current limits ramp from 0 to full after arming
-    homing_current: float = 0.6  # A, hip current while it seeks its hall switch
-    homing_timeout_s: float = 2.0  # s, per direction, before homing is a fault
-    max_pitch_deg: float = 30.0  # fall stop: |body pitch| beyond this, deg
-    rail_limit_m: float = 0.2  # fall stop: the rail's displacement beyond ± this, m
-    lost_frames: int = 1  # consecutive lost frames of one device tolerated; one more: a fault
-    stale_samples: int = 0  # FootTile samples without a new conversion tolerated
-    overrun_tolerance_s: float = 0.0005  # s, a wake-up later than this after a deadline: overrun
-    late_periods: float = 1.0  # a tick this many periods past its deadline: a fault
-    driver_timeout_periods: float = 2.0  # the boards switch off after this long without a frame
-    no_contact_s: float = 1.0  # s, a foot on the ground without contact this long: a fault
-    max_input_current: float = 20.0  # A, a board's input current (ACS723) beyond this: a fault
-    treadmill_gain: float = 5.0  # 1/s, belt speed per metre of rail displacement
-    treadmill_integral: float = 2.0  # 1/s², belt speed per metre-second of rail displacement
-    max_belt_speed: float = 1.0  # m/s, belt speed limit
-    start: str = "ground"  # at reset the robot stands on the belt (ground) or is held up (air)
-    lowering_speed: float = 0.2  # m/s, emulated: how fast the lift lowers the robot
-    air_clearance: float = 0.04  # m, emulated: toes above the belt while held in the air
-    pressure_noise: float = 0.02  # kPa, emulated: FootTile pressure noise (std)
-    bus_latency_s: float = 0.0  # s, emulated: time each bus transfer takes (a slow bus)
-    faults: tuple[str, ...] = ()  # emulated faults: drop_frames, stuck_sensor, late_loop, ...
-    fault_rate: float = 2.0  # emulated: episodes per second of each fault in backend.faults
-    fault_rates: dict[str, float] = field(default_factory=dict)  # per-fault rates (1/s)
-    fault_start_s: float = 0.5  # s, emulated: no fault before this rollout time
+    """Defaults: ``morti_hardware/conf/backend/hardware.yaml``."""
+
+    bus: str  # spi: the robot's buses (Raspberry Pi); emulated: devices fed by MuJoCo
+    realtime: bool  # emulated only: run on the wall clock (the robot always does)
+    dry_run: bool  # everything but motor output: frames go out with the motors disabled
+    control_hz: float  # fixed loop rate on the monotonic clock, Hz
+    contact_every: int  # control ticks per FootTile sample (250 Hz at 500 Hz)
+    max_hip_current: float | None  # A, hip limit below the robot's (None: the robot's)
+    max_knee_current: float | None  # A, knee limit below the robot's (None: the robot's)
+    soft_start_s: float  # s, current limits ramp from 0 to full after arming
+    homing_current: float  # A, hip current while it seeks its hall switch
+    homing_timeout_s: float  # s, per direction, before homing is a fault
+    max_pitch_deg: float  # fall stop: |body pitch| beyond this, deg
+    rail_limit_m: float  # fall stop: the rail's displacement beyond ± this, m
+    lost_frames: int  # consecutive lost frames of one device tolerated; one more: a fault
+    stale_samples: int  # FootTile samples without a new conversion tolerated
+    overrun_tolerance_s: float  # s, a wake-up later than this after a deadline: overrun
+    late_periods: float  # a tick this many periods past its deadline: a fault
+    driver_timeout_periods: float  # the boards switch off after this long without a frame
+    no_contact_s: float  # s, a foot on the ground without contact this long: a fault
+    max_input_current: float  # A, a board's input current (ACS723) beyond this: a fault
+    treadmill_gain: float  # 1/s, belt speed per metre of rail displacement
+    treadmill_integral: float  # 1/s², belt speed per metre-second of rail displacement
+    max_belt_speed: float  # m/s, belt speed limit
+    start: str  # at reset the robot stands on the belt (ground) or is held up (air)
+    lowering_speed: float  # m/s, emulated: how fast the lift lowers the robot
+    air_clearance: float  # m, emulated: toes above the belt while held in the air
+    pressure_noise: float  # kPa, emulated: FootTile pressure noise (std)
+    bus_latency_s: float  # s, emulated: time each bus transfer takes (a slow bus)
+    faults: tuple[str, ...]  # emulated faults: drop_frames, stuck_sensor, late_loop, ...
+    fault_rate: float  # emulated: episodes per second of each fault in backend.faults
+    fault_rates: dict[str, float]  # per-fault rates (1/s)
+    fault_start_s: float  # s, emulated: no fault before this rollout time
 
     def __post_init__(self) -> None:
         check_choice(self, "bus", BUSES)

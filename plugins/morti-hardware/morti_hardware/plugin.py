@@ -1,28 +1,24 @@
 """The ``morti_lab.plugins`` entry point: registers ``backend=hardware`` and the tasks
 ``hardware_validation`` and ``sim2real``, each with its config node in Hydra's ConfigStore (so
-``backend=hardware`` is a choice of the ``backend`` group). Nothing heavy is imported here."""
+``backend=hardware`` is a choice of the ``backend`` group) read from its YAML file in
+``morti_hardware/conf/``. Nothing heavy is imported here."""
 
 from __future__ import annotations
 
-import dataclasses
+from importlib.resources import files
 from typing import Any
 
 from hydra.core.config_store import ConfigStore
 
+from morti_hardware.options import CONFIG_PACKAGE
 from morti_lab import registry
+from morti_lab.config import read_yaml
 
 
-def _node(name: str, schema: type) -> dict[str, Any]:
-    node: dict[str, Any] = {"name": name}
-    for field in dataclasses.fields(schema):
-        if field.default is not dataclasses.MISSING:
-            value = field.default
-        elif field.default_factory is not dataclasses.MISSING:
-            value = field.default_factory()
-        else:
-            value = "???"
-        node[field.name] = list(value) if isinstance(value, tuple) else value
-    return node
+def _node(path: str) -> dict[str, Any]:
+    """The config node ``path`` of ``morti_hardware/conf/`` (shipped in the wheel): ``name`` and
+    every default, the file the schema's ``@defaults_from`` reads, stored as it is."""
+    return read_yaml((files(CONFIG_PACKAGE) / path).read_text(encoding="utf-8"))
 
 
 def _make_hardware(options: Any, robot: Any, seed: int = 0) -> Any:
@@ -55,12 +51,12 @@ def register() -> None:
     store = ConfigStore.instance()
     registry.register("backend", "hardware", _make_hardware, schema=HardwareOptions,
                       origin=__name__, features=(), exclusive_realtime=True)
-    store.store(group="backend", name="hardware", node=_node("hardware", HardwareOptions),
+    store.store(group="backend", name="hardware", node=_node("backend/hardware.yaml"),
                 provider=__name__)
     registry.register("task", "hardware_validation", run_validation, schema=ValidationOptions,
                       origin=__name__, journal=VALIDATION_FILE)
     store.store(group="task", name="hardware_validation",
-                node=_node("hardware_validation", ValidationOptions), provider=__name__)
+                node=_node("task/hardware_validation.yaml"), provider=__name__)
     registry.register("task", "sim2real", run_sim2real, schema=Sim2RealOptions, origin=__name__)
-    store.store(group="task", name="sim2real", node=_node("sim2real", Sim2RealOptions),
+    store.store(group="task", name="sim2real", node=_node("task/sim2real.yaml"),
                 provider=__name__)

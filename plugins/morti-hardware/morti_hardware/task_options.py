@@ -7,7 +7,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from morti_lab.config import ConfigError, RangeError, check_range
+from morti_hardware.options import CONFIG_PACKAGE
+from morti_lab.config import ConfigError, RangeError, check_range, defaults_from
 
 VALIDATION_FILE = "validation.csv"
 CAMPAIGN_JOURNAL = "rollouts.csv"
@@ -16,19 +17,21 @@ SIM2REAL_FIGURE = "sim2real"
 
 
 @dataclass(frozen=True)
+@defaults_from("task/hardware_validation.yaml", package=CONFIG_PACKAGE)
 class ValidationOptions:
     """The protocol's own keys; the settling on the belt before a window may start and the
-    window itself are the run's ``rollout.entrainment_s`` and ``rollout.evaluation_s``."""
+    window itself are the run's ``rollout.entrainment_s`` and ``rollout.evaluation_s``.
+    Defaults: ``morti_hardware/conf/task/hardware_validation.yaml``."""
 
-    params_file: str | None = None  # a campaign's best_params.yaml: the optimum (None: params.*)
-    sets: int = 10  # parameter sets around the optimum
-    variation: float = 0.1  # each varied parameter within ± this share of its optimum
-    air_s: float = 5.0  # s, entrainment in the air before the robot is lowered
-    lowering_wait_s: float = 120.0  # s, how long the loop waits for the robot to be lowered
-    run_s: float = 60.0  # s, on the treadmill after lowering
-    stable_tolerance: float = 0.2  # stable: speeds of the two cycles before differ < this share
-    write_trace: bool = True  # write trace.csv into each set's directory
-    resume: str | None = None  # a validation directory to continue
+    params_file: str | None  # a campaign's best_params.yaml: the optimum (None: params.*)
+    sets: int  # parameter sets around the optimum
+    variation: float  # each varied parameter within ± this share of its optimum
+    air_s: float  # s, entrainment in the air before the robot is lowered
+    lowering_wait_s: float  # s, how long the loop waits for the robot to be lowered
+    run_s: float  # s, on the treadmill after lowering
+    stable_tolerance: float  # stable: speeds of the two cycles before differ < this share
+    write_trace: bool  # write trace.csv into each set's directory
+    resume: str | None  # a validation directory to continue
 
     def __post_init__(self) -> None:
         check_range(self, "sets", 1, 1000)
@@ -58,10 +61,13 @@ class ValidationOptions:
 
 
 @dataclass(frozen=True)
+@defaults_from("task/sim2real.yaml", package=CONFIG_PACKAGE)
 class Sim2RealOptions:
-    sim: str = "???"  # a campaign's run directory (rollouts.csv: its optimum) or a validation's
+    """Both keys required (``???`` in ``morti_hardware/conf/task/sim2real.yaml``)."""
+
+    sim: str  # a campaign's run directory (rollouts.csv: its optimum) or a validation's
     # (validation.csv: its sets' mean, e.g. the emulated ideal model's)
-    real: str = "???"  # a validation's run directory (validation.csv): the hardware sets
+    real: str  # a validation's run directory (validation.csv): the hardware sets
 
     def __post_init__(self) -> None:
         sim = Path(self.sim)

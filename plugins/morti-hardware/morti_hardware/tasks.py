@@ -140,21 +140,38 @@ def run_validation(spec: Any, cfg: Any, run_dir: Path) -> float:
     return _summarise(run_dir, rows, list(spec.cost.terms))
 
 
+def protocol(backend: Any, options: ValidationOptions) -> tuple[Any, ...]:
+    """The validation's phases on the core's rollout loop: ``air`` (entrainment held up),
+    ``lowering`` (the stand lowers the robot; an e-stop when it is not on the belt within
+    ``task.lowering_wait_s``), ``run`` (``task.run_s`` on the belt)."""
+    dt = backend.control_dt
+    air, wait, run = (int(round(s / dt)) for s in (options.air_s, options.lowering_wait_s,
+                                                     options.run_s))
+
+    def not_lowered(backend: Any) -> None:
+        backend.request_estop(f"not lowered within {options.lowering_wait_s:g} s")
+
+    return (_core.Phase("air", air),
+            _core.Phase("lowering", wait, enter=lambda backend: backend.lower(),
+                        until=lambda: backend.on_ground, missed=not_lowered),
+            _core.Phase("run", run))
+
+
 def validate_one(plain: dict[str, Any], params: dict[str, float], seed: int, run_dir: Path,
                  options: ValidationOptions) -> Any:
-    """One set: air, lowering, the run on the belt, the stable window scored."""
-    from morti_lab.config import build
-    from morti_lab.cpg.params import CpgParams
-
+    """One set: air, lowering, the run on the belt (the core's loop, its fall check
+    included), the stable window scored."""
     started = time.perf_counter()
     setup = _core.setup_for(plain, seed)
     backend = setup.backend
     merged = {**dict(plain.get("params") or {}), **params}
     trace = None
     try:
-        cpg = build(CpgParams, merged, "params")
-        trace, ground_s, stopped = _run(setup, _core.controller_for(setup, cpg), seed, options,
-                                        cpg.frequency)
+        cpg = _core.build(_core.CpgParams, merged, "params")
+        backend.start = "air"
+        trace, stopped = _core.simulate(setup, _core.controller_for(setup, cpg), seed,
+                                        cpg.frequency, phases=protocol(backend, options))
+        ground_s = trace.meta["phases"].get("run") if backend.on_ground else None
         cycle = 1.0 / cpg.frequency
         settle, window_s = setup.spec.rollout.entrainment_s, setup.spec.rollout.evaluation_s
         end = float(trace["t"][-1]) if len(trace) else 0.0
@@ -180,47 +197,8 @@ def validate_one(plain: dict[str, Any], params: dict[str, float], seed: int, run
     return result
 
 
-def _run(setup: Any, controller: Any, seed: int, options: ValidationOptions, frequency: float
-         ) -> tuple[Any, float | None, bool]:
-    """The rollout: (trace, time on the belt or None, stopped by the backend's health)."""
-    backend = setup.backend
-    dt = backend.control_dt
-    air, wait, run = (int(round(s / dt)) for s in (options.air_s, options.lowering_wait_s,
-                                                     options.run_s))
-    recorder = _core.Recorder(air + wait + run + 1, setup.recorder.reflexes)
-    backend.start = "air"
-    obs = backend.reset(seed)
-    controller.reset(seed, _core.initial_phases(setup))
-    ground_tick: int | None = None
-    stopped = obs.diverged
-    tick = 0
-    with backend:
-        while not stopped:
-            tick += 1
-            if tick == air + 1:
-                backend.lower()
-            obs = backend.step(controller(obs))
-            if obs.diverged:
-                stopped = True
-                break
-            recorder.record(obs, controller)
-            if ground_tick is None and tick > air and backend.on_ground:
-                ground_tick = tick
-            if ground_tick is not None and tick >= ground_tick + run:
-                break
-            if ground_tick is None and tick >= air + wait:
-                backend.request_estop(f"not lowered within {options.lowering_wait_s:g} s")
-    meta = {"control_dt": dt, "evaluation_s": setup.spec.rollout.evaluation_s,
-            "frequency": frequency,
-            "x_start": 0.0}
-    trace = recorder.trace(meta)
-    return trace, (None if ground_tick is None else ground_tick * dt), stopped
-
-
 def _worker() -> str:
-    from morti_lab.executors.base import worker_name
-
-    return worker_name()
+    return _core.worker_name()
 
 
 def _summarise(run_dir: Path, rows: list[dict[str, Any]], terms: list[str]) -> float:

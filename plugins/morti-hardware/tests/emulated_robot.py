@@ -8,7 +8,7 @@ from hydra.core.global_hydra import GlobalHydra
 from omegaconf import OmegaConf
 
 from morti_lab import registry
-from morti_lab.spec import validate_run
+from morti_lab.run_spec import validate_run
 
 EMULATED = ["backend=hardware", "backend.bus=emulated"]
 

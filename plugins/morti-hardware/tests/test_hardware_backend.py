@@ -38,7 +38,7 @@ def backend_factory():
 
 
 def boards_on(backend) -> bool:
-    return any(board.on for board in backend.emulator.world.boards)
+    return any(board.on for board in backend.stand.world.boards)
 
 
 def run(backend, ticks: int, command: Command | None = None):
@@ -61,7 +61,7 @@ def test_it_is_a_backend_and_exclusive(backend_factory):
 def test_homing_and_sensors_read_the_emulated_robot(backend_factory):
     backend = backend_factory()
     obs = backend.reset(3)
-    truth = backend.emulator.world.physics.observation
+    truth = backend.stand.world.physics.observation
     events = [e["kind"] for e in backend.safety_events]
     assert events == ["homed"]
     # the boards' rotor counters started at random offsets; homing found each hip's zero
@@ -74,7 +74,7 @@ def test_homing_and_sensors_read_the_emulated_robot(backend_factory):
         np.testing.assert_allclose(obs.knee_angle, truth.knee_angle, atol=resolution)
         np.testing.assert_allclose(obs.ankle_angle, truth.ankle_angle, atol=resolution)
         np.testing.assert_allclose(obs.hip_angle, hips, atol=2e-3)
-        qpos = backend.emulator.world.physics.data.qpos
+        qpos = backend.stand.world.physics.data.qpos
         assert obs.body_x == pytest.approx(float(qpos[0]), abs=1e-3)
         assert obs.body_z == pytest.approx(float(qpos[1]), abs=2e-3)
         assert obs.body_pitch == pytest.approx(float(qpos[2]), abs=resolution)
@@ -84,7 +84,7 @@ def test_homing_and_sensors_read_the_emulated_robot(backend_factory):
 
 def test_homing_fails_without_a_hall_switch(backend_factory, monkeypatch):
     backend = backend_factory("backend.homing_timeout_s=0.05")
-    monkeypatch.setattr(backend.emulator.world, "hall_active", lambda: [False, True, True, True])
+    monkeypatch.setattr(backend.stand.world, "hall_active", lambda: [False, True, True, True])
     obs = backend.reset(0)
     assert obs.diverged and backend.health.state == "fault"
     assert "homing: no hall switch of FL" in backend.health.reason
@@ -113,7 +113,7 @@ def test_no_command_passes_the_current_limits(backend_factory, overrides):
             if backend.step(command).diverged:
                 break
             scale = min(1.0, tick * DT / 0.1)
-            for board in backend.emulator.world.boards:
+            for board in backend.stand.world.boards:
                 assert abs(board.hip_a) <= hip_max * scale + 1e-3
                 assert -1e-9 <= board.knee_a <= knee_max * scale + 1e-3
                 highest = np.maximum(highest, [abs(board.hip_a), board.knee_a])
@@ -156,7 +156,7 @@ def test_without_faults_nothing_stops(backend_factory):
 def test_fall_stop(backend_factory, tilt, reason):
     backend = backend_factory()
     backend.reset(0)
-    world = backend.emulator.world
+    world = backend.stand.world
     with backend:
         run(backend, 20)
         assert boards_on(backend)
@@ -304,3 +304,63 @@ def test_bad_runs_stop_with_one_line(tmp_path, args, message):
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and message in lines[0], lines
     assert not (tmp_path / "run").exists()
+
+
+def test_the_backend_reaches_the_robot_through_its_stand_only():
+    """What only a stand can do is the stand's: no name in the backend's code (its docstrings
+    aside) is about the emulator, and no branch asks which bus it is on."""
+    import ast
+    import inspect
+
+    from morti_hardware import backend
+
+    tree = ast.parse(inspect.getsource(backend))
+    names = {node.id for node in ast.walk(tree) if isinstance(node, ast.Name)}
+    names |= {node.attr for node in ast.walk(tree) if isinstance(node, ast.Attribute)}
+    names |= {alias.name for node in ast.walk(tree) if isinstance(node, ast.ImportFrom)
+              for alias in node.names} | {node.module for node in ast.walk(tree)
+                                          if isinstance(node, ast.ImportFrom)}
+    assert not [name for name in names if "emulat" in name.lower()]
+    assert "bus" not in {node.attr for node in ast.walk(tree) if isinstance(node, ast.Attribute)}
+
+
+def test_the_operator_lowers_the_robot_and_answers_with_enter(monkeypatch, capsys):
+    import io
+
+    from morti_hardware.stand import OperatorStand
+
+    class Closed:
+        closed = False
+
+        def close(self):
+            self.closed = True
+
+    buses = (Closed(), Closed(), Closed())
+    stand = OperatorStand(buses)
+    stand.reset(0, air=True)
+    assert not stand.on_ground
+    stand.reset(0, air=False)
+    assert stand.on_ground  # a rollout that starts on the belt needs no operator
+    stand.reset(0, air=True)
+    monkeypatch.setattr("sys.stdin", io.StringIO("\n"))
+    stand.lower()
+    stand._prompt.join(timeout=5)
+    assert stand.on_ground
+    assert "lower the robot onto the treadmill, then press Enter" in capsys.readouterr().out
+    stand.lower()  # a second call while the prompt is answered prompts no more
+    assert capsys.readouterr().out == ""
+    assert stand.report() == {}
+    stand.close()
+    assert all(bus.closed for bus in buses)
+
+
+def test_the_emulated_stand_holds_lowers_and_reports_its_faults(backend_factory):
+    backend = backend_factory()
+    backend.start = "air"
+    backend.reset(0)
+    assert not backend.on_ground
+    backend.lower()
+    with backend:
+        obs = run(backend, 400)
+    assert not obs.diverged and backend.on_ground
+    assert backend.statistics()["injected_faults"] == []

@@ -25,7 +25,7 @@ def world_factory():
     def factory(*overrides: str, seed: int = 0):
         backend = make_backend(*QUIET, *overrides, seed=seed)
         built.append(backend)
-        world = backend.emulator.world
+        world = backend.stand.world
         world.reset(seed, air=False)
         return world
 
@@ -51,7 +51,7 @@ def test_the_host_adds_no_rig_the_emulator_runs_it():
         setup = setup_for(plain_config(*EMULATED, "robot=morti_rig"))
         backend = setup.backend
         assert not isinstance(backend, RigBackend) and backend.models_rig
-        world = backend.emulator.world
+        world = backend.stand.world
         assert isinstance(world.physics, RigBackend)
         assert world.physics.loss is None and world.contact_loss is not None  # in the FootTiles
         friction = world.physics.backend.model.dof_frictionloss

@@ -206,4 +206,37 @@ def test_ctrl_c_stops_a_validation_resumable(tmp_path: Path, monkeypatch):
     assert rows(tmp_path / VALIDATION_FILE) == []  # nothing journalled: a resume runs set 0
     backend = stopped[0]
     assert backend.health.state == "estopped" and "SIGINT" in backend.health.reason
-    assert not any(board.on for board in backend.emulator.world.boards)
+    assert not any(board.on for board in backend.stand.world.boards)
+
+
+@pytest.mark.slow
+def test_a_fall_stops_a_validation_set(tmp_path: Path):
+    """The validation runs on the core's rollout loop, its fall check included: with a pitch
+    limit of 1° the set ends at the first tick beyond it, is journalled as failed, and the
+    campaign's fall rule says so."""
+    run(tmp_path, "task=hardware_validation", *EMULATED, *SHORT, "task.sets=1",
+        "cost.failure.max_pitch_deg=1")
+    row = rows(tmp_path / VALIDATION_FILE)[0]
+    assert row["failed"] == "true" and "fell at" in row["failure_reason"]
+    trace = rows(tmp_path / "set_000" / "trace.csv")
+    pitch = np.abs([float(r["pitch"]) for r in trace])
+    assert pitch[-1] > 1.0 and (pitch[:-1] <= 1.0).all()  # stopped at the fall, not after it
+    assert float(trace[-1]["t"]) < 0.3 + 0.2 + 2.5 - 0.1  # before the protocol's end
+
+
+@pytest.mark.slow
+def test_a_robot_not_lowered_in_time_is_estopped_and_the_set_fails(tmp_path: Path, monkeypatch):
+    """The lowering phase ends when the stand says the robot is on the belt; when it never does
+    within ``task.lowering_wait_s``, the loop e-stops, the set fails with the reason and the
+    validation stops, resumable."""
+    from morti_hardware.emulator import Emulator
+
+    monkeypatch.setattr(Emulator, "lower", lambda self: None)  # the lift never moves
+    run(tmp_path, "task=hardware_validation", *EMULATED, *SHORT, "task.lowering_wait_s=0.2")
+    journal = rows(tmp_path / VALIDATION_FILE)
+    assert len(journal) == 1 and journal[0]["failed"] == "true"
+    assert "not lowered within 0.2 s" in journal[0]["failure_reason"]
+    result = yaml.safe_load((tmp_path / "set_000" / "result.json").read_text())
+    assert result["extra"]["on_ground_s"] is None and result["extra"]["estopped"]
+    trace = rows(tmp_path / "set_000" / "trace.csv")
+    assert float(trace[-1]["t"]) == pytest.approx(0.3 + 0.2, abs=0.005)  # air, then the wait

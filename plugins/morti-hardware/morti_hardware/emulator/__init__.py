@@ -196,7 +196,8 @@ class EmulatedI2c:
 
 
 class Emulator:
-    """The emulated robot behind the three buses."""
+    """The emulated robot behind the three buses: a :class:`~morti_hardware.stand.Stand` (the
+    lift holds it in the air and lowers it; emulated time lets the boards' time-outs act)."""
 
     def __init__(self, options: HardwareOptions, robot: Any, seed: int) -> None:
         self.options = options
@@ -206,6 +207,7 @@ class Emulator:
         self.motor_bus = EmulatedSpi(wiring.MOTOR_BUS, self)
         self.sensor_bus = EmulatedSpi(wiring.SENSOR_BUS, self)
         self.i2c = EmulatedI2c(self)
+        self.buses = (self.motor_bus, self.sensor_bus, self.i2c)
         self.geometry = self.world.geometry
         self._seed = seed
         self._origin = 0.0
@@ -222,7 +224,11 @@ class Emulator:
         self.world.align_conversions()
         self.faults.reset(self._seed, self._origin + self.options.fault_start_s)
 
-    def settle(self) -> None:
+    def armed(self, estop: Any) -> None:
+        """Physics does not catch up on the time before the motors were enabled."""
+        self.clock.sync()
+
+    def disarmed(self) -> None:
         """Let the boards' own time-outs act (after the host stopped sending): emulated time
         runs on for the time-out and two periods more."""
         self.clock.sleep_until(self.clock.now() + self.world.timeout_s + 2 * self.world.dt)
@@ -231,11 +237,16 @@ class Emulator:
         self.world.lower()
 
     def close(self) -> None:
+        for bus in self.buses:
+            bus.close()
         self.world.physics.close()
 
     @property
-    def lowered(self) -> bool:
+    def on_ground(self) -> bool:
         return not self.world.held
+
+    def report(self) -> dict[str, Any]:
+        return {"injected_faults": self.fault_report()}
 
     def fault_report(self) -> list[dict[str, Any]]:
         """Each injected fault: kind, foot or board, onset and how long until every motor was

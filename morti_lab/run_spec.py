@@ -17,7 +17,7 @@ from typing import Any
 from omegaconf import DictConfig
 
 from morti_lab import registry
-from morti_lab.calibration.spec import CalibrationConfig
+from morti_lab.calibration.free_keys import CalibrationConfig
 from morti_lab.config import (
     MISSING,
     ConfigError,
