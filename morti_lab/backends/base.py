@@ -131,6 +131,11 @@ class Backend(Protocol):
     def __exit__(self, *exc: object) -> None: ...
 
 
+SIMULATOR_FEATURES = ("body_force", "terrain", "contact_faults")
+"""What the perturbations may ask of a simulator backend (:mod:`morti_lab.perturbations`):
+MuJoCo's and PyBullet's give all three."""
+
+
 class SimulatedBackend:
     """The real-machine part of the protocol for a simulator: no deadline to wait for, no
     health to lose, arming is a flag."""

@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from morti_lab import registry
-from morti_lab.backends.base import Observation
+from morti_lab.backends.base import SIMULATOR_FEATURES, Observation
 from morti_lab.backends.foottile import FootTile
 from morti_lab.backends.mujoco import MujocoBackend, MujocoOptions
 from morti_lab.robots.file_mjcf import BODY_JOINTS, compile_spec, file_spec
@@ -128,7 +128,5 @@ def make_mujoco(options: MujocoOptions, robot: Any, seed: int = 0) -> Any:
     return MujocoBackend(options, robot, seed)
 
 
-FEATURES = ("body_force", "terrain", "contact_faults")
-"""What the perturbations may ask of this backend (morti_lab.perturbations)."""
-
-registry.register("backend", "mujoco", make_mujoco, schema=MujocoOptions, features=FEATURES)
+registry.register("backend", "mujoco", make_mujoco, schema=MujocoOptions,
+                  features=SIMULATOR_FEATURES)

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from morti_lab import registry
-from morti_lab.backends.base import Observation
+from morti_lab.backends.base import SIMULATOR_FEATURES, Observation
 from morti_lab.backends.foottile import FootTile
 from morti_lab.backends.pybullet import PybulletBackend, PybulletOptions
 from morti_lab.config import ConfigError
@@ -180,7 +180,5 @@ def make_pybullet(options: PybulletOptions, robot: Any, seed: int = 0) -> Any:
     return PybulletBackend(options, robot, seed)
 
 
-FEATURES = ("body_force", "terrain", "contact_faults")
-"""What the perturbations may ask of this backend (morti_lab.perturbations)."""
-
-registry.register("backend", "pybullet", make_pybullet, schema=PybulletOptions, features=FEATURES)
+registry.register("backend", "pybullet", make_pybullet, schema=PybulletOptions,
+                  features=SIMULATOR_FEATURES)
