@@ -89,6 +89,14 @@ def plain_run(*overrides: str) -> dict:
     return {k: v for k, v in to_container(compose_run(*overrides)).items() if k != "hydra"}
 
 
+def morti_lab_command(cwd: Path, *args: str, timeout: float = 300,
+                      env: dict[str, str] | None = None) -> subprocess.CompletedProcess[str]:
+    """``morti-lab <args>`` run as a user runs it (``python -m morti_lab.app``) in ``cwd``, with
+    its output captured."""
+    return subprocess.run([sys.executable, "-m", "morti_lab.app", *args], capture_output=True,
+                          text=True, timeout=timeout, cwd=cwd, env=env)
+
+
 def pybullet_steps_side_by_side(python, kernels, command, ticks: int):
     """Step ``python`` (PyBullet's python step) and ``kernels`` (the compiled step around its
     physics, on a twin backend) with ``command`` for ``ticks`` ticks; per tick, after checking

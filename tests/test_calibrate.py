@@ -6,11 +6,11 @@ from __future__ import annotations
 import json
 import math
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 import yaml
+from conftest import morti_lab_command
 from hydra import compose, initialize_config_module
 from hydra.core.global_hydra import GlobalHydra
 
@@ -37,13 +37,7 @@ def composed(*overrides: str) -> dict:
 
 
 def morti_lab(tmp_path: Path, *args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(
-        [sys.executable, "-m", "morti_lab.app", *args],
-        capture_output=True,
-        text=True,
-        timeout=300,
-        cwd=tmp_path,
-    )
+    return morti_lab_command(tmp_path, *args)
 
 
 def write_calibration(root: Path, free: dict, totals: dict | None = None) -> Path:

@@ -6,11 +6,10 @@ from __future__ import annotations
 import csv
 import math
 import subprocess
-import sys
 from types import SimpleNamespace
 
 import pytest
-from conftest import plain_run
+from conftest import morti_lab_command, plain_run
 
 from morti_lab.robots.rig import NON_IDEALITIES, RigConfig, non_idealities_on, with_only
 from morti_lab.run_spec import validate_run
@@ -30,8 +29,7 @@ TWIN_ON = ["backlash", "joint_friction", "rail_friction", "contact_loss", "senso
 
 
 def morti_lab(tmp_path, *overrides: str, timeout: float = 300) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "morti_lab.app", *overrides],
-                          capture_output=True, text=True, timeout=timeout, cwd=tmp_path)
+    return morti_lab_command(tmp_path, *overrides, timeout=timeout)
 
 
 # --- the non-idealities ---------------------------------------------------------------------

@@ -5,12 +5,10 @@ parameters read from config), a fit of the rig's non-idealities on a tiny budget
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 
 import pytest
 import yaml
-from conftest import plain_run
+from conftest import morti_lab_command, plain_run
 
 from morti_lab.calibration.free_keys import CalibrationConfig, apply_free, check_against
 from morti_lab.calibration.target import declared_targets, load_target
@@ -114,12 +112,10 @@ def test_the_hardware_target_fits_the_rig_at_table_s6_hardware_parameters():
 @pytest.mark.slow
 def test_a_tiny_hardware_calibration_writes_its_results(tmp_path):
     run_dir = tmp_path / "calibration"
-    done = subprocess.run(
-        [sys.executable, "-m", "morti_lab.app", "task=calibrate", "task.target=paper_hardware",
-         "task.rollouts=2", "task.initial_random=2", "rollout.entrainment_s=1",
-         "rollout.evaluation_s=1", "executor=serial", f"hydra.run.dir={run_dir}"],
-        capture_output=True, text=True, timeout=300, cwd=tmp_path,
-    )
+    done = morti_lab_command(
+        tmp_path, "task=calibrate", "task.target=paper_hardware", "task.rollouts=2",
+        "task.initial_random=2", "rollout.entrainment_s=1", "rollout.evaluation_s=1",
+        "executor=serial", f"hydra.run.dir={run_dir}")
     assert done.returncode == 0, done.stderr
     report = json.loads((run_dir / "calibration.json").read_text())
     assert report["target"] == "paper_hardware" and report["n_rollouts"] == 2

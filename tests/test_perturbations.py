@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pandas as pd
 import pytest
-from conftest import compose_run, plain_run
+from conftest import compose_run, morti_lab_command, plain_run
 from hydra import initialize_config_module
 from hydra.core.override_parser.overrides_parser import OverridesParser
 
@@ -353,20 +353,14 @@ def test_the_ablation_table_gives_mean_sd_fall_rate_and_distance_lost():
 
 @pytest.mark.slow
 def test_compare_reports_an_ablation_sweep_with_figures_and_push_traces(tmp_path):
-    import subprocess
-    import sys
 
     sweep = tmp_path / "sweep"
     tiny = ["rollout.entrainment_s=1", "rollout.evaluation_s=1.5", "task.write_trace=false",
             "++perturbations.push.start_s=1.2", "robot.foot.pressure_noise=0.5"]
 
-    def morti_lab(*args: str) -> subprocess.CompletedProcess[str]:
-        return subprocess.run([sys.executable, "-m", "morti_lab.app", *args], cwd=tmp_path,
-                              capture_output=True, text=True, timeout=300)
-
-    swept = morti_lab("-m", "task=rollout", "reflexes=all,none", "perturbations=none,push",
-                      "seed=0,1", "++perturbations.push.force=15", *tiny,
-                      f"hydra.sweep.dir={sweep}")
+    swept = morti_lab_command(tmp_path, "-m", "task=rollout", "reflexes=all,none",
+                              "perturbations=none,push", "seed=0,1",
+                              "++perturbations.push.force=15", *tiny, f"hydra.sweep.dir={sweep}")
     assert swept.returncode == 0, swept.stderr
     assert "identical" not in swept.stderr
     summary = pd.read_csv(sweep / "summary.csv")
@@ -374,7 +368,7 @@ def test_compare_reports_an_ablation_sweep_with_figures_and_push_traces(tmp_path
             "recovery.distance_lost_m"} <= set(summary.columns)
     undisturbed = summary[summary["perturbations"] == "none"]
     assert (undisturbed["recovery.distance_lost_m"] == 0).all()
-    compared = morti_lab("task=compare", f"task.sweep={sweep}")
+    compared = morti_lab_command(tmp_path, "task=compare", f"task.sweep={sweep}")
     assert compared.returncode == 0, compared.stderr
     assert "reflex ablation (mean ± sd" in compared.stdout
     table = pd.read_csv(sweep / "ablation.csv")
@@ -388,18 +382,14 @@ def test_compare_reports_an_ablation_sweep_with_figures_and_push_traces(tmp_path
 
 @pytest.mark.slow
 def test_a_perturbed_campaign_journals_its_recovery(tmp_path):
-    import subprocess
-    import sys
 
     from morti_lab.results.journal import RECOVERY_COLUMNS, read_rows
 
     run_dir = tmp_path / "campaign"
-    done = subprocess.run(
-        [sys.executable, "-m", "morti_lab.app", "task.rollouts=2", "task.initial_random=2",
-         "rollout.entrainment_s=1", "rollout.evaluation_s=2", "perturbations=push",
-         "perturbations.push.start_s=1.5", "executor=serial", f"hydra.run.dir={run_dir}"],
-        capture_output=True, text=True, timeout=300, cwd=tmp_path,
-    )
+    done = morti_lab_command(
+        tmp_path, "task.rollouts=2", "task.initial_random=2", "rollout.entrainment_s=1",
+        "rollout.evaluation_s=2", "perturbations=push", "perturbations.push.start_s=1.5",
+        "executor=serial", f"hydra.run.dir={run_dir}")
     assert done.returncode == 0, done.stderr
     rows = read_rows(run_dir / "rollouts.csv")
     assert len(rows) == 2 and any(not row["failed"] for row in rows)
@@ -409,11 +399,8 @@ def test_a_perturbed_campaign_journals_its_recovery(tmp_path):
             assert row["recovery_relocked"] in (0.0, 1.0)
             assert row["recovery_reflex_after_total"] is not None
     plain_run = tmp_path / "plain"
-    done = subprocess.run(
-        [sys.executable, "-m", "morti_lab.app", "task.rollouts=1", "task.initial_random=1",
-         "rollout.entrainment_s=1", "rollout.evaluation_s=1", "executor=serial",
-         f"hydra.run.dir={plain_run}"],
-        capture_output=True, text=True, timeout=300, cwd=tmp_path,
-    )
+    done = morti_lab_command(
+        tmp_path, "task.rollouts=1", "task.initial_random=1", "rollout.entrainment_s=1",
+        "rollout.evaluation_s=1", "executor=serial", f"hydra.run.dir={plain_run}")
     assert done.returncode == 0, done.stderr
     assert not any(c.startswith("recovery_") for c in read_rows(plain_run / "rollouts.csv")[0])

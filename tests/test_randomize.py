@@ -5,12 +5,10 @@ each key from its own stream), the rollout's cost the mean over the draws (docs/
 from __future__ import annotations
 
 import csv
-import subprocess
-import sys
 
 import numpy as np
 import pytest
-from conftest import plain_run
+from conftest import morti_lab_command, plain_run
 
 from morti_lab.config import ConfigError
 from morti_lab.robots.rig import RigConfig, drawn_rig
@@ -82,12 +80,10 @@ def test_a_randomised_rollout_costs_the_mean_over_its_draws():
 @pytest.mark.slow
 def test_a_campaign_over_the_draws_journals_their_mean(tmp_path):
     run_dir = tmp_path / "campaign"
-    done = subprocess.run(
-        [sys.executable, "-m", "morti_lab.app", "robot=morti_rig", "robot.randomize.spread=0.2",
-         "robot.randomize.draws=2", "task.rollouts=2", "task.initial_random=2",
-         "executor=serial", *SHORT, f"hydra.run.dir={run_dir}"],
-        capture_output=True, text=True, timeout=300, cwd=tmp_path,
-    )
+    done = morti_lab_command(
+        tmp_path, "robot=morti_rig", "robot.randomize.spread=0.2", "robot.randomize.draws=2",
+        "task.rollouts=2", "task.initial_random=2", "executor=serial", *SHORT,
+        f"hydra.run.dir={run_dir}")
     assert done.returncode == 0, done.stderr
     with (run_dir / "rollouts.csv").open() as handle:
         rows = list(csv.DictReader(handle))

@@ -118,7 +118,8 @@ def run_validation(spec: Any, cfg: Any, run_dir: Path) -> float:
             result = validate_one(plain, sets[index], spec.seed + index,
                                   run_dir / f"{RUN_PREFIX}{index:03d}", options)
             stats = result.extra.get("loop", {})
-            row = _core.outcome_row(result, sets[index], _worker(), result.wall_time_s)
+            row = _core.outcome_row(result, sets[index], _core.worker_name(),
+                                    result.wall_time_s)
             row.update(window_start_s=result.extra.get("window_start_s"),
                        stable=float(bool(result.extra.get("stable"))),
                        overruns=stats.get("overruns"), tick_p99_ms=stats.get("tick_p99_ms"),
@@ -195,10 +196,6 @@ def validate_one(plain: dict[str, Any], params: dict[str, float], seed: int, run
     result.wall_time_s = time.perf_counter() - started
     _core.write_run(run_dir, result, trace if options.write_trace else None)
     return result
-
-
-def _worker() -> str:
-    return _core.worker_name()
 
 
 def _summarise(run_dir: Path, rows: list[dict[str, Any]], terms: list[str]) -> float:
