@@ -40,6 +40,7 @@ from morti_lab import registry
 from morti_lab.config import check_choice, check_range, defaults_from
 from morti_lab.extras import require
 from morti_lab.optimizers.base import Optimizer
+from morti_lab.optimizers.skopt_gp import check_gp_options
 from morti_lab.optimizers.space import SearchSpace
 
 SQRT_2PI = np.sqrt(2.0 * np.pi)
@@ -71,17 +72,9 @@ class SafeGpOptions:
         check_range(self, "local_points", 0)
         check_range(self, "local_scale", 0.0)
         check_range(self, "n_restarts_optimizer", 0)
-        check_range(self, "xi", 0.0)
-        check_range(self, "kappa", 0.0)
-        check_range(self, "hyperparameter_refit_every", 1)
-        check_choice(self, "cost_transform", ("none", "log1p"))
         check_choice(self, "fall_kernel", ("isotropic", "anisotropic"))
         check_range(self, "fall_length_scale_max", 0.01)
-        check_range(self, "failure_cost", 0.0)
-        if isinstance(self.noise, str):
-            check_choice(self, "noise", ("gaussian",))
-        else:
-            check_range(self, "noise", 0.0)
+        check_gp_options(self)
 
 
 class SafeGp(Optimizer):

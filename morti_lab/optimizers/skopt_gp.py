@@ -51,18 +51,25 @@ class SkoptGpOptions:
         check_choice(self, "acq_optimizer", ("auto", "sampling", "lbfgs"))
         check_range(self, "n_points", 1)
         check_range(self, "n_restarts_optimizer", 1)
-        check_range(self, "xi", 0.0)
-        check_range(self, "kappa", 0.0)
         check_range(self, "hedge_eta", 0.0)
         check_range(self, "gp_restarts", 0)
-        check_range(self, "hyperparameter_refit_every", 1)
-        check_choice(self, "cost_transform", ("none", "log1p"))
         check_choice(self, "failures", ("penalty", "worst"))
-        check_range(self, "failure_cost", 0.0)
-        if isinstance(self.noise, str):
-            check_choice(self, "noise", ("gaussian",))
-        else:
-            check_range(self, "noise", 0.0)
+        check_gp_options(self)
+
+
+def check_gp_options(options: Any) -> None:
+    """The checks of the keys every GP optimiser has (this one's and ``skopt_gp_safe``'s): the
+    acquisitions' ``xi`` and ``kappa``, the refit period, the cost transform, the failure cost
+    and the noise."""
+    check_range(options, "xi", 0.0)
+    check_range(options, "kappa", 0.0)
+    check_range(options, "hyperparameter_refit_every", 1)
+    check_choice(options, "cost_transform", ("none", "log1p"))
+    check_range(options, "failure_cost", 0.0)
+    if isinstance(options.noise, str):
+        check_choice(options, "noise", ("gaussian",))
+    else:
+        check_range(options, "noise", 0.0)
 
 
 class SkoptGp(Optimizer):
