@@ -39,7 +39,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=Path, required=True, help="folder of the run directories")
     parser.add_argument("--spread", type=float, default=0.2, help="robot.randomize.spread")
-    parser.add_argument("--draws", type=int, default=3, help="the campaign's draws per rollout")
+    parser.add_argument("--draws", type=int, default=2, help="the campaign's draws per rollout")
     parser.add_argument("--unseen-draws", type=int, default=10, help="draws of the replay")
     parser.add_argument("--unseen-seed", type=int, default=100, help="the replay's seed")
     args, overrides = parser.parse_known_args()

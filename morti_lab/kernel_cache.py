@@ -16,7 +16,7 @@ from typing import Any
 PACKAGE = Path(__file__).resolve().parent
 KERNEL_FILES = tuple(PACKAGE / name for name in (
     "backends/glue.py", "backends/mujoco_kernels.py", "backends/pybullet_kernels.py",
-    "control/kernels.py", "rollout/compiled.py",
+    "backends/rig_kernels.py", "control/kernels.py", "rollout/compiled.py",
 ))
 """Every module of ``@njit(cache=True)`` kernels: each may call the others' kernels."""
 

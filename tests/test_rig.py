@@ -2,7 +2,8 @@
 traces unchanged; each one's measurable effect in a short rollout or a few ticks, on both
 backends where it is the simulator's (friction, the carriage, the soft feet) and on the
 backend-neutral command and observation paths (backlash, current loop, latencies, contact
-loss); the compiled engine falls back to the python loop with both engines equal."""
+loss); the compiled loop runs the latter in compiled code around MuJoCo (the python loop
+around PyBullet), with both engines and both loops equal."""
 
 from __future__ import annotations
 
@@ -268,11 +269,104 @@ def test_contact_loss_happens_at_its_rate_for_its_duration_seeded():
     assert loss.log == first
 
 
-@pytest.mark.slow
-def test_with_loop_non_idealities_both_engines_run_the_python_loop_alike(caplog):
-    keys = ["robot.rig.backlash_deg=1", "robot.rig.current_bandwidth_hz=200",
+IN_LOOP = {  # each command- or observation-path non-ideality alone, then together
+    "backlash": ["robot.rig.backlash_deg=3"],
+    "actuation_latency": ["robot.rig.actuation_latency_ticks=2"],
+    "current_loop": ["robot.rig.current_bandwidth_hz=100"],
+    "sensor_latency": ["robot.rig.sensor_latency_ticks=2"],
+    "contact_loss": ["robot.rig.contact_loss_rate_hz=5", "robot.rig.contact_loss_s=0.008"],
+    "contact_loss_one_sample": ["robot.rig.contact_loss_rate_hz=5",
+                                "robot.rig.contact_loss_s=0.004"],
+    "all": ["robot.rig.backlash_deg=1", "robot.rig.current_bandwidth_hz=200",
             "robot.rig.actuation_latency_ticks=1", "robot.rig.sensor_latency_ticks=1",
-            "robot.rig.contact_loss_rate_hz=2", "robot.rig.contact_loss_s=0.004"]
+            "robot.rig.contact_loss_rate_hz=2", "robot.rig.contact_loss_s=0.004"],
+    "morti_rig_pushed": ["robot=morti_rig", "robot.rig.contact_loss_rate_hz=5",
+                         "perturbations=push", "perturbations.push.start_s=0.5",
+                         "perturbations.push.count=3", "perturbations.push.end_s=1.8"],
+    "a1": ["robot=a1", "robot.rig.backlash_deg=2", "robot.rig.sensor_latency_ticks=2",
+           "robot.rig.contact_loss_rate_hz=5", "robot.rig.contact_loss_s=0.008"],
+    "a1_falls": ["robot=a1", "robot.mount=free", "robot.rig.sensor_latency_ticks=40",
+                 "robot.rig.actuation_latency_ticks=20", "robot.rig.backlash_deg=5"],
+}
+
+
+def both_loops(*overrides: str, base: list = SHORT) -> tuple[dict, dict, list]:
+    """One rollout of the compiled controller through the python loop (a plain wrap keeps the
+    compiled loop out) and one through the compiled loop, on the same RigBackend around MuJoCo;
+    their columns and their contact losses' (started, log)."""
+    pytest.importorskip("numba")
+    from morti_lab.rollout import controller_for, simulate
+    from morti_lab.rollout.loop import compiled_loop
+
+    needs(overrides)
+    run = plain(*base, *overrides, "control.engine=compiled")
+    setup = rollout.setup_for(run)
+    assert isinstance(setup.backend, RigBackend)
+    params = validate_run(run).params
+    columns, losses = [], []
+    for wrap in ((lambda part, call: call), None):
+        controller = controller_for(setup, params)
+        if wrap is None:
+            setup.backend.reset(0)
+            assert compiled_loop(setup, controller) is not None  # no fallback
+            seen = simulate(setup, controller, 0, params.frequency)[0]
+        else:
+            seen = simulate(setup, controller, 0, params.frequency, wrap=wrap)[0]
+        columns.append(seen.columns)
+        loss = setup.backend.loss
+        losses.append(None if loss is None else (loss.started, list(loss.log), loss._index))
+    assert losses[0] == losses[1]
+    return columns[0], columns[1], losses
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", sorted(IN_LOOP))
+def test_the_compiled_loop_runs_the_rig_on_mujoco_as_the_python_loop(name):
+    """The rig's kernels (backends/rig_kernels.py) around MuJoCo's: the trace of the compiled
+    loop is the python loop's, bit for bit, and so is the contact loss's draw."""
+    python_loop, compiled_loop, losses = both_loops(*IN_LOOP[name])
+    assert python_loop.keys() == compiled_loop.keys()
+    ticks = len(python_loop["t"])
+    assert ticks == len(compiled_loop["t"])  # a fall (the pushes, a1_falls) at the same tick
+    assert ticks in {"a1_falls": range(50, 500), "morti_rig_pushed": range(500, 1001)}.get(
+        name, [1000])
+    for column in python_loop:
+        assert np.array_equal(python_loop[column], compiled_loop[column]), column
+    if "contact_loss" in name:
+        assert losses[0][0] > 0 and losses[0][1]  # the loss happened
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["all", "a1"])
+def test_with_loop_non_idealities_both_engines_give_the_same_trace(name, caplog):
+    """On MuJoCo the compiled engine runs the rig in compiled code (no fallback said)."""
+    rig_module._logged = False
+    with caplog.at_level(logging.INFO, logger="morti_lab.backends.rig"):
+        compiled = trace(*SHORT, *IN_LOOP[name], "control.engine=compiled")
+        python = trace(*SHORT, *IN_LOOP[name], "control.engine=python")
+    assert not any("python control loop" in r.message for r in caplog.records)
+    for column in compiled.columns:
+        assert np.allclose(np.asarray(compiled[column], dtype=float),
+                           np.asarray(python[column], dtype=float), rtol=0, atol=1e-9), column
+
+
+@pytest.mark.slow
+def test_the_compiled_rig_runs_a_twenty_second_rollout_of_morti_rig_as_python():
+    """Ten compiled calls (CHUNK ticks each) of robot=morti_rig: the contact loss's numbers
+    drawn ahead per call leave its Generator where the python loop leaves it."""
+    python_loop, compiled_loop, _ = both_loops("robot=morti_rig", base=["task=rollout"])
+    assert len(compiled_loop["t"]) == 10000
+    for column in python_loop:
+        assert np.array_equal(python_loop[column], compiled_loop[column]), column
+
+
+@pytest.mark.slow
+def test_around_pybullet_the_rig_runs_the_python_loop_with_both_engines_alike(caplog):
+    pytest.importorskip("numba")
+    from morti_lab.rollout import controller_for
+    from morti_lab.rollout.loop import compiled_loop
+
+    keys = ["backend=pybullet", *IN_LOOP["all"]]
     rig_module._logged = False
     with caplog.at_level(logging.INFO, logger="morti_lab.backends.rig"):
         compiled = trace(*SHORT, *keys, "control.engine=compiled")
@@ -280,6 +374,18 @@ def test_with_loop_non_idealities_both_engines_run_the_python_loop_alike(caplog)
     assert sum("python control loop" in r.message for r in caplog.records) == 1
     for column in compiled.columns:
         assert np.array_equal(np.asarray(compiled[column]), np.asarray(python[column])), column
+    run = plain(*SHORT, *keys, "control.engine=compiled")
+    setup = rollout.setup_for(run)
+    assert setup.backend.kernel_glue() is None
+    assert compiled_loop(setup, controller_for(setup, validate_run(run).params)) is None
+
+
+def test_a_rig_with_a_replaced_backend_step_runs_the_python_loop():
+    pytest.importorskip("numba")
+    b = backend(*SHORT, "robot.rig.sensor_latency_ticks=1")
+    assert b.kernel_glue() is not None
+    b.backend.step = b.backend.step
+    assert b.kernel_glue() is None
 
 
 @pytest.mark.parametrize("overrides, key", [

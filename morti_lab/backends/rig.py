@@ -10,6 +10,11 @@ gearbox passes the motor's torque only while its play is closed on the torque's 
 controller sees the joint angles, velocities, pressures and contacts of
 ``sensor_latency_ticks`` ago; each contact sample may read no contact (``contact_loss_*``).
 The body's state and the applied torques are passed on undelayed (the trace's truth).
+
+This Python class is the reference implementation and the path of every backend. Around MuJoCo,
+:mod:`morti_lab.backends.rig_kernels` gives the same operations as compiled code
+(:meth:`RigBackend.kernel_glue`), which the compiled control loop runs with the backend's
+kernels; around PyBullet (whose physics only Python steps) the python loop runs the rig.
 """
 
 from __future__ import annotations
@@ -84,11 +89,11 @@ class Backlash:
 
 class RigBackend:
     """A backend with the rig's command- and observation-path non-idealities (module
-    docstring); everything else is the wrapped backend's. It has no compiled step: the python
-    control loop runs it (``kernel_glue`` is None)."""
+    docstring); everything else is the wrapped backend's. Its compiled step
+    (:meth:`kernel_glue`) is MuJoCo's only: around PyBullet, or a backend without kernels, the
+    python control loop runs it."""
 
-    kernel_glue = None
-    """No compiled kernels: :func:`morti_lab.rollout.compiled.compiled_runner` falls back."""
+    _glue: Any = None
 
     def __init__(self, backend: Any, robot: Any, contact_loss: bool = True) -> None:
         """``contact_loss`` False: the contact loss is left to the caller, which emulates it in
@@ -123,6 +128,24 @@ class RigBackend:
 
     def __getattr__(self, name: str) -> Any:
         return getattr(self.backend, name)
+
+    def kernel_glue(self) -> Any:
+        """The rig's step for compiled code (:class:`morti_lab.backends.rig_kernels.Glue`
+        around the wrapped backend's glue, built once), or None: a wrapped backend without
+        kernels, one whose physics runs in Python (PyBullet), a step replaced on its instance,
+        or no numba. :func:`morti_lab.rollout.compiled.compiled_runner` then falls back to the
+        python loop."""
+        if "step" in vars(self.backend):  # a step wrapped by its caller
+            return None
+        if self._glue is None:
+            glue = _plant_glue(self.backend)
+            if glue is None:
+                self._glue = False
+            else:
+                from morti_lab.backends import rig_kernels
+
+                self._glue = rig_kernels.Glue(self, glue, SENSED, SCALARS)
+        return self._glue or None
 
     @property
     def backlash_gap(self) -> np.ndarray:
@@ -200,16 +223,25 @@ class RigBackend:
 
 def with_rig(backend: Any, robot: Any, engine: str, contact_loss: bool = True) -> Any:
     """``backend`` inside a :class:`RigBackend` where ``robot.rig`` has a command- or
-    observation-path non-ideality on, else ``backend`` itself. The compiled engine then runs
-    the python loop (said once per process). A backend whose ``models_rig`` is true has them
-    itself (a real robot's are its own; its emulator runs them behind the buses) and is returned
-    as it is. ``contact_loss``: as :class:`RigBackend`'s."""
+    observation-path non-ideality on, else ``backend`` itself. The compiled engine runs them
+    in compiled code around MuJoCo, and in the python loop around PyBullet (said once per
+    process). A backend whose ``models_rig`` is true has them itself (a real robot's are its
+    own; its emulator runs them behind the buses) and is returned as it is. ``contact_loss``:
+    as :class:`RigBackend`'s."""
     rig = getattr(getattr(robot, "options", None), "rig", None)
     if rig is None or not rig.in_loop or getattr(backend, "models_rig", False):
         return backend
     global _logged
-    if engine == "compiled" and not _logged:
+    if engine == "compiled" and not _logged and _plant_glue(backend) is None:
         _logged = True
         log.info("robot.rig: backlash, contact loss, latency or the current loop is on; "
-                 "the python control loop runs them (the compiled loop has no kernels for them)")
+                 "the python control loop runs them (the compiled loop has their kernels "
+                 "on MuJoCo only)")
     return RigBackend(backend, robot, contact_loss)
+
+
+def _plant_glue(backend: Any) -> Any:
+    """``backend``'s glue whose kernels the compiled loop steps (MuJoCo's), or None."""
+    kernels = getattr(backend, "kernel_glue", None)
+    glue = kernels() if kernels is not None else None
+    return None if glue is None or glue.python_physics else glue

@@ -1,12 +1,15 @@
 """The control loop as compiled code (numba) for a compiled controller. On MuJoCo one call runs
 many ticks: per tick the controller's kernel, the backend's kernel (currents, ``mj_step``,
 sensors) and the recorder's row, then the divergence and fall checks, in the order of the
-Python loop, so that the trace is the same. On PyBullet, whose physics only Python can step,
-two compiled calls per tick surround the backend's ``advance``: the controller's kernel with
-the backend's currents, then the backend's sensing with the recorder's row and the checks.
+Python loop, so that the trace is the same; with the rig's command- and observation-path
+non-idealities on (a :class:`~morti_lab.backends.rig.RigBackend` around MuJoCo), the rig's
+kernels run around the backend's (:func:`rig_ticks`). On PyBullet, whose physics only Python
+can step, two compiled calls per tick surround the backend's ``advance``: the controller's
+kernel with the backend's currents, then the backend's sensing with the recorder's row and the
+checks.
 :func:`compiled_runner` gives the runner of a (setup, controller) pair, or None where the
 Python loop must run (another backend or controller, observers, a backend step replaced on the
-instance, or a FootTile with random inputs).
+instance, a FootTile with random inputs, or the rig's non-idealities around PyBullet).
 """
 
 from __future__ import annotations
@@ -20,6 +23,7 @@ from numba import njit
 from morti_lab import kernel_cache
 from morti_lab.backends import mujoco_kernels as plant
 from morti_lab.backends import pybullet_kernels as bullet
+from morti_lab.backends import rig_kernels as rig
 from morti_lab.backends.glue import BODY_PITCH, BODY_ROLL, BODY_X, BODY_Y, BODY_Z, TIME
 from morti_lab.control import kernels as control
 from morti_lab.reflexes.base import declared_kernel
@@ -49,6 +53,47 @@ def fast_ticks(ticks, fall, legs, flags, counts, constants, links, glue, plant_c
                       torque_gains, hip_current, knee_current, hip_enabled, scalars, torques,
                       force, pressure, contact):
             return ran, DIVERGED
+        record_row(data, count, scalars, legs, flags, contact, hip_angle, knee_angle, torques,
+                   activity_rows, body_rows)
+        if fell(fall, scalars):
+            return ran, FELL
+    return ticks, RUNNING
+
+
+@njit(cache=True)
+def rig_ticks(ticks, fall, legs, flags, counts, constants, links, glue, plant_counts, ctrl,
+              qpos, qvel, actuator_force, touch, time, torque_gains, scalars, torques, force,
+              pressure, inner_contact, rig_constants, rig_counts, commands, current, gains,
+              inverse_inertia, gap, rotor_speed, drive_hip, drive_knee, drive_enabled, sensed,
+              held, left, draws, log, inner_hip_angle, inner_knee_angle, inner_ankle_angle,
+              inner_hip_velocity, inner_knee_velocity, inner_ankle_velocity, hip_angle,
+              knee_angle, ankle_angle, hip_velocity, knee_velocity, ankle_velocity, foot_pressure,
+              contact, hip_current, knee_current, hip_enabled, data, count, activity_rows,
+              body_rows):
+    """:func:`fast_ticks` through the rig's command- and observation-path non-idealities
+    (:mod:`morti_lab.backends.rig_kernels`, in :class:`morti_lab.backends.rig.RigBackend`'s
+    order). The controller reads the rig's observation (``hip_angle`` .. ``contact``, the
+    sensor delay line's oldest reading) and commands ``hip_current`` ..; the rig drives MuJoCo's
+    step with ``drive_*`` and reads its observation (``inner_*``, ``pressure``,
+    ``inner_contact``). The recorder's row is the Python loop's: the rig's joints and contacts,
+    the backend's (undelayed) body and torques."""
+    for ran in range(1, ticks + 1):
+        control.tick(legs, flags, counts, constants, links, contact, hip_angle, hip_velocity,
+                     knee_angle, knee_velocity, hip_current, knee_current, hip_enabled)
+        rig.actuate(rig_constants, rig_counts, commands, current, gains, inverse_inertia, gap,
+                    rotor_speed, inner_hip_velocity, inner_knee_velocity, hip_current,
+                    knee_current, hip_enabled, drive_hip, drive_knee)
+        diverged = plant.step(glue, plant_counts, ctrl, qpos, qvel, actuator_force, touch, time,
+                              torque_gains, drive_hip, drive_knee, drive_enabled, scalars,
+                              torques, force, pressure, inner_contact)
+        rig_counts[rig.TICK] += 1
+        if diverged:
+            return ran, DIVERGED
+        rig.sense(rig_constants, rig_counts, sensed, held, left, draws, log, inner_hip_angle,
+                  inner_knee_angle, inner_ankle_angle, inner_hip_velocity, inner_knee_velocity,
+                  inner_ankle_velocity, pressure, inner_contact)
+        rig.publish(sensed, hip_angle, knee_angle, ankle_angle, hip_velocity, knee_velocity,
+                    ankle_velocity, foot_pressure, contact)
         record_row(data, count, scalars, legs, flags, contact, hip_angle, knee_angle, torques,
                    activity_rows, body_rows)
         if fell(fall, scalars):
@@ -156,6 +201,22 @@ def compiled_runner(backend: Any, controller: Any, recorder: Any, observers: Any
             control_and_actuate(*before)
             advance()
             return 1, sense_and_record(*after)
+    elif isinstance(glue, rig.Glue):
+        plant_glue = glue.inner
+        before = (limits, *state, *plant_glue.arguments, *plant_glue.outputs, *glue.arguments,
+                  *glue.drive, *glue.sensing)
+        after = (*glue.readings, *glue.observation, command.hip_current, command.knee_current,
+                 command.hip_enabled, recorder.data, recorder.count, activity_rows, body_rows)
+
+        def chunk(ticks: int) -> tuple[int, int]:
+            """Up to CHUNK ticks through the rig in one compiled call, the contact loss's
+            random numbers drawn ahead."""
+            ticks = min(CHUNK, ticks)
+            glue.draw(ticks)
+            try:
+                return rig_ticks(ticks, *before, glue.draws, glue.log, *after)
+            finally:
+                glue.drawn()
     else:
         arguments = (
             limits, *state, *glue.arguments, *glue.outputs, obs.hip_angle, obs.hip_velocity,

@@ -38,8 +38,11 @@ PLUGINS = {
 VERSIONS = {"mujoco": "mujoco", "numba": "numba", "pybullet": "pybullet",
             "skopt": "scikit-optimize", "optuna": "optuna"}
 """Label -> distribution of the versions reported beside Python's and morti-lab's."""
-BACKEND_KERNELS = {"mujoco_kernels": "mujoco", "pybullet_kernels": "pybullet"}
-"""The kernel modules that serve one backend only; every other serves them all."""
+BACKEND_KERNELS = {"mujoco_kernels": "mujoco", "pybullet_kernels": "pybullet",
+                   "rig_kernels": "robot.rig"}
+"""The kernel modules that serve one backend only; every other serves them all. The rig's
+(``robot.rig``) serve only a rollout with its command or observation path on: no backend's
+state counts them (a warm rollout of the defaults leaves them cold)."""
 KERNEL_MODULES = {
     ".".join(("morti_lab", *path.relative_to(PACKAGE).with_suffix("").parts)):
         BACKEND_KERNELS.get(path.stem) for path in KERNEL_FILES
