@@ -67,10 +67,11 @@ def main() -> None:
 
     from morti_lab import registry
     from morti_lab.cli_checks import ConfigError, preflight, resume_overrides
-    from morti_lab.config_files import keep_parsed_files
+    from morti_lab.config_files import keep_compositions, keep_parsed_files
 
     args = sys.argv[1:]
     keep_parsed_files()  # the preflight, Hydra and every job of a multirun compose anew
+    keep_compositions()  # Hydra composes a run, and each job of a multirun, twice
     registry.load_plugins()  # third-party entry points may add config nodes (gait=<theirs>)
     try:
         preflight(CONFIG_MODULE, args)

@@ -91,3 +91,93 @@ def test_a_file_config_source_is_left_to_hydra(tmp_path: Path):
     config_files.keep_parsed_files()
     with initialize_config_dir(str(tmp_path), version_base="1.3"):
         assert compose("config").value == 5
+
+
+def hydras_sequence(overrides: list[str], monkeypatch) -> tuple[list[str], int]:
+    """What Hydra composes for ``morti-lab <overrides>``: the config for its mode, the run's
+    (with the ``hydra.mode=RUN`` Hydra adds), and, as a multirun job is composed twice, the
+    run's again; as YAML, with the count of compositions made."""
+    from hydra._internal.config_loader_impl import ConfigLoaderImpl
+    from hydra.core.global_hydra import GlobalHydra
+    from hydra.types import RunMode
+
+    compose_config = ConfigLoaderImpl._load_configuration_impl
+    made = []
+
+    def counted(*args, **kwargs):
+        made.append(1)
+        return compose_config(*args, **kwargs)
+
+    monkeypatch.setattr(ConfigLoaderImpl, "_load_configuration_impl", counted)
+    with initialize_config_module("morti_lab.conf", version_base="1.3"):
+        hydra = GlobalHydra.instance().hydra
+        mode = hydra.compose_config("config", list(overrides), run_mode=RunMode.MULTIRUN,
+                                    with_log_configuration=False, validate_sweep_overrides=False)
+        runs = [hydra.compose_config("config", [*overrides, "hydra.mode=RUN"],
+                                     run_mode=RunMode.RUN, with_log_configuration=False)
+                for _ in range(2)]
+    runs[0].hydra.job.name = "changed by its run"  # a copy: the next one is not changed
+    return [OmegaConf.to_yaml(c) for c in (mode, *runs)], len(made)
+
+
+@pytest.mark.parametrize("overrides", OVERRIDES)
+@pytest.mark.slow
+def test_a_kept_composition_is_hydras_own_made_once(overrides, monkeypatch):
+    from hydra._internal.config_loader_impl import ConfigLoaderImpl
+
+    config_files.keep_parsed_files()
+    config_files.keep_compositions()
+    kept = ConfigLoaderImpl.load_configuration
+    assert getattr(kept, "keeps_compositions", False)
+    mine, made = hydras_sequence(overrides, monkeypatch)
+    monkeypatch.setattr(ConfigLoaderImpl, "load_configuration", kept.__wrapped__)
+    hydras, hydra_made = hydras_sequence(overrides, monkeypatch)
+    assert made == 1 and hydra_made == 3
+    assert "changed by its run" in mine[1] and "changed by its run" in hydras[1]
+    assert mine == hydras
+    assert "mode: RUN" in mine[2] and "- hydra.mode=RUN" in mine[2]
+
+
+def test_a_sweep_or_a_file_source_is_composed_by_hydra(tmp_path: Path, monkeypatch):
+    (tmp_path / "extra.yaml").write_text("value: 5\n")
+    config_files.keep_parsed_files()
+    config_files.keep_compositions()
+    _, made = hydras_sequence([f"hydra.searchpath=[file://{tmp_path}]"], monkeypatch)
+    assert made == 3  # a file:// source's state is not known: composed each time
+    from hydra.core.global_hydra import GlobalHydra
+    from hydra.types import RunMode
+
+    with initialize_config_module("morti_lab.conf", version_base="1.3"):
+        hydra = GlobalHydra.instance().hydra
+        swept = hydra.compose_config("config", ["reflexes=all,none"], run_mode=RunMode.MULTIRUN,
+                                     with_log_configuration=False)
+        assert swept.hydra.overrides.task == ["reflexes=all,none"]
+        loader = hydra.config_loader
+        assert not getattr(loader, "_kept_compositions", {})
+
+
+@pytest.mark.slow
+def test_a_kept_composition_is_made_anew_once_a_file_it_read_changed(tmp_path: Path, monkeypatch):
+    from hydra.core.global_hydra import GlobalHydra
+    from hydra.types import RunMode
+
+    package = tmp_path / "scratch_kept_conf"
+    package.mkdir()
+    (package / "__init__.py").write_text("")
+    config = package / "config.yaml"
+    config.write_text("value: 1\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    config_files.keep_parsed_files()
+    config_files.keep_compositions()
+    with initialize_config_module("scratch_kept_conf", version_base="1.3"):
+        hydra = GlobalHydra.instance().hydra
+
+        def value() -> int:
+            return hydra.compose_config("config", [], run_mode=RunMode.RUN,
+                                        with_log_configuration=False).value
+
+        assert value() == 1
+        assert len(hydra.config_loader._kept_compositions) == 1
+        config.write_text("value: 22\n")
+        assert value() == 22
+    sys.modules.pop("scratch_kept_conf", None)

@@ -8,8 +8,6 @@ from __future__ import annotations
 import ast
 import hashlib
 import math
-import subprocess
-import sys
 from dataclasses import replace
 from pathlib import Path
 
@@ -17,6 +15,7 @@ import numpy as np
 import pytest
 import toy_evaluators  # noqa: F401 (registers the toy evaluators)
 import yaml
+from conftest import morti_lab_command
 from hydra import compose, initialize_config_module
 from test_rollout import fresh_cache, plain  # noqa: F401 (fresh_cache: an autouse fixture)
 
@@ -48,6 +47,27 @@ def test_the_default_rollouts_trace_is_unchanged(tmp_path):
     run_task(composed("task=rollout"), tmp_path)
     digest = hashlib.md5((tmp_path / "trace.csv").read_bytes()).hexdigest()
     assert digest == DEFAULT_TRACE_MD5
+
+
+def test_a_trace_is_written_as_pandas_writes_it(tmp_path):
+    import pandas as pd
+
+    from morti_lab.results.trace import Trace
+
+    rng = np.random.default_rng(3)
+    columns = {
+        "t": np.arange(50) * 0.002,
+        "x_body": rng.normal(0.0, 1e3, 50) ** 3,
+        "small": rng.normal(0.0, 1e-7, 50),
+        "odd": np.array([np.nan, np.inf, -np.inf, -0.0, 0.0, 1.0, 123456.5, 1234567.0, 1e-5,
+                         2.5e-320] * 5),
+        "count": np.arange(50, dtype=np.int64) * 100_001,
+        "flag": np.arange(50) % 3 == 0,
+        "a, quoted \"name\"": np.linspace(-1.0, 1.0, 50),
+    }
+    Trace(columns).to_csv(tmp_path / "mine.csv")
+    pd.DataFrame(columns).to_csv(tmp_path / "pandas.csv", index=False, float_format="%.6g")
+    assert (tmp_path / "mine.csv").read_bytes() == (tmp_path / "pandas.csv").read_bytes()
 
 
 @pytest.mark.parametrize("task", ["rollout", "campaign", "calibrate", "parity", "bench"])
@@ -91,9 +111,8 @@ def test_an_old_key_in_a_config_names_the_new_one():
 @pytest.mark.slow
 def test_the_command_refuses_an_old_key_with_one_line_and_writes_nothing(tmp_path):
     run_dir = tmp_path / "run"
-    done = subprocess.run(
-        [sys.executable, "-m", "morti_lab.app", "task=rollout", "task.entrainment_s=1",
-         f"hydra.run.dir={run_dir}"], capture_output=True, text=True, check=False)
+    done = morti_lab_command(None, "task=rollout", "task.entrainment_s=1",
+                             f"hydra.run.dir={run_dir}")
     assert done.returncode == 2
     assert done.stderr.strip().splitlines() == [
         "morti-lab: error: task.entrainment_s=1: has moved: set rollout.entrainment_s instead"]
