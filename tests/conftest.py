@@ -89,12 +89,21 @@ def plain_run(*overrides: str) -> dict:
     return {k: v for k, v in to_container(compose_run(*overrides)).items() if k != "hydra"}
 
 
-def morti_lab_command(cwd: Path, *args: str, timeout: float = 300,
+def morti_lab_command(cwd: Path | None, *args: str, timeout: float = 300,
                       env: dict[str, str] | None = None) -> subprocess.CompletedProcess[str]:
-    """``morti-lab <args>`` run as a user runs it (``python -m morti_lab.app``) in ``cwd``, with
-    its output captured."""
-    return subprocess.run([sys.executable, "-m", "morti_lab.app", *args], capture_output=True,
-                          text=True, timeout=timeout, cwd=cwd, env=env)
+    """``morti-lab <args>`` run as a user runs it (``python -m morti_lab.app``) in ``cwd`` (this
+    process's by default) with ``env`` (this process's by default), its output captured: a
+    process of its own, forked from a prepared one (:mod:`cli_launcher`)."""
+    return python_command(["-m", "morti_lab.app", *args], cwd, timeout=timeout, env=env)
+
+
+def python_command(args: list[str], cwd: Path | None = None, timeout: float | None = 300,
+                   env: dict[str, str] | None = None) -> subprocess.CompletedProcess[str]:
+    """``python <args>`` (``-m <module> ...`` or ``<script> ...``) as :func:`morti_lab_command`
+    runs the command line."""
+    import cli_launcher
+
+    return cli_launcher.run(args, cwd, env=env, timeout=timeout)
 
 
 def pybullet_steps_side_by_side(python, kernels, command, ticks: int):

@@ -4,13 +4,11 @@ checked through validate_run, through the pre-flight check, and through the comm
 
 from __future__ import annotations
 
-import subprocess
-import sys
 from dataclasses import replace
 from pathlib import Path
 
 import pytest
-from conftest import compose_run
+from conftest import compose_run, morti_lab_command
 
 from morti_lab.cli_checks import preflight
 from morti_lab.config import ConfigError
@@ -142,13 +140,8 @@ def test_command_line_fails_with_one_line_and_no_run_directory(
     overrides: list[str], message: str, tmp_path: Path
 ) -> None:
     run_dir = tmp_path / "run"
-    result = subprocess.run(
-        [sys.executable, "-m", "morti_lab.app", "task=cpg", *overrides, f"hydra.run.dir={run_dir}"],
-        capture_output=True,
-        text=True,
-        timeout=120,
-        cwd=tmp_path,
-    )
+    result = morti_lab_command(tmp_path, "task=cpg", *overrides, f"hydra.run.dir={run_dir}",
+                               timeout=120)
     lines = result.stderr.strip().splitlines()
     assert result.returncode == 2
     assert len(lines) == 1 and lines[0].startswith("morti-lab: error: "), result.stderr
@@ -164,22 +157,9 @@ def test_command_line_cpg_run_writes_its_trace(tmp_path: Path) -> None:
     from morti_lab import LEGS
 
     run_dir = tmp_path / "run"
-    result = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "morti_lab.app",
-            "task=cpg",
-            "task.duration=2",
-            "gait=bound",
-            "params.duty_factor_front=0.4",
-            f"hydra.run.dir={run_dir}",
-        ],
-        capture_output=True,
-        text=True,
-        timeout=120,
-        cwd=tmp_path,
-    )
+    result = morti_lab_command(tmp_path, "task=cpg", "task.duration=2", "gait=bound",
+                               "params.duty_factor_front=0.4", f"hydra.run.dir={run_dir}",
+                               timeout=120)
     assert result.returncode == 0, result.stderr
     assert "phase-lock error" in result.stdout
     frame = pd.read_csv(run_dir / "cpg_trace.csv")

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-from conftest import compose_run, pip_install_into, require
+from conftest import compose_run, morti_lab_command, pip_install_into, require
 from hydra.core.config_store import ConfigStore
 from test_costs import ENTRAINMENT, FREQUENCY, make_trace
 
@@ -148,14 +148,7 @@ def morti_lab(cwd: Path, *args: str, plugin: Path | None) -> subprocess.Complete
     env = dict(os.environ)
     if plugin is not None:
         env["PYTHONPATH"] = os.pathsep.join([str(plugin), env.get("PYTHONPATH", "")])
-    return subprocess.run(
-        [sys.executable, "-m", "morti_lab.app", *args],
-        capture_output=True,
-        text=True,
-        timeout=120,
-        env=env,
-        cwd=cwd,
-    )
+    return morti_lab_command(cwd, *args, timeout=120, env=env)
 
 
 @pytest.mark.slow

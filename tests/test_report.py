@@ -6,13 +6,12 @@ from __future__ import annotations
 import json
 import math
 import re
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
+from conftest import morti_lab_command
 from hydra import compose, initialize_config_module
 from omegaconf import OmegaConf, open_dict
 
@@ -384,10 +383,8 @@ def test_report_refuses_a_directory_that_is_no_run(tmp_path, files, lacks):
 def test_command_line_refuses_an_empty_directory_in_one_line(tmp_path):
     empty = tmp_path / "empty"
     empty.mkdir()
-    done = subprocess.run(
-        [sys.executable, "-m", "morti_lab.app", "task=report", f"task.run={empty}",
-         f"hydra.run.dir={tmp_path / 'hydra'}"],
-        capture_output=True, text=True, timeout=120)
+    done = morti_lab_command(None, "task=report", f"task.run={empty}",
+                             f"hydra.run.dir={tmp_path / 'hydra'}", timeout=120)
     assert done.returncode == 2
     assert done.stderr.strip().count("\n") == 0
     assert str(empty) in done.stderr and "no rollouts.csv" in done.stderr

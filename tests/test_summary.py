@@ -5,11 +5,10 @@ from __future__ import annotations
 
 import csv
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
+from conftest import python_command
 
 from morti_lab.results import summary
 
@@ -119,13 +118,8 @@ def test_a_sweep_without_jobs_writes_nothing(tmp_path: Path) -> None:
 def test_callback_writes_summary_even_when_a_job_fails(tmp_path: Path) -> None:
     """Hydra's basic sweeper stops with the job's error; the summary still lists every job."""
     sweep = tmp_path / "sweep"
-    result = subprocess.run(
-        [sys.executable, str(TOY_APP), "-m", "x=1,-99,3", "label=a", f"hydra.sweep.dir={sweep}"],
-        capture_output=True,
-        text=True,
-        timeout=60,
-        cwd=tmp_path,
-    )
+    result = python_command([str(TOY_APP), "-m", "x=1,-99,3", "label=a",
+                             f"hydra.sweep.dir={sweep}"], tmp_path, timeout=60)
     assert result.returncode == 1 and "x=-99 is the failing job" in result.stderr
     rows = read_csv(sweep / summary.SUMMARY_FILE)
     assert [(r["job"], r["x"], r["status"]) for r in rows] == [

@@ -11,7 +11,7 @@ import sys
 from pathlib import Path
 
 import pytest
-from conftest import compose_run
+from conftest import compose_run, morti_lab_command, python_command
 from omegaconf import OmegaConf
 
 from morti_lab.results.summary import JobRow
@@ -42,14 +42,7 @@ def morti_lab(cwd: Path, *args: str, timeout: int = 120) -> subprocess.Completed
     sweeper source."""
     path = os.pathsep.join([str(TESTS), str(TESTS / "toy_plugin"), str(SWEEPER_DIR),
                             os.environ.get("PYTHONPATH", "")])
-    return subprocess.run(
-        [sys.executable, "-m", "morti_lab.app", *args],
-        capture_output=True,
-        text=True,
-        timeout=timeout,
-        env={**os.environ, "PYTHONPATH": path},
-        cwd=cwd,
-    )
+    return morti_lab_command(cwd, *args, timeout=timeout, env={**os.environ, "PYTHONPATH": path})
 
 
 def summary_rows(sweep: Path) -> list[dict[str, str]]:
@@ -319,24 +312,10 @@ def test_a_bad_sweeper_key_exits_2_with_one_line_and_writes_nothing(tmp_path: Pa
 def test_morti_sweeper_minimises_any_hydra_app(tmp_path: Path) -> None:
     """The toy app returns (x - 2)^2; 12 GP trials over [-5, 5] find x = 2 closely."""
     env = {**os.environ, "PYTHONPATH": str(SWEEPER_DIR)}
-    result = subprocess.run(
-        [
-            sys.executable,
-            str(TOY_APP_DIR / "toy_app.py"),
-            "-m",
-            "hydra/sweeper=morti",
-            "x=interval(-5,5)",
-            "label=choice(a,b)",
-            "hydra.sweeper.n_trials=12",
-            "hydra.sweeper.initial_random=4",
-            f"hydra.sweep.dir={tmp_path}",
-        ],
-        capture_output=True,
-        text=True,
-        timeout=120,
-        env=env,
-        cwd=tmp_path,
-    )
+    result = python_command(
+        [str(TOY_APP_DIR / "toy_app.py"), "-m", "hydra/sweeper=morti", "x=interval(-5,5)",
+         "label=choice(a,b)", "hydra.sweeper.n_trials=12", "hydra.sweeper.initial_random=4",
+         f"hydra.sweep.dir={tmp_path}"], tmp_path, timeout=120, env=env)
     assert result.returncode == 0, result.stderr
     results = OmegaConf.load(tmp_path / "optimization_results.yaml")
     assert results.optimizer == "skopt_gp" and results.n_trials == 12
@@ -418,18 +397,14 @@ def test_a_job_with_task_seeds_gives_one_summary_row_per_seed(tmp_path: Path) ->
     """task.seeds rolls out each seed into seed_<s>/ with one backend; summary.csv reads one row
     per seed, as if each seed had been a job of its own (the ablation study's 30 jobs)."""
     import json
-    import subprocess
-    import sys
 
     from morti_lab.results.summary import collect
 
     sweep = tmp_path / "sweep"
-    done = subprocess.run(
-        [sys.executable, "-m", "morti_lab.app", "-m", "task=rollout", "reflexes=all,none",
-         "task.seeds=[3,1]", "robot.initial.perturbation=2", "rollout.entrainment_s=1",
-         "rollout.evaluation_s=1", "task.write_trace=false", f"hydra.sweep.dir={sweep}"],
-        capture_output=True, text=True, timeout=300, cwd=tmp_path,
-    )
+    done = morti_lab_command(
+        tmp_path, "-m", "task=rollout", "reflexes=all,none", "task.seeds=[3,1]",
+        "robot.initial.perturbation=2", "rollout.entrainment_s=1", "rollout.evaluation_s=1",
+        "task.write_trace=false", f"hydra.sweep.dir={sweep}")
     assert done.returncode == 0, done.stderr
     rows = collect(sweep)
     assert [(r.overrides["reflexes"], r.overrides["seed"]) for r in rows] == [
