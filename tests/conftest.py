@@ -185,25 +185,31 @@ import sys
 from hydra import compose, initialize_config_module
 from omegaconf import OmegaConf
 from morti_lab.tasks.doctor import warm_kernels
-with initialize_config_module("morti_lab.conf", version_base="1.3"):
-    cfg = compose("config", overrides=[f"backend={sys.argv[1]}"])
-print(warm_kernels(OmegaConf.to_container(cfg, resolve=True)))
+for overrides in sys.argv[1:]:
+    with initialize_config_module("morti_lab.conf", version_base="1.3"):
+        cfg = compose("config", overrides=overrides.split(","))
+    print(warm_kernels(OmegaConf.to_container(cfg, resolve=True)))
 """
-"""Compiles (or loads) the numba kernels of one backend by a very short rollout."""
+"""Compiles (or loads) the numba kernels of each configuration (its arguments, each a
+comma-separated override list) by a very short rollout, one after the other."""
+WARMED = (("backend=mujoco", "backend=mujoco,robot=morti_rig"), ("backend=pybullet",))
+"""The configurations whose kernels the session compiles, a process per group: MuJoCo's, then
+the rig's around them (its kernels call MuJoCo's), beside PyBullet's."""
 
 
 def pytest_sessionstart(session: pytest.Session) -> None:
-    """Compile the numba kernels of both backends once, each in a process of its own and both
-    at once, before pytest-xdist starts its workers: on a cold cache (a fresh clone) every
-    worker and every subprocess a test starts would otherwise compile them anew, about 8 s of
-    a core each. An xdist worker, a collection or a run without numba skips this."""
+    """Compile the numba kernels of both backends and of the rig once (:data:`WARMED`), the two
+    backends' in a process each and at once, before pytest-xdist starts its workers: on a cold
+    cache (a fresh clone) every worker and every subprocess a test starts would otherwise
+    compile them anew, about 8 s of a core each. An xdist worker, a collection or a run without
+    numba skips this."""
     if hasattr(session.config, "workerinput") or session.config.option.collectonly:
         return
     if importlib.util.find_spec("numba") is None:
         return
-    warming = [subprocess.Popen([sys.executable, "-c", WARM_KERNELS, backend],
+    warming = [subprocess.Popen([sys.executable, "-c", WARM_KERNELS, *group],
                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-               for backend in ("mujoco", "pybullet")]
+               for group in WARMED]
     for process in warming:
         process.wait(timeout=300)
 
