@@ -144,12 +144,9 @@ def _child(request: dict[str, Any]) -> None:
     except BaseException:
         traceback.print_exc()
     finally:
-        for stream in (sys.stdout, sys.stderr):
-            try:
-                stream.flush()
-            except (OSError, ValueError):
-                pass
-        os._exit(status)
+        from morti_lab.executors.base import exit_now  # streams flushed, then os._exit
+
+        exit_now(status)
 
 
 def _main(args: list[str]) -> int:

@@ -57,14 +57,20 @@ def test_keeping_parsed_files_twice_wraps_hydra_once():
     assert pkg_source()._read_config is wrapped
 
 
-@pytest.mark.slow
-def test_a_file_changed_on_disk_is_read_again(tmp_path: Path, monkeypatch):
-    package = tmp_path / "scratch_conf"
+def scratch_config_package(tmp_path: Path, name: str, monkeypatch) -> Path:
+    """A config package ``name`` on the path, its ``config.yaml`` holding ``value: 1``."""
+    package = tmp_path / name
     package.mkdir()
     (package / "__init__.py").write_text("")
     config = package / "config.yaml"
     config.write_text("value: 1\n")
     monkeypatch.syspath_prepend(str(tmp_path))
+    return config
+
+
+@pytest.mark.slow
+def test_a_file_changed_on_disk_is_read_again(tmp_path: Path, monkeypatch):
+    config = scratch_config_package(tmp_path, "scratch_conf", monkeypatch)
     config_files.keep_parsed_files()
 
     def value() -> int:
@@ -161,12 +167,7 @@ def test_a_kept_composition_is_made_anew_once_a_file_it_read_changed(tmp_path: P
     from hydra.core.global_hydra import GlobalHydra
     from hydra.types import RunMode
 
-    package = tmp_path / "scratch_kept_conf"
-    package.mkdir()
-    (package / "__init__.py").write_text("")
-    config = package / "config.yaml"
-    config.write_text("value: 1\n")
-    monkeypatch.syspath_prepend(str(tmp_path))
+    config = scratch_config_package(tmp_path, "scratch_kept_conf", monkeypatch)
     config_files.keep_parsed_files()
     config_files.keep_compositions()
     with initialize_config_module("scratch_kept_conf", version_base="1.3"):
