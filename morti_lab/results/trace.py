@@ -83,7 +83,7 @@ class Trace:
     def to_csv(self, path: Path) -> None:
         """The columns as CSV, byte for byte what ``pandas.DataFrame.to_csv(index=False,
         float_format="%.6g")`` writes (a float as ``%.6g``, NaN as an empty field, any other
-        value as ``str``), in a third of its time and without importing pandas."""
+        value as ``str``), in about 60 % of its time and without importing pandas."""
         columns = [_csv_fields(values) for values in self.columns.values()]
         end = os.linesep  # pandas' line end
         with open(path, "w", newline="") as stream:
