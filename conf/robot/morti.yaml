@@ -61,7 +61,7 @@ rig:  # the rig's non-idealities (docs/robot.md, "Non-idealities"): every one 0 
   sensor_latency_ticks: 0  # control ticks between a joint or contact reading and the controller seeing it
 randomize:  # draw robot.rig per rollout around its values (docs/sim2real.md, "A campaign over the rig's draws")
   spread: 0.0  # each rig key that is on drawn uniformly within ±spread of its value (0.2: ±20 %); 0: off
-  draws: 1  # draws per rollout (seeds (seed, draw): the same draws for every proposal); its cost is their mean
+  draws: 1  # draws per rollout (seeds (seed, draw): the same draws for every proposal); its cost is their mean (a campaign: 2, docs/sim2real.md "Robust matching")
 mount: rail  # Morti runs on its boom: the body held to the sagittal plane (x, z, pitch)
 mounts: [rail]  # its legs lie in one plane: no free mount
 reference:  # sizes the failure rules use (cost.failure.min_height_m)

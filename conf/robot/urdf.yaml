@@ -35,7 +35,7 @@ rig:  # the rig's non-idealities (docs/robot.md, "Non-idealities"): every one 0 
   sensor_latency_ticks: 0  # control ticks between a joint or contact reading and the controller seeing it
 randomize:  # draw robot.rig per rollout around its values (docs/sim2real.md, "A campaign over the rig's draws")
   spread: 0.0  # each rig key that is on drawn uniformly within ±spread of its value (0.2: ±20 %); 0: off
-  draws: 1  # draws per rollout (seeds (seed, draw): the same draws for every proposal); its cost is their mean
+  draws: 1  # draws per rollout (seeds (seed, draw): the same draws for every proposal); its cost is their mean (a campaign: 2, docs/sim2real.md "Robust matching")
 contact:  # a contact-force threshold per foot (the plain sensor of A1-class robots)
   threshold_n: 5.0  # N, contact while the foot's normal force is above this
   friction: 0.8  # sliding friction coefficient of the feet on the floor
