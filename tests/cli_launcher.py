@@ -56,7 +56,9 @@ def run(args: list[str], cwd: str | Path | None = None, env: dict[str, str] | No
     with tempfile.TemporaryDirectory() as folder:
         out, err = Path(folder) / "out", Path(folder) / "err"
         request = {"args": args, "cwd": cwd, "env": env, "out": str(out), "err": str(err)}
-        launcher.stdin.write(json.dumps(request).encode() + b"\n")
+        line = memoryview(json.dumps(request).encode() + b"\n")
+        while line:  # an unbuffered pipe may take a long line in parts
+            line = line[launcher.stdin.write(line):]
         pid = int(_answer(launcher, None))
         try:
             status = int(_answer(launcher, timeout))
