@@ -17,7 +17,9 @@ therefore started with the exact environment of the commands it serves (only pyt
 signal to the command, a blocked import) starts one with :mod:`subprocess` as before.
 
 Run as a script, this module is the launcher: it reads one JSON request per line on its standard
-input and answers, per request, the child's pid and then its exit status, a line each.
+input and answers, per request, the child's pid and then its exit status, a line each. With
+``--warm <configuration> ...`` it compiles those configurations' kernels and ends (:func:`warm`;
+the test session does so before its workers start).
 """
 
 from __future__ import annotations
@@ -106,10 +108,11 @@ def _close() -> None:
 
 # The launcher's side.
 
-def _prepare() -> None:
-    """What every command would do first: the imports, and MuJoCo's kernels loaded from the
-    cache by a very short rollout (skipped where numba or MuJoCo is missing)."""
-    import morti_lab.app  # noqa: F401
+def warm(configurations: list[str]) -> None:
+    """Compile (or load from numba's cache) the kernels of each configuration, a
+    comma-separated override list, by a very short rollout, one after the other (skipped where
+    numba or MuJoCo is missing)."""
+    import morti_lab.app  # noqa: F401  (what every command imports first)
 
     try:
         from hydra import compose, initialize_config_module
@@ -117,9 +120,10 @@ def _prepare() -> None:
 
         from morti_lab.tasks.doctor import warm_kernels
 
-        with initialize_config_module("morti_lab.conf", version_base="1.3"):
-            cfg = compose("config", overrides=["backend=mujoco"])
-        warm_kernels(OmegaConf.to_container(cfg, resolve=True))
+        for overrides in configurations:
+            with initialize_config_module("morti_lab.conf", version_base="1.3"):
+                cfg = compose("config", overrides=overrides.split(","))
+            warm_kernels(OmegaConf.to_container(cfg, resolve=True))
     except ImportError:
         pass
 
@@ -197,5 +201,8 @@ def _serve() -> None:
 
 if __name__ == "__main__":
     sys.path[0] = os.getcwd()  # as a command's: not this file's folder
-    _prepare()
-    _serve()
+    if sys.argv[1:2] == ["--warm"]:  # compile the kernels of the configurations given, and end
+        warm(sys.argv[2:])
+    else:  # the launcher: its commands' imports done and MuJoCo's kernels loaded
+        warm(["backend=mujoco"])
+        _serve()

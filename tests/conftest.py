@@ -180,21 +180,9 @@ def pytest_configure(config: pytest.Config) -> None:
     keep_parsed_files()
 
 
-WARM_KERNELS = """
-import sys
-from hydra import compose, initialize_config_module
-from omegaconf import OmegaConf
-from morti_lab.tasks.doctor import warm_kernels
-for overrides in sys.argv[1:]:
-    with initialize_config_module("morti_lab.conf", version_base="1.3"):
-        cfg = compose("config", overrides=overrides.split(","))
-    print(warm_kernels(OmegaConf.to_container(cfg, resolve=True)))
-"""
-"""Compiles (or loads) the numba kernels of each configuration (its arguments, each a
-comma-separated override list) by a very short rollout, one after the other."""
 WARMED = (("backend=mujoco", "backend=mujoco,robot=morti_rig"), ("backend=pybullet",))
-"""The configurations whose kernels the session compiles, a process per group: MuJoCo's, then
-the rig's around them (its kernels call MuJoCo's), beside PyBullet's."""
+"""The configurations whose kernels the session compiles (``cli_launcher.py --warm``), a process
+per group: MuJoCo's, then the rig's around them (its kernels call MuJoCo's), beside PyBullet's."""
 
 
 def pytest_sessionstart(session: pytest.Session) -> None:
@@ -207,7 +195,8 @@ def pytest_sessionstart(session: pytest.Session) -> None:
         return
     if importlib.util.find_spec("numba") is None:
         return
-    warming = [subprocess.Popen([sys.executable, "-c", WARM_KERNELS, *group],
+    launcher = Path(__file__).with_name("cli_launcher.py")
+    warming = [subprocess.Popen([sys.executable, str(launcher), "--warm", *group],
                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
                for group in WARMED]
     for process in warming:
